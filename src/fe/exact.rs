@@ -1,0 +1,339 @@
+//! Exact solutions of the continuous model (paper Eqs. 1–9), the references for the FE core.
+//!
+//! - natural frequencies and mode shapes of the two-segment beam from its 8×8 characteristic
+//!   determinant (any k_T; k_T → ∞ gives the homogeneous wing);
+//! - static point-load deflection and hinge angle in closed form (unit-load method);
+//! - the linear half-sine pulse response by modal superposition with exact Duhamel integrals.
+
+use super::hinge::WingCase;
+use super::params::{BeamSection, WingParams};
+use nalgebra::{Complex, SMatrix};
+use std::f64::consts::PI;
+
+type M8 = SMatrix<f64, 8, 8>;
+
+/// Spring stiffness as seen by the continuous model: None = rigid joint (homogeneous).
+fn joint_stiffness(p: &WingParams, case: WingCase, buckled: bool) -> Option<f64> {
+    match case {
+        WingCase::Homog => None,
+        _ => Some(if buckled { p.hinge.alpha * p.hinge.k_t_nm_per_rad } else { p.hinge.k_t_nm_per_rad }),
+    }
+}
+
+/// Wavenumber β with β⁴ = ρAω²/(EI).
+fn beta(sec: &BeamSection, omega: f64) -> f64 {
+    (sec.rho_a() * omega * omega / sec.ei()).powf(0.25)
+}
+
+/// Basis on a segment of length l: cos βs, sin βs, e^{−βs}, e^{β(s−l)}; returns the m-th
+/// derivative divided by β^m at s.
+fn basis(b: f64, l: f64, s: f64, m: usize) -> [f64; 4] {
+    let (c, sn) = ((b * s).cos(), (b * s).sin());
+    let (e1, e2) = ((-b * s).exp(), (b * (s - l)).exp());
+    match m % 4 {
+        0 => [c, sn, e1, e2],
+        1 => [-sn, c, -e1, e2],
+        2 => [-c, -sn, e1, e2],
+        _ => [sn, -c, -e1, e2],
+    }
+}
+
+/// The characteristic matrix at ω, rows scaled to O(1) (see module doc).
+fn char_matrix(p: &WingParams, k: Option<f64>, omega: f64) -> M8 {
+    let (s1, s2) = (&p.beam1, &p.beam2);
+    let (l1, l2) = (s1.length_m, s2.length_m);
+    let (b1, b2) = (beta(s1, omega), beta(s2, omega));
+    let mut a = M8::zeros();
+    let mut set = |row: usize, off: usize, v: [f64; 4], scale: f64| {
+        for j in 0..4 {
+            a[(row, off + j)] += scale * v[j];
+        }
+    };
+    let r_m = (s2.ei() * b2 * b2) / (s1.ei() * b1 * b1);
+    let r_v = (s2.ei() * b2.powi(3)) / (s1.ei() * b1.powi(3));
+    set(0, 0, basis(b1, l1, 0.0, 0), 1.0); // W1(0) = 0
+    set(1, 0, basis(b1, l1, 0.0, 1), 1.0); // W1'(0) = 0
+    set(2, 4, basis(b2, l2, l2, 2), 1.0); // W2''(L2) = 0
+    set(3, 4, basis(b2, l2, l2, 3), 1.0); // W2'''(L2) = 0
+    set(4, 0, basis(b1, l1, l1, 0), 1.0); // W1(L1) = W2(0)
+    set(4, 4, basis(b2, l2, 0.0, 0), -1.0);
+    set(5, 0, basis(b1, l1, l1, 2), 1.0); // E1I1 W1'' = E2I2 W2''
+    set(5, 4, basis(b2, l2, 0.0, 2), -r_m);
+    set(6, 0, basis(b1, l1, l1, 3), 1.0); // E1I1 W1''' = E2I2 W2'''
+    set(6, 4, basis(b2, l2, 0.0, 3), -r_v);
+    // k (W1'(L1) − W2'(0)) + E1I1 W1''(L1) = 0, divided by k·β1 (Eq. 9)
+    set(7, 0, basis(b1, l1, l1, 1), 1.0);
+    set(7, 4, basis(b2, l2, 0.0, 1), -b2 / b1);
+    if let Some(k) = k {
+        set(7, 0, basis(b1, l1, l1, 2), s1.ei() * b1 / k);
+    }
+    a
+}
+
+fn char_det(p: &WingParams, k: Option<f64>, omega: f64) -> f64 {
+    char_matrix(p, k, omega).lu().determinant()
+}
+
+/// ω at which β1·L equals λ.
+fn omega_of_lambda(p: &WingParams, lam: f64) -> f64 {
+    let b1 = lam / p.total_length_m();
+    b1 * b1 * (p.beam1.ei() / p.beam1.rho_a()).sqrt()
+}
+
+/// The lowest `count` natural frequencies [Hz] of the continuous wing (beam 1 clamped,
+/// beam 2 free, hinge spring of the case's state).
+pub fn natural_frequencies_hz(p: &WingParams, case: WingCase, buckled: bool, count: usize) -> Vec<f64> {
+    natural_omegas(p, case, buckled, count).iter().map(|w| w / (2.0 * PI)).collect()
+}
+
+/// The lowest `count` circular frequencies [rad/s]: scan of det(ω) in steps of 0.01 in β1·L,
+/// then bisection of each sign change to round-off.
+pub fn natural_omegas(p: &WingParams, case: WingCase, buckled: bool, count: usize) -> Vec<f64> {
+    let k = joint_stiffness(p, case, buckled);
+    let mut roots = Vec::with_capacity(count);
+    let step = 0.01;
+    let mut lam = 0.05;
+    let mut w_prev = omega_of_lambda(p, lam);
+    let mut d_prev = char_det(p, k, w_prev);
+    while roots.len() < count && lam < 1e5 {
+        lam += step;
+        let w = omega_of_lambda(p, lam);
+        let d = char_det(p, k, w);
+        if d == 0.0 {
+            roots.push(w);
+        } else if d.signum() != d_prev.signum() && d_prev != 0.0 {
+            let (mut lo, mut hi, mut dlo) = (w_prev, w, d_prev);
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                if mid <= lo || mid >= hi {
+                    break;
+                }
+                let dm = char_det(p, k, mid);
+                if dm.signum() == dlo.signum() {
+                    lo = mid;
+                    dlo = dm;
+                } else {
+                    hi = mid;
+                }
+            }
+            roots.push(0.5 * (lo + hi));
+        }
+        w_prev = w;
+        d_prev = d;
+    }
+    roots
+}
+
+/// An exact mode shape: W(x) = Σ c·basis on each segment, normalised to ∫ρA W² dx = 1.
+#[derive(Debug, Clone)]
+pub struct ExactMode {
+    pub omega: f64,
+    coeffs: [f64; 8],
+    b: [f64; 2],
+    l: [f64; 2],
+}
+
+impl ExactMode {
+    fn raw(&self, x: f64, m: usize) -> f64 {
+        let (seg, s) = if x <= self.l[0] { (0, x) } else { (1, x - self.l[0]) };
+        let v = basis(self.b[seg], self.l[seg], s, m);
+        let c = &self.coeffs[4 * seg..4 * seg + 4];
+        self.b[seg].powi(m as i32) * (0..4).map(|j| c[j] * v[j]).sum::<f64>()
+    }
+    /// m-th derivative of W at x (x ≤ L1 reads beam 1, so x = L1 gives W1(L1)).
+    pub fn derivative(&self, x: f64, m: usize) -> f64 {
+        self.raw(x, m)
+    }
+    pub fn value(&self, x: f64) -> f64 {
+        self.raw(x, 0)
+    }
+}
+
+/// The lowest `count` exact modes.
+pub fn modes(p: &WingParams, case: WingCase, buckled: bool, count: usize) -> Vec<ExactMode> {
+    let k = joint_stiffness(p, case, buckled);
+    natural_omegas(p, case, buckled, count)
+        .into_iter()
+        .map(|omega| {
+            let a = char_matrix(p, k, omega);
+            let svd = a.svd(false, true);
+            let v_t = svd.v_t.unwrap();
+            let (imin, _) = svd.singular_values.iter().enumerate().fold((0, f64::MAX), |acc, (i, s)| if *s < acc.1 { (i, *s) } else { acc });
+            let mut coeffs = [0.0; 8];
+            for (j, c) in coeffs.iter_mut().enumerate() {
+                *c = v_t[(imin, j)];
+            }
+            let mut md = ExactMode {
+                omega,
+                coeffs,
+                b: [beta(&p.beam1, omega), beta(&p.beam2, omega)],
+                l: [p.beam1.length_m, p.beam2.length_m],
+            };
+            // ∫ρA W² by composite 4-point Gauss, 400 panels per beam
+            let mut mass = 0.0;
+            for (seg, sec) in [&p.beam1, &p.beam2].into_iter().enumerate() {
+                let x0 = if seg == 0 { 0.0 } else { p.beam1.length_m };
+                let panels = 400;
+                let h = sec.length_m / panels as f64;
+                for i in 0..panels {
+                    for (xi, w) in GAUSS4 {
+                        // stay strictly inside the segment so the right basis is read
+                        let x = x0 + h * (i as f64 + xi);
+                        let s = x - x0;
+                        let v = basis(md.b[seg], md.l[seg], s, 0);
+                        let c = &md.coeffs[4 * seg..4 * seg + 4];
+                        let wv: f64 = (0..4).map(|j| c[j] * v[j]).sum();
+                        mass += sec.rho_a() * wv * wv * w * h;
+                    }
+                }
+            }
+            let tip = md.value(p.total_length_m());
+            let scale = tip.signum() / mass.sqrt();
+            md.coeffs.iter_mut().for_each(|c| *c *= scale);
+            md
+        })
+        .collect()
+}
+
+const GAUSS4: [(f64, f64); 4] = [
+    (0.069_431_844_202_973_71, 0.173_927_422_568_726_93),
+    (0.330_009_478_207_571_87, 0.326_072_577_431_273_07),
+    (0.669_990_521_792_428_1, 0.326_072_577_431_273_07),
+    (0.930_568_155_797_026_3, 0.173_927_422_568_726_93),
+];
+
+/// Static flexibility: deflection at `x_eval` per unit transverse force at `x_load`
+/// (unit-load method): ∫₀^{min} (x_l − s)(x_e − s)/EI ds + (x_l − L1)(x_e − L1)/k when both lie
+/// beyond the hinge.
+pub fn static_flexibility(p: &WingParams, case: WingCase, buckled: bool, x_load: f64, x_eval: f64) -> f64 {
+    let (xl, xe) = (x_load, x_eval);
+    let top = xl.min(xe);
+    // antiderivative of (xl − s)(xe − s)
+    let g = |s: f64| xl * xe * s - 0.5 * (xl + xe) * s * s + s * s * s / 3.0;
+    let l1 = p.beam1.length_m;
+    let mut d = 0.0;
+    let a1 = top.min(l1);
+    d += (g(a1) - g(0.0)) / p.beam1.ei();
+    if top > l1 {
+        d += (g(top) - g(l1)) / p.beam2.ei();
+    }
+    if let Some(k) = joint_stiffness(p, case, buckled) {
+        if xl > l1 && xe > l1 {
+            d += (xl - l1) * (xe - l1) / k;
+        }
+    }
+    d
+}
+
+/// Static response to a transverse tip force P (positive along +w).
+#[derive(Debug, Clone, Copy)]
+pub struct StaticTipLoad {
+    pub tip_deflection_m: f64,
+    /// θ = W1'(L1) − W2'(0) = −M(L1)/k = −P·L2/k.
+    pub hinge_angle_rad: f64,
+    /// EI·w''(0) = P·L.
+    pub base_moment_nm: f64,
+}
+
+pub fn static_tip_load(p: &WingParams, case: WingCase, buckled: bool, force_n: f64) -> StaticTipLoad {
+    let l = p.total_length_m();
+    StaticTipLoad {
+        tip_deflection_m: force_n * static_flexibility(p, case, buckled, l, l),
+        hinge_angle_rad: match joint_stiffness(p, case, buckled) {
+            Some(k) => -force_n * p.beam2.length_m / k,
+            None => 0.0,
+        },
+        base_moment_nm: force_n * l,
+    }
+}
+
+/// One damped mode of a linear system as the Duhamel superposition sees it:
+/// η̈ + 2ζωη̇ + ω²η = participation·F(t); output y = Σ output_coeff·η.
+#[derive(Debug, Clone, Copy)]
+pub struct ModalTerm {
+    pub omega: f64,
+    pub zeta: f64,
+    pub participation: f64,
+    pub output_coeff: f64,
+}
+
+/// η(t) of η̈ + 2ζωη̇ + ω²η = sin(Ωt) from rest, 0 ≤ t ≤ T_d (exact, complex form).
+pub fn half_sine_sdof(omega: f64, zeta: f64, big_omega: f64, t: f64) -> f64 {
+    let z = zeta;
+    let one = Complex::new(1.0, 0.0);
+    // particular: Im[P e^{iΩt}], P = 1 / (ω² − Ω² + 2iζωΩ)
+    let pc = one / Complex::new(omega * omega - big_omega * big_omega, 2.0 * z * omega * big_omega);
+    let eta_p0 = pc.im;
+    let deta_p0 = big_omega * pc.re;
+    if (z - 1.0).abs() < 1e-12 {
+        // critical damping: η_h = (A + B t) e^{−ωt}
+        let a = -eta_p0;
+        let b = -deta_p0 + omega * a;
+        return (pc * Complex::new(0.0, big_omega * t).exp()).im + (a + b * t) * (-omega * t).exp();
+    }
+    let disc = Complex::new(z * z - 1.0, 0.0).sqrt();
+    // roots s2 = ω(−ζ − √(ζ²−1)), s1 = ω²/s2 (no cancellation when ζ ≫ 1)
+    let s2 = omega * (Complex::new(-z, 0.0) - disc);
+    let s1 = omega * omega / s2;
+    let a = (Complex::new(-deta_p0, 0.0) + s2 * eta_p0) / (s1 - s2);
+    let b = Complex::new(-eta_p0, 0.0) - a;
+    let hom = a * (s1 * t).exp() + b * (s2 * t).exp();
+    let part = pc * Complex::new(0.0, big_omega * t).exp();
+    part.im + hom.re
+}
+
+/// Superposed response y(t) = Σ c_n·b_n·F_max·η_n(t) to F_max·sin(πt/T_d).
+pub fn half_sine_response(terms: &[ModalTerm], f_max: f64, t_d: f64, t: f64) -> f64 {
+    let big = PI / t_d;
+    terms
+        .iter()
+        .map(|m| m.output_coeff * m.participation * f_max * half_sine_sdof(m.omega, m.zeta, big, t))
+        .sum()
+}
+
+/// First-order lag g + b·ġ = sin(Ωt), g(0) = 0: the quasi-static response of the modes above
+/// the truncation, whose stiffness-proportional damping dominates (ζ ≫ 1).
+pub fn half_sine_lag(b: f64, big_omega: f64, t: f64) -> f64 {
+    let bw = b * big_omega;
+    if b == 0.0 {
+        return (big_omega * t).sin();
+    }
+    ((big_omega * t).sin() - bw * (big_omega * t).cos() + bw * (-t / b).exp()) / (1.0 + bw * bw)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn homogeneous_cantilever_roots() {
+        // β_n·L of a clamped-free beam
+        let p = WingParams::yellowjacket_dried();
+        let w = natural_omegas(&p, WingCase::Homog, false, 4);
+        let l = p.total_length_m();
+        let c = (p.beam1.ei() / p.beam1.rho_a()).sqrt();
+        for (wn, bl) in w.iter().zip([1.875_104_068_711_961, 4.694_091_132_974_175, 7.854_757_438_237_613, 10.995_540_734_875_47]) {
+            let exact = (bl / l) * (bl / l) * c;
+            assert!((wn / exact - 1.0).abs() < 1e-12, "{wn} vs {exact}");
+        }
+    }
+
+    #[test]
+    fn sdof_half_sine_satisfies_its_ode() {
+        for (om, z) in [(1000.0f64, 0.05f64), (1000.0, 0.999), (1e6, 40.0)] {
+            let big = 3000.0;
+            let h = 1e-4 / om.max(big);
+            let t = 2.0e-4;
+            let e = |t| half_sine_sdof(om, z, big, t);
+            let acc = (e(t + h) - 2.0 * e(t) + e(t - h)) / (h * h);
+            let vel = (e(t + h) - e(t - h)) / (2.0 * h);
+            let res = acc + 2.0 * z * om * vel + om * om * e(t) - (big * t).sin();
+            assert!(res.abs() < 1e-4, "ω={om} ζ={z}: residual {res}");
+            assert!(e(0.0).abs() < 1e-14 / (om * om).max(1.0) + 1e-20);
+        }
+        // critical damping: the exact form is the limit of the general one
+        let c = half_sine_sdof(1000.0, 1.0, 3000.0, 2e-4);
+        let near = 0.5 * (half_sine_sdof(1000.0, 1.0 - 1e-5, 3000.0, 2e-4) + half_sine_sdof(1000.0, 1.0 + 1e-5, 3000.0, 2e-4));
+        assert!((c / near - 1.0).abs() < 1e-8, "{c} vs {near}");
+    }
+}

@@ -1,0 +1,162 @@
+//! The costal-break hinge law (paper §2; state machine of SPEC §4).
+//!
+//! `intact` (stiffness k_T) switches to `buckled` (α·k_T) when |θ| > θc; `buckled` returns to
+//! `intact` when θ returns to zero (reaches 0 or changes sign). The spring moment is k·θ with
+//! the current k, so buckling drops it from k_T·θc to α·k_T·θc.
+
+use serde::Serialize;
+
+/// Which wing is simulated (paper §4.2): no hinge, a hinge that never buckles, a buckling hinge.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum WingCase {
+    /// Homogeneous wing: one continuous beam, no costal break.
+    Homog,
+    /// Costal break that never buckles (linear spring k_T).
+    Cb,
+    /// Costal break with the buckling law (θc, α).
+    Buckle,
+}
+
+impl WingCase {
+    pub fn name(self) -> &'static str {
+        match self {
+            WingCase::Homog => "homog",
+            WingCase::Cb => "cb",
+            WingCase::Buckle => "buckle",
+        }
+    }
+    pub fn has_hinge(self) -> bool {
+        !matches!(self, WingCase::Homog)
+    }
+}
+
+/// State of the hinge. `Buckled` remembers the sign of θ at buckling, so that the return
+/// through zero can be detected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum HingeState {
+    Intact,
+    Buckled { positive: bool },
+}
+
+impl HingeState {
+    pub fn is_buckled(self) -> bool {
+        matches!(self, HingeState::Buckled { .. })
+    }
+    /// 0 for intact, 1 for buckled (for tables).
+    pub fn code(self) -> u8 {
+        self.is_buckled() as u8
+    }
+}
+
+/// The law itself: thresholds and stiffnesses, and whether it may buckle at all.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HingeLaw {
+    pub k_t: f64,
+    pub alpha: f64,
+    pub theta_c: f64,
+    pub can_buckle: bool,
+}
+
+impl HingeLaw {
+    /// Spring stiffness in a state: k_T intact, α·k_T buckled.
+    #[inline]
+    pub fn stiffness(&self, s: HingeState) -> f64 {
+        match s {
+            HingeState::Intact => self.k_t,
+            HingeState::Buckled { .. } => self.alpha * self.k_t,
+        }
+    }
+
+    /// The state after a hinge angle θ is reached from state `s` (one transition at most).
+    #[inline]
+    pub fn next_state(&self, s: HingeState, theta: f64) -> HingeState {
+        match s {
+            HingeState::Intact if self.can_buckle && theta.abs() > self.theta_c => HingeState::Buckled { positive: theta > 0.0 },
+            HingeState::Buckled { positive } if self.returned_to_zero(positive, theta) => HingeState::Intact,
+            other => other,
+        }
+    }
+
+    #[inline]
+    fn returned_to_zero(&self, positive: bool, theta: f64) -> bool {
+        if positive {
+            theta <= 0.0
+        } else {
+            theta >= 0.0
+        }
+    }
+
+    /// The crossing function g(θ) whose zero marks the transition out of `s`:
+    /// intact: |θ| − θc (positive once buckled); buckled: −θ·sign (positive once past zero).
+    /// Used by event location to find the crossing inside a step.
+    pub fn crossing(&self, s: HingeState, theta: f64) -> f64 {
+        match s {
+            HingeState::Intact => theta.abs() - self.theta_c,
+            HingeState::Buckled { positive } => {
+                if positive {
+                    -theta
+                } else {
+                    theta
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn law() -> HingeLaw {
+        HingeLaw {
+            k_t: 7e-6,
+            alpha: 0.11,
+            theta_c: 0.1,
+            can_buckle: true,
+        }
+    }
+
+    #[test]
+    fn switches_above_theta_c_and_back_at_zero() {
+        let l = law();
+        let mut s = HingeState::Intact;
+        for th in [0.0, 0.05, 0.1, -0.1] {
+            s = l.next_state(s, th);
+            assert_eq!(s, HingeState::Intact, "θ = {th} is not above θc");
+        }
+        s = l.next_state(s, -0.1000001);
+        assert_eq!(s, HingeState::Buckled { positive: false });
+        // stays buckled while θ keeps its sign, even below θc (hysteresis)
+        for th in [-0.2, -0.05, -1e-9] {
+            s = l.next_state(s, th);
+            assert!(s.is_buckled(), "θ = {th}");
+        }
+        s = l.next_state(s, 0.0);
+        assert_eq!(s, HingeState::Intact, "reaching zero restores the intact spring");
+        s = l.next_state(s, 0.2);
+        assert_eq!(s, HingeState::Buckled { positive: true });
+        s = l.next_state(s, -0.3);
+        assert_eq!(s, HingeState::Intact, "a sign change restores the intact spring");
+        assert!((l.stiffness(HingeState::Buckled { positive: true }) - 0.11 * 7e-6).abs() < 1e-20);
+    }
+
+    #[test]
+    fn cb_never_buckles() {
+        let l = HingeLaw { can_buckle: false, ..law() };
+        let mut s = HingeState::Intact;
+        for th in [0.5, 1.0, -3.0, 10.0] {
+            s = l.next_state(s, th);
+            assert_eq!(s, HingeState::Intact);
+        }
+    }
+
+    #[test]
+    fn crossing_changes_sign_at_the_transition() {
+        let l = law();
+        assert!(l.crossing(HingeState::Intact, 0.09) < 0.0 && l.crossing(HingeState::Intact, 0.11) > 0.0);
+        let b = HingeState::Buckled { positive: true };
+        assert!(l.crossing(b, 0.01) < 0.0 && l.crossing(b, -0.01) > 0.0);
+    }
+}

@@ -1,0 +1,17 @@
+//! The FE wing: two Euler–Bernoulli beams joined by the costal-break spring (paper §2).
+//! No Rapier in here: the sandbox couples this core to a scene through the load interface.
+
+pub mod band;
+pub mod exact;
+pub mod hinge;
+pub mod loads;
+pub mod modal;
+pub mod newmark;
+pub mod model;
+pub mod params;
+
+pub use hinge::{HingeLaw, HingeState, WingCase};
+pub use model::{DampingSpec, Rayleigh, WingModel};
+pub use params::{BeamSection, HingeParams, WingParams};
+pub use loads::{HalfSinePulse, PointStencil};
+pub use newmark::{Integrator, NewmarkScheme, SwitchMode, WingState};

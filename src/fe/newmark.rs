@@ -1,0 +1,497 @@
+//! Newmark time integration of M q̈ + C q̇ + K(s) q = F(t) with the hinge law (SPEC §4–5).
+//!
+//! [`Integrator`] is the immutable part (model, step size, Newmark constants, the factorised
+//! effective matrix of each hinge state); [`WingState`] is the evolving part (t, q, q̇, q̈,
+//! hinge state, energy ledger, scratch). Acceleration form, per step of size h (better
+//! conditioned than the displacement form at µs steps, where 1/βh² ≈ 10¹⁴):
+//!   q* = q + h v + h²(½ − β) a,   v* = v + h(1 − γ) a,
+//!   (M + γh C + βh² K(s)) a₁ = F₁ − C v* − K(s) q*,   C = a_R·M + b_R·K_C,
+//!   q₁ = q* + βh² a₁,   v₁ = v* + γh a₁.
+//! The hinge state is evaluated on q₁ (end of step) or, with event location, the step is cut at
+//! the crossing, the state switched there, and the rest of the step taken with the new stiffness.
+
+use super::band::{fma, BandLdlt, SymBand};
+use super::hinge::HingeState;
+use super::model::{WingModel, FIXED, ROOT_ROTATION};
+use crate::error::{Error, Result};
+
+/// Newmark parameters; the default is average acceleration (γ = 1/2, β = 1/4).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NewmarkScheme {
+    pub beta: f64,
+    pub gamma: f64,
+}
+
+impl NewmarkScheme {
+    pub const AVERAGE_ACCELERATION: NewmarkScheme = NewmarkScheme { beta: 0.25, gamma: 0.5 };
+    pub const LINEAR_ACCELERATION: NewmarkScheme = NewmarkScheme { beta: 1.0 / 6.0, gamma: 0.5 };
+}
+
+impl Default for NewmarkScheme {
+    fn default() -> Self {
+        Self::AVERAGE_ACCELERATION
+    }
+}
+
+/// When the hinge law is evaluated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SwitchMode {
+    /// On the state at the end of each step (the paper's fixed grid).
+    #[default]
+    EndOfStep,
+    /// Find the crossing inside the step and restart from it.
+    EventLocation,
+}
+
+/// Newmark constants for one step size.
+#[derive(Debug, Clone, Copy)]
+struct Coeffs {
+    h: f64,
+    /// h²(½ − β), h(1 − γ), βh², γh
+    qa: f64,
+    va: f64,
+    bh2: f64,
+    gh: f64,
+}
+
+impl Coeffs {
+    fn new(s: NewmarkScheme, h: f64) -> Self {
+        Coeffs {
+            h,
+            qa: h * h * (0.5 - s.beta),
+            va: h * (1.0 - s.gamma),
+            bh2: s.beta * h * h,
+            gh: s.gamma * h,
+        }
+    }
+}
+
+/// Work and energy accounting. With average acceleration the balance
+/// W_loads = T + U_beams + U_spring + D_damping + D_hinge closes to round-off.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct EnergyLedger {
+    /// Σ Δqᵀ (F₀ + F₁)/2.
+    pub work_of_loads: f64,
+    /// Σ h·v̄ᵀ C v̄.
+    pub damping_dissipation: f64,
+    /// Σ Δθ·(m₀ + m₁)/2, the work done on the hinge spring.
+    pub spring_work: f64,
+}
+
+/// A hinge transition located inside a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HingeEvent {
+    pub t: f64,
+    pub from: HingeState,
+    pub to: HingeState,
+    pub hinge_angle: f64,
+    pub base_moment: f64,
+    pub clamp_moment: f64,
+    pub peak_stress: (f64, f64),
+    /// H = rᵀ M q̇ and rᵀF at the event (for balances over the actual time nodes).
+    pub angular_momentum: f64,
+    pub load_moment: f64,
+}
+
+/// What happened in one call to [`Integrator::step`].
+#[derive(Debug, Clone, Default)]
+pub struct StepReport {
+    /// Transitions, with the state at each (event location: at the crossing; end of step: at t₁).
+    pub events: Vec<HingeEvent>,
+}
+
+/// Evolving state of the wing.
+#[derive(Debug, Clone)]
+pub struct WingState {
+    pub t: f64,
+    pub q: Vec<f64>,
+    pub v: Vec<f64>,
+    pub a: Vec<f64>,
+    /// Load at t (the one a was computed with).
+    pub f: Vec<f64>,
+    pub hinge: HingeState,
+    /// Spring moment used in the equilibrium that gave a (k of the step that ended at t, times θ).
+    pub spring_moment: f64,
+    /// Hinge state of the step that produced q̈ (differs from `hinge` right after a switch).
+    pub equilibrium_state: HingeState,
+    pub energy: EnergyLedger,
+    // scratch for the next state
+    q1: Vec<f64>,
+    v1: Vec<f64>,
+    a1: Vec<f64>,
+    f1: Vec<f64>,
+    u: Vec<f64>,
+    w: Vec<f64>,
+    scratch: Vec<f64>,
+}
+
+/// The immutable integrator: model, scheme, step, factorisations.
+#[derive(Debug, Clone)]
+pub struct Integrator {
+    model: WingModel,
+    scheme: NewmarkScheme,
+    switch: SwitchMode,
+    track_energy: bool,
+    coeffs: [Coeffs; 2],
+    keff: [BandLdlt; 2],
+    mass_free: BandLdlt,
+    /// Row θ0 of M, K_beams and K_C (per state) over DOFs 0..4.
+    root_row_m: [f64; 4],
+    root_row_k: [f64; 4],
+    root_row_kc: [[f64; 4]; 2],
+    /// M·r, so that H = rᵀ M q̇ is a dot product.
+    m_r: Vec<f64>,
+    /// Hinge spring stiffness of each state, and the one inside that state's K_C.
+    spring_stiffness_of_state: [f64; 2],
+    spring_stiffness_in_kc: [f64; 2],
+}
+
+impl Integrator {
+    /// An integrator of step `h` [s] for `model`.
+    pub fn new(model: WingModel, h: f64, scheme: NewmarkScheme, switch: SwitchMode) -> Result<Self> {
+        if !(h.is_finite() && h > 0.0) {
+            return Err(Error::invalid("integrator", "time_step", format!("must be positive and finite, got {h}")));
+        }
+        let (b, g) = (scheme.beta, scheme.gamma);
+        if !(b > 0.0 && g >= 0.5 && 2.0 * b >= g) {
+            return Err(Error::invalid(
+                "integrator",
+                "newmark",
+                format!("β = {b}, γ = {g} is not unconditionally stable (needs γ ≥ 1/2, β ≥ γ/2)"),
+            ));
+        }
+        let states = [HingeState::Intact, HingeState::Buckled { positive: true }];
+        let coeffs = [Coeffs::new(scheme, h); 2];
+        let mut keff = Vec::with_capacity(2);
+        for s in states {
+            keff.push(Self::factor_keff(&model, scheme, s, h)?);
+        }
+        let keff: [BandLdlt; 2] = keff.try_into().unwrap();
+        let mass_free = BandLdlt::factor(&model.mass.trailing(FIXED)).map_err(|_| Error::Other("mass matrix is singular".into()))?;
+        let row = |m: &SymBand| std::array::from_fn(|j| m.get(ROOT_ROTATION, j));
+        let mut m_r = vec![0.0; model.n_dofs()];
+        model.mass.mul_acc(&model.rigid_rotation(), &mut m_r);
+        let ks = |s: HingeState| if model.hinge.is_some() { model.law.stiffness(s) } else { 0.0 };
+        let spring_stiffness_of_state = states.map(ks);
+        let kc_buckled = model.damping_stiffness[1] != model.damping_stiffness[0];
+        let spring_stiffness_in_kc = [ks(HingeState::Intact), if kc_buckled { ks(states[1]) } else { ks(HingeState::Intact) }];
+        Ok(Integrator {
+            spring_stiffness_of_state,
+            spring_stiffness_in_kc,
+            root_row_m: row(&model.mass),
+            root_row_k: row(&model.beam_stiffness),
+            root_row_kc: [row(&model.damping_stiffness[0]), row(&model.damping_stiffness[1])],
+            m_r,
+            model,
+            scheme,
+            switch,
+            track_energy: false,
+            coeffs,
+            keff,
+            mass_free,
+        })
+    }
+
+    /// Average acceleration, end-of-step switching.
+    pub fn average_acceleration(model: WingModel, h: f64) -> Result<Self> {
+        Self::new(model, h, NewmarkScheme::default(), SwitchMode::EndOfStep)
+    }
+
+    /// Turns the energy ledger on (one more banded mat-vec per step).
+    pub fn with_energy_tracking(mut self, on: bool) -> Self {
+        self.track_energy = on;
+        self
+    }
+
+    pub fn model(&self) -> &WingModel {
+        &self.model
+    }
+    pub fn time_step(&self) -> f64 {
+        self.coeffs[0].h
+    }
+    pub fn switch_mode(&self) -> SwitchMode {
+        self.switch
+    }
+
+    fn factor_keff(model: &WingModel, scheme: NewmarkScheme, s: HingeState, h: f64) -> Result<BandLdlt> {
+        let i = WingModel::state_index(s);
+        let d = model.damping[i];
+        let c = Coeffs::new(scheme, h);
+        // (1 + γh·a_R)·M + γh·b_R·K_C + βh²·K(s)
+        let k = SymBand::lin_comb(c.bh2, &model.stiffness(s), c.gh * d.stiffness_coeff, &model.damping_stiffness[i]);
+        let keff = SymBand::lin_comb(1.0, &k, 1.0 + c.gh * d.mass_coeff, &model.mass);
+        BandLdlt::factor(&keff.trailing(FIXED)).map_err(|p| Error::Other(format!("effective stiffness singular at row {}", p.row)))
+    }
+
+    /// The state at rest at t = 0 with the load `load(0)`, q̈ from equilibrium.
+    pub fn rest_state(&self, load: &mut dyn FnMut(f64, &mut [f64])) -> WingState {
+        let n = self.model.n_dofs();
+        self.state_from(0.0, vec![0.0; n], vec![0.0; n], HingeState::Intact, load)
+    }
+
+    /// A state with given t, q, q̇ and hinge state; q̈ from equilibrium M q̈ = F − C q̇ − K q.
+    pub fn state_from(&self, t: f64, q: Vec<f64>, v: Vec<f64>, hinge: HingeState, load: &mut dyn FnMut(f64, &mut [f64])) -> WingState {
+        let n = self.model.n_dofs();
+        let mut f = vec![0.0; n];
+        load(t, &mut f);
+        let i = WingModel::state_index(hinge);
+        let d = self.model.damping[i];
+        let mut r = f.clone();
+        let neg_q: Vec<f64> = q.iter().map(|x| -x).collect();
+        let neg_v: Vec<f64> = v.iter().map(|x| -x).collect();
+        self.model.stiffness(hinge).mul_acc(&neg_q, &mut r);
+        let neg_vm: Vec<f64> = neg_v.iter().map(|x| x * d.mass_coeff).collect();
+        let neg_vk: Vec<f64> = neg_v.iter().map(|x| x * d.stiffness_coeff).collect();
+        SymBand::mul2_acc(&self.model.mass, &neg_vm, &self.model.damping_stiffness[i], &neg_vk, &mut r);
+        let mut a = vec![0.0; n];
+        let mut rf = r[FIXED..].to_vec();
+        self.mass_free.solve_in_place(&mut rf);
+        a[FIXED..].copy_from_slice(&rf);
+        let theta = self.model.hinge_angle(&q);
+        WingState {
+            t,
+            spring_moment: self.model.law.stiffness(hinge) * theta,
+            q,
+            v,
+            a,
+            f,
+            hinge,
+            equilibrium_state: hinge,
+            energy: EnergyLedger::default(),
+            q1: vec![0.0; n],
+            v1: vec![0.0; n],
+            a1: vec![0.0; n],
+            f1: vec![0.0; n],
+            u: vec![0.0; n],
+            w: vec![0.0; n],
+            scratch: vec![0.0; n],
+        }
+    }
+
+    /// One step t → t + h. `load(t, f)` adds the load at time t into the zeroed vector f.
+    pub fn step(&self, st: &mut WingState, load: &mut dyn FnMut(f64, &mut [f64])) -> StepReport {
+        let mut report = StepReport::default();
+        let s = st.hinge;
+        let i = WingModel::state_index(s);
+        let t1 = st.t + self.coeffs[i].h;
+        self.trial(st, &self.coeffs[i], &self.keff[i], i, t1, load);
+        let theta1 = self.model.hinge_angle(&st.q1);
+        let next = self.model.law.next_state(s, theta1);
+        if next == s {
+            self.commit(st, s, self.coeffs[i].h);
+            return report;
+        }
+        match self.switch {
+            SwitchMode::EndOfStep => {
+                self.commit(st, s, self.coeffs[i].h);
+                st.hinge = next;
+                report.events.push(self.event_at(st, s, next));
+            }
+            SwitchMode::EventLocation => self.step_with_events(st, t1, load, &mut report),
+        }
+        report
+    }
+
+    /// Event location: cut the step at each hinge transition and go on from there.
+    fn step_with_events(&self, st: &mut WingState, t_end: f64, load: &mut dyn FnMut(f64, &mut [f64]), report: &mut StepReport) {
+        // at most a few transitions in one step
+        for _ in 0..8 {
+            let remaining = t_end - st.t;
+            if remaining <= 1e-15 * t_end.abs().max(1e-300) {
+                return;
+            }
+            let s = st.hinge;
+            let i = WingModel::state_index(s);
+            let law = self.model.law;
+            let try_step = |st: &mut WingState, h: f64, load: &mut dyn FnMut(f64, &mut [f64])| {
+                let c = Coeffs::new(self.scheme, h);
+                let f = Self::factor_keff(&self.model, self.scheme, s, h).expect("K_eff of a sub-step is definite");
+                self.trial(st, &c, &f, i, st.t + h, load);
+                law.crossing(s, self.model.hinge_angle(&st.q1))
+            };
+            let g1 = try_step(st, remaining, load);
+            if law.next_state(s, self.model.hinge_angle(&st.q1)) == s {
+                self.commit(st, s, remaining);
+                return;
+            }
+            // Illinois regula falsi on the sub-step length τ: g(τ) = crossing(θ(τ))
+            let g0 = law.crossing(s, self.model.hinge_angle(&st.q));
+            let (mut lo, mut hi, mut glo, mut ghi) = (0.0, remaining, g0.min(0.0), g1);
+            let mut side = 0i32;
+            let tol = 1e-13 * law.theta_c.max(1e-12);
+            let mut tau = remaining;
+            for _ in 0..100 {
+                tau = if ghi != glo { (lo * ghi - hi * glo) / (ghi - glo) } else { 0.5 * (lo + hi) };
+                if !(tau > lo && tau < hi) {
+                    tau = 0.5 * (lo + hi);
+                }
+                let g = try_step(st, tau, load);
+                if g.abs() <= tol || hi - lo <= 1e-14 * remaining {
+                    break;
+                }
+                if g > 0.0 {
+                    hi = tau;
+                    ghi = g;
+                    if side == 1 {
+                        glo *= 0.5;
+                    }
+                    side = 1;
+                } else {
+                    lo = tau;
+                    glo = g;
+                    if side == -1 {
+                        ghi *= 0.5;
+                    }
+                    side = -1;
+                }
+            }
+            // ensure the committed sub-step reaches the crossing (g ≥ 0 side)
+            if law.crossing(s, self.model.hinge_angle(&st.q1)) < 0.0 && tau < hi {
+                try_step(st, hi, load);
+                tau = hi;
+            }
+            self.commit(st, s, tau);
+            let next = match s {
+                HingeState::Intact => HingeState::Buckled {
+                    positive: self.model.hinge_angle(&st.q) > 0.0,
+                },
+                HingeState::Buckled { .. } => HingeState::Intact,
+            };
+            st.hinge = next;
+            report.events.push(self.event_at(st, s, next));
+        }
+    }
+
+    fn event_at(&self, st: &WingState, from: HingeState, to: HingeState) -> HingeEvent {
+        HingeEvent {
+            t: st.t,
+            from,
+            to,
+            hinge_angle: self.model.hinge_angle(&st.q),
+            base_moment: self.model.base_moment(&st.q),
+            clamp_moment: self.clamp_moment(st),
+            peak_stress: self.model.peak_stress(&st.q),
+            angular_momentum: self.angular_momentum(st),
+            load_moment: self.load_moment(st),
+        }
+    }
+
+    /// Computes q₁, v₁, a₁ and F₁ into the state's scratch with step constants `c` and the
+    /// factorised effective matrix `keff` of hinge state index `i`.
+    #[inline]
+    fn trial(&self, st: &mut WingState, c: &Coeffs, keff: &BandLdlt, i: usize, t1: f64, load: &mut dyn FnMut(f64, &mut [f64])) {
+        let d = self.model.damping[i];
+        let (ar, br) = (d.mass_coeff, d.stiffness_coeff);
+        let WingState { q, v, a, q1, v1, a1, f1, u, w, .. } = st;
+        f1.iter_mut().for_each(|x| *x = 0.0);
+        load(t1, f1);
+        // predictors q* → q1, v* → v1; u = −a_R v*, w = −(q* + b_R v*)
+        for (((((q1i, v1i), ui), wi), (qi, vi)), ai) in q1.iter_mut().zip(v1.iter_mut()).zip(u.iter_mut()).zip(w.iter_mut()).zip(q.iter().zip(v.iter())).zip(a.iter()) {
+            let qs = fma(c.qa, *ai, fma(c.h, *vi, *qi));
+            let vs = fma(c.va, *ai, *vi);
+            *q1i = qs;
+            *v1i = vs;
+            *ui = -ar * vs;
+            *wi = -fma(br, vs, qs);
+        }
+        a1.copy_from_slice(f1);
+        SymBand::mul2_acc(&self.model.mass, u, &self.model.damping_stiffness[i], w, a1);
+        // K(s) differs from K_C by the hinge spring only
+        if let Some(hd) = self.model.hinge {
+            let dk = self.spring_stiffness_of_state[i] - self.spring_stiffness_in_kc[i];
+            if dk != 0.0 {
+                let m = dk * (q1[hd.theta_minus] - q1[hd.theta_plus]);
+                a1[hd.theta_minus] -= m;
+                a1[hd.theta_plus] += m;
+            }
+        }
+        keff.solve_in_place(&mut a1[FIXED..]);
+        a1[..FIXED].iter_mut().for_each(|x| *x = 0.0);
+        for ((q1i, v1i), ai) in q1.iter_mut().zip(v1.iter_mut()).zip(a1.iter()) {
+            *q1i = fma(c.bh2, *ai, *q1i);
+            *v1i = fma(c.gh, *ai, *v1i);
+        }
+    }
+
+    /// Accepts the trial state (taken in hinge state `s` with step `h`).
+    #[inline]
+    fn commit(&self, st: &mut WingState, s: HingeState, h: f64) {
+        let theta0 = self.model.hinge_angle(&st.q);
+        let theta1 = self.model.hinge_angle(&st.q1);
+        let m1 = self.model.law.stiffness(s) * theta1;
+        if self.track_energy {
+            let i = WingModel::state_index(s);
+            let d = self.model.damping[i];
+            let mut work = 0.0;
+            let n = st.q.len();
+            let WingState { u: vbar_m, w: vbar_k, scratch: cv, .. } = st;
+            for j in 0..n {
+                work += (st.q1[j] - st.q[j]) * 0.5 * (st.f[j] + st.f1[j]);
+                let vb = 0.5 * (st.v[j] + st.v1[j]);
+                vbar_m[j] = d.mass_coeff * vb;
+                vbar_k[j] = d.stiffness_coeff * vb;
+            }
+            cv.iter_mut().for_each(|x| *x = 0.0);
+            SymBand::mul2_acc(&self.model.mass, vbar_m, &self.model.damping_stiffness[i], vbar_k, cv);
+            let vcv: f64 = (0..n).map(|j| 0.5 * (st.v[j] + st.v1[j]) * cv[j]).sum();
+            st.energy.work_of_loads += work;
+            st.energy.damping_dissipation += h * vcv;
+            st.energy.spring_work += (theta1 - theta0) * 0.5 * (st.spring_moment + m1);
+        }
+        std::mem::swap(&mut st.q, &mut st.q1);
+        std::mem::swap(&mut st.v, &mut st.v1);
+        std::mem::swap(&mut st.a, &mut st.a1);
+        std::mem::swap(&mut st.f, &mut st.f1);
+        st.spring_moment = m1;
+        st.equilibrium_state = s;
+        st.t += h;
+    }
+
+    /// Clamp moment M_clamp = θ0-row of (M q̈ + C q̇ + K q − F) (SPEC §6).
+    pub fn clamp_moment(&self, st: &WingState) -> f64 {
+        let i = WingModel::state_index(st.equilibrium_state);
+        let d = self.model.damping[i];
+        let mut m = -st.f[ROOT_ROTATION];
+        for j in 0..4 {
+            m += self.root_row_m[j] * (st.a[j] + d.mass_coeff * st.v[j]) + self.root_row_kc[i][j] * d.stiffness_coeff * st.v[j] + self.root_row_k[j] * st.q[j];
+        }
+        m
+    }
+
+    /// Angular momentum about the root, H = rᵀ M q̇.
+    pub fn angular_momentum(&self, st: &WingState) -> f64 {
+        self.m_r.iter().zip(&st.v).map(|(a, b)| a * b).sum()
+    }
+
+    /// rᵀF: moment of the current load about the root.
+    pub fn load_moment(&self, st: &WingState) -> f64 {
+        self.model.rigid_rotation().iter().zip(&st.f).map(|(a, b)| a * b).sum()
+    }
+
+    /// Kinetic energy ½ q̇ᵀ M q̇.
+    pub fn kinetic_energy(&self, st: &WingState) -> f64 {
+        0.5 * self.model.mass.bilinear(&st.v, &st.v)
+    }
+
+    /// Strain energy of the beams, ½ qᵀ K_beams q, and of the spring, ½ k(s) θ².
+    pub fn strain_energy(&self, st: &WingState) -> (f64, f64) {
+        let th = self.model.hinge_angle(&st.q);
+        (0.5 * self.model.beam_stiffness.bilinear(&st.q, &st.q), 0.5 * self.model.law.stiffness(st.hinge) * th * th)
+    }
+
+    /// Energy balance residual W − (T + U + D_damping + D_hinge), where D_hinge is the energy
+    /// the spring lost in buckling (spring work − ½kθ²); zero to round-off for average acceleration.
+    pub fn energy_residual(&self, st: &WingState) -> f64 {
+        let (ub, us) = self.strain_energy(st);
+        let d_hinge = st.energy.spring_work - us;
+        st.energy.work_of_loads - (self.kinetic_energy(st) + ub + us + st.energy.damping_dissipation + d_hinge)
+    }
+}
+
+impl WingState {
+    /// Hinge energy lost so far (buckling drops the spring energy): spring work − ½ k θ².
+    pub fn hinge_dissipation(&self, model: &WingModel) -> f64 {
+        let th = model.hinge_angle(&self.q);
+        self.energy.spring_work - 0.5 * model.law.stiffness(self.hinge) * th * th
+    }
+}

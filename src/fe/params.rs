@@ -1,0 +1,276 @@
+//! Wing parameters (paper §2, Table 1) and the TOML wing file.
+//!
+//! All values SI. Each beam has its own length, diameter, modulus and density; the preset
+//! `yellowjacket-dried` has equal sections (Table 1).
+
+use crate::error::{Error, Result};
+use serde::Deserialize;
+use std::f64::consts::PI;
+use std::path::Path;
+
+/// One Euler–Bernoulli beam segment with a solid circular section (paper Eq. 1, 10–11).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BeamSection {
+    pub length_m: f64,
+    pub diameter_m: f64,
+    pub youngs_modulus_pa: f64,
+    pub density_kg_m3: f64,
+}
+
+impl BeamSection {
+    /// A = π d²/4.
+    pub fn area_m2(&self) -> f64 {
+        PI * self.diameter_m.powi(2) / 4.0
+    }
+    /// I = π d⁴/64.
+    pub fn second_moment_m4(&self) -> f64 {
+        PI * self.diameter_m.powi(4) / 64.0
+    }
+    /// Flexural rigidity E·I.
+    pub fn ei(&self) -> f64 {
+        self.youngs_modulus_pa * self.second_moment_m4()
+    }
+    /// Mass per length ρ·A.
+    pub fn rho_a(&self) -> f64 {
+        self.density_kg_m3 * self.area_m2()
+    }
+    /// Outer-fibre distance z = d/2 (Eq. 11).
+    pub fn outer_fibre_m(&self) -> f64 {
+        self.diameter_m / 2.0
+    }
+}
+
+/// The costal-break spring (paper §2): k_T, post-buckling factor α, critical angle θc.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HingeParams {
+    pub k_t_nm_per_rad: f64,
+    pub alpha: f64,
+    pub theta_c_rad: f64,
+}
+
+/// The two-beam wing: beam 1 proximal (clamped at x = 0), beam 2 distal, hinge at x = L1.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WingParams {
+    pub name: String,
+    pub beam1: BeamSection,
+    pub beam2: BeamSection,
+    pub hinge: HingeParams,
+    /// Total element count, split between the beams in proportion to their lengths (SPEC §3).
+    pub elements: usize,
+}
+
+impl WingParams {
+    /// Table 1 of the paper (dried yellowjacket wing); k_T read as 7.0 mN·mm/rad.
+    pub fn yellowjacket_dried() -> Self {
+        let beam = |l| BeamSection {
+            length_m: l,
+            diameter_m: 100e-6,
+            youngs_modulus_pa: 1.403e9,
+            density_kg_m3: 1000.0,
+        };
+        WingParams {
+            name: "yellowjacket-dried".into(),
+            beam1: beam(2.85e-3),
+            beam2: beam(2.81e-3),
+            hinge: HingeParams {
+                k_t_nm_per_rad: 7.0e-6,
+                alpha: 0.11,
+                theta_c_rad: 19.1f64.to_radians(),
+            },
+            elements: 100,
+        }
+    }
+
+    pub fn preset(name: &str) -> Option<Self> {
+        match name {
+            "yellowjacket-dried" => Some(Self::yellowjacket_dried()),
+            _ => None,
+        }
+    }
+
+    pub const PRESETS: &'static [&'static str] = &["yellowjacket-dried"];
+
+    pub fn total_length_m(&self) -> f64 {
+        self.beam1.length_m + self.beam2.length_m
+    }
+
+    pub fn beam(&self, i: usize) -> &BeamSection {
+        if i == 0 {
+            &self.beam1
+        } else {
+            &self.beam2
+        }
+    }
+
+    /// Moment of inertia of the rigid wing about its root, I0 = Σ ∫ ρA x² dx (paper Eq. 14).
+    pub fn root_inertia_kg_m2(&self) -> f64 {
+        let l1 = self.beam1.length_m;
+        let l = self.total_length_m();
+        self.beam1.rho_a() * l1.powi(3) / 3.0 + self.beam2.rho_a() * (l.powi(3) - l1.powi(3)) / 3.0
+    }
+
+    /// Elements of beam 1 and beam 2: n1 = round(N·L1/L), each at least 1.
+    pub fn element_split(&self) -> (usize, usize) {
+        let n = self.elements;
+        if n < 2 {
+            return (n, 0);
+        }
+        let n1 = ((n as f64) * self.beam1.length_m / self.total_length_m()).round() as usize;
+        let n1 = n1.clamp(1, n - 1);
+        (n1, n - n1)
+    }
+
+    /// Checks every field; `source` names the file or option the values came from.
+    pub fn validate(&self, source: &str) -> Result<()> {
+        for (b, sec) in [("beam1", &self.beam1), ("beam2", &self.beam2)] {
+            positive(source, &format!("{b}.length_m"), sec.length_m)?;
+            positive(source, &format!("{b}.diameter_m"), sec.diameter_m)?;
+            positive(source, &format!("{b}.youngs_modulus_pa"), sec.youngs_modulus_pa)?;
+            positive(source, &format!("{b}.density_kg_m3"), sec.density_kg_m3)?;
+        }
+        positive(source, "hinge.k_t_nm_per_rad", self.hinge.k_t_nm_per_rad)?;
+        let a = self.hinge.alpha;
+        if !(a.is_finite() && a > 0.0 && a <= 1.0) {
+            return Err(Error::invalid(source, "hinge.alpha", format!("must satisfy 0 < alpha <= 1, got {a}")));
+        }
+        positive(source, "hinge.theta_c_deg", self.hinge.theta_c_rad)?;
+        if self.elements < 1 {
+            return Err(Error::invalid(source, "elements", "must be at least 1"));
+        }
+        Ok(())
+    }
+
+    /// Reads and validates a TOML wing file (see `WingFile`).
+    pub fn from_toml_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::file(path, format!("cannot read wing file: {e}")))?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    pub fn from_toml_str(text: &str, source: &str) -> Result<Self> {
+        let file: WingFile = toml::from_str(text).map_err(|e| Error::Other(format!("{source}: {}", e.to_string().trim_end())))?;
+        let wing = file.into_params(source)?;
+        wing.validate(source)?;
+        Ok(wing)
+    }
+
+    /// The wing file text for these parameters (round-trips through `from_toml_str`).
+    pub fn to_toml(&self) -> String {
+        let b = |s: &BeamSection| BeamFile {
+            length_m: s.length_m,
+            diameter_m: Some(s.diameter_m),
+            youngs_modulus_pa: Some(s.youngs_modulus_pa),
+            density_kg_m3: Some(s.density_kg_m3),
+        };
+        let f = WingFile {
+            name: Some(self.name.clone()),
+            diameter_m: None,
+            youngs_modulus_pa: None,
+            density_kg_m3: None,
+            elements: self.elements,
+            beam1: b(&self.beam1),
+            beam2: b(&self.beam2),
+            hinge: HingeFile {
+                k_t_nm_per_rad: self.hinge.k_t_nm_per_rad,
+                alpha: self.hinge.alpha,
+                theta_c_deg: self.hinge.theta_c_rad.to_degrees(),
+            },
+        };
+        toml::to_string(&f).expect("wing parameters serialise")
+    }
+}
+
+fn positive(source: &str, field: &str, v: f64) -> Result<()> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::invalid(source, field, format!("must be a positive finite number, got {v}")))
+    }
+}
+
+/// TOML wing file. Section values at the top level apply to both beams unless a beam gives
+/// its own. Unknown fields are refused.
+///
+/// ```toml
+/// name = "my-wing"
+/// elements = 100
+/// diameter_m = 100e-6
+/// youngs_modulus_pa = 1.403e9
+/// density_kg_m3 = 1000.0
+/// [beam1]
+/// length_m = 2.85e-3
+/// [beam2]
+/// length_m = 2.81e-3
+/// diameter_m = 80e-6        # optional per-beam override
+/// [hinge]
+/// k_t_nm_per_rad = 7.0e-6
+/// alpha = 0.11
+/// theta_c_deg = 19.1
+/// ```
+#[derive(Debug, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct WingFile {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub diameter_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub youngs_modulus_pa: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub density_kg_m3: Option<f64>,
+    pub elements: usize,
+    pub beam1: BeamFile,
+    pub beam2: BeamFile,
+    pub hinge: HingeFile,
+}
+
+#[derive(Debug, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct BeamFile {
+    pub length_m: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub diameter_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub youngs_modulus_pa: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub density_kg_m3: Option<f64>,
+}
+
+#[derive(Debug, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct HingeFile {
+    pub k_t_nm_per_rad: f64,
+    pub alpha: f64,
+    pub theta_c_deg: f64,
+}
+
+impl WingFile {
+    pub fn into_params(self, source: &str) -> Result<WingParams> {
+        let pick = |beam: &str, field: &str, own: Option<f64>, shared: Option<f64>| -> Result<f64> {
+            own.or(shared).ok_or_else(|| {
+                Error::invalid(source, format!("{beam}.{field}"), format!("missing: give `{field}` at the top level or in [{beam}]"))
+            })
+        };
+        let section = |name: &str, b: &BeamFile| -> Result<BeamSection> {
+            Ok(BeamSection {
+                length_m: b.length_m,
+                diameter_m: pick(name, "diameter_m", b.diameter_m, self.diameter_m)?,
+                youngs_modulus_pa: pick(name, "youngs_modulus_pa", b.youngs_modulus_pa, self.youngs_modulus_pa)?,
+                density_kg_m3: pick(name, "density_kg_m3", b.density_kg_m3, self.density_kg_m3)?,
+            })
+        };
+        if !(self.hinge.theta_c_deg.is_finite() && self.hinge.theta_c_deg > 0.0) {
+            return Err(Error::invalid(source, "hinge.theta_c_deg", format!("must be a positive finite angle, got {}", self.hinge.theta_c_deg)));
+        }
+        Ok(WingParams {
+            name: self.name.clone().unwrap_or_else(|| "custom".into()),
+            beam1: section("beam1", &self.beam1)?,
+            beam2: section("beam2", &self.beam2)?,
+            hinge: HingeParams {
+                k_t_nm_per_rad: self.hinge.k_t_nm_per_rad,
+                alpha: self.hinge.alpha,
+                theta_c_rad: self.hinge.theta_c_deg.to_radians(),
+            },
+            elements: self.elements,
+        })
+    }
+}

@@ -1,0 +1,286 @@
+//! One half-sine pulse run (paper §4.2): the wing at rest, the tip pulse over [0, T_d] on a
+//! grid of `steps` intervals, and the quantities of SPEC §6.
+
+use crate::error::{Error, Result};
+use crate::fe::newmark::{HingeEvent, NewmarkScheme, SwitchMode};
+use crate::fe::{DampingSpec, HalfSinePulse, Integrator, PointStencil, WingCase, WingModel, WingParams};
+use serde::Serialize;
+
+/// What to run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PulseSpec {
+    pub case: WingCase,
+    /// T_d as a fraction of T_wb.
+    pub td_frac: f64,
+    /// θc override [rad] (the sweep parameter); None keeps the wing's.
+    pub theta_c_rad: Option<f64>,
+    pub steps: usize,
+    /// Element count override; None keeps the wing's.
+    pub elements: Option<usize>,
+    pub switch: SwitchMode,
+    pub scheme: NewmarkScheme,
+    pub damping: DampingSpec,
+    pub wingbeat_hz: f64,
+    /// Keep time series and the σ(x,t) map.
+    pub record: bool,
+}
+
+impl PulseSpec {
+    pub fn paper(case: WingCase, td_frac: f64) -> Self {
+        PulseSpec {
+            case,
+            td_frac,
+            theta_c_rad: None,
+            steps: 500,
+            elements: None,
+            switch: SwitchMode::EndOfStep,
+            scheme: NewmarkScheme::default(),
+            damping: DampingSpec::default(),
+            wingbeat_hz: crate::fe::loads::PAPER_WINGBEAT_HZ,
+            record: false,
+        }
+    }
+
+    /// The wing with this spec's overrides, validated (errors name the option).
+    pub fn wing(&self, base: &WingParams) -> Result<WingParams> {
+        if !(self.td_frac.is_finite() && self.td_frac > 0.0) {
+            return Err(Error::invalid("pulse", "td_frac", format!("must be a positive fraction of the wingbeat period, got {}", self.td_frac)));
+        }
+        if self.steps == 0 {
+            return Err(Error::invalid("pulse", "steps", "must be at least 1"));
+        }
+        if !(self.wingbeat_hz.is_finite() && self.wingbeat_hz > 0.0) {
+            return Err(Error::invalid("pulse", "wingbeat_hz", "must be positive"));
+        }
+        let mut w = base.clone();
+        if let Some(tc) = self.theta_c_rad {
+            if !(tc.is_finite() && tc > 0.0) {
+                return Err(Error::invalid("pulse", "theta_c_deg", format!("must be a positive angle, got {}", tc.to_degrees())));
+            }
+            w.hinge.theta_c_rad = tc;
+        }
+        if let Some(n) = self.elements {
+            if n == 0 {
+                return Err(Error::invalid("pulse", "elements", "must be at least 1"));
+            }
+            w.elements = n;
+        }
+        w.validate("pulse")?;
+        Ok(w)
+    }
+}
+
+/// Time series of one run (on the step grid; event points are not in here).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct PulseSeries {
+    pub t: Vec<f64>,
+    pub force: Vec<f64>,
+    pub base_moment: Vec<f64>,
+    pub clamp_moment: Vec<f64>,
+    pub hinge_angle: Vec<f64>,
+    pub hinge_buckled: Vec<u8>,
+    pub tip_deflection: Vec<f64>,
+    /// Node positions [m] of the stress map.
+    pub x_nodes: Vec<f64>,
+    /// σ at the nodes (mean of the adjacent element ends), one row per time.
+    pub stress_map: Vec<Vec<f64>>,
+}
+
+/// The results of SPEC §6 for one pulse (SI; signed values keep their sign).
+#[derive(Debug, Clone, Serialize)]
+pub struct PulseResult {
+    pub case: WingCase,
+    pub td_frac: f64,
+    pub theta_c_deg: f64,
+    pub steps: usize,
+    pub elements: usize,
+    pub f_max: f64,
+    /// ΔL = ∫₀^{T_d} M_base dt.
+    pub angular_impulse: f64,
+    /// max |M_base|.
+    pub peak_moment: f64,
+    pub clamp_angular_impulse: f64,
+    pub peak_clamp_moment: f64,
+    pub peak_stress: f64,
+    pub peak_stress_x: f64,
+    pub peak_stress_t: f64,
+    pub max_hinge_angle: f64,
+    pub buckled_at_frac: Option<f64>,
+    /// W − (T + U + D): energy balance residual relative to the work of the load.
+    pub energy_error: f64,
+    /// Discrete angular-momentum balance about the root, relative:
+    /// (∫M_clamp − ΔH − a∫H + ∫rᵀF) / max(|∫M_clamp|, |ΔH|).
+    pub momentum_balance_error: f64,
+    pub work_of_load: f64,
+    pub hinge_dissipation: f64,
+    pub tip_deflection_end: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub series: Option<PulseSeries>,
+    #[serde(skip)]
+    pub events: Vec<HingeEvent>,
+}
+
+/// Runs one pulse on `base` (the wing before the spec's overrides).
+pub fn run_pulse(base: &WingParams, spec: &PulseSpec) -> Result<PulseResult> {
+    let wing = spec.wing(base)?;
+    let model = WingModel::with_damping(&wing, spec.case, spec.damping)?;
+    let pulse = HalfSinePulse::paper(&wing, spec.td_frac, spec.wingbeat_hz);
+    let h = pulse.duration_s / spec.steps as f64;
+    let integ = Integrator::new(model, h, spec.scheme, spec.switch)?.with_energy_tracking(true);
+    let model = integ.model();
+    let tip = PointStencil::at(model, pulse.x_m)?;
+    let mut load = |t: f64, f: &mut [f64]| tip.add(f, pulse.force(t));
+    let mut st = integ.rest_state(&mut load);
+    let a_r = model.damping[0].mass_coeff;
+
+    let mut series = spec.record.then(|| PulseSeries {
+        x_nodes: model.nodes_x.clone(),
+        ..Default::default()
+    });
+    let mut end_moments = vec![0.0; 2 * model.elements.len()];
+    let mut record = |st: &crate::fe::WingState, series: &mut Option<PulseSeries>| {
+        if let Some(s) = series {
+            s.t.push(st.t);
+            s.force.push(pulse.force(st.t));
+            s.base_moment.push(model.base_moment(&st.q));
+            s.clamp_moment.push(integ.clamp_moment(st));
+            s.hinge_angle.push(model.hinge_angle(&st.q));
+            s.hinge_buckled.push(st.hinge.code());
+            s.tip_deflection.push(model.tip_deflection(&st.q));
+            model.element_end_moments(&st.q, &mut end_moments);
+            let nn = model.nodes_x.len();
+            let row = (0..nn)
+                .map(|j| {
+                    let left = (j > 0).then(|| end_moments[2 * (j - 1) + 1] * model.elements[j - 1].stress_per_moment);
+                    let right = (j + 1 < nn).then(|| end_moments[2 * j] * model.elements[j].stress_per_moment);
+                    match (left, right) {
+                        (Some(a), Some(b)) => 0.5 * (a + b),
+                        (Some(a), None) | (None, Some(a)) => a,
+                        (None, None) => 0.0,
+                    }
+                })
+                .collect();
+            s.stress_map.push(row);
+        }
+    };
+    record(&st, &mut series);
+
+    // running quantities, integrated by the trapezoidal rule over every node (grid and events)
+    let mut acc = Accum::new(&st, &integ);
+    let mut events = vec![];
+    for _ in 0..spec.steps {
+        let report = integ.step(&mut st, &mut load);
+        for ev in &report.events {
+            if ev.t < st.t {
+                // an event strictly inside the step is a node of its own
+                acc.node(ev.t, ev.base_moment, ev.clamp_moment, ev.angular_momentum, ev.load_moment, ev.hinge_angle, ev.peak_stress);
+            }
+        }
+        events.extend(report.events);
+        let ps = model.peak_stress(&st.q);
+        acc.node(
+            st.t,
+            model.base_moment(&st.q),
+            integ.clamp_moment(&st),
+            integ.angular_momentum(&st),
+            integ.load_moment(&st),
+            model.hinge_angle(&st.q),
+            ps,
+        );
+        record(&st, &mut series);
+    }
+    let h_end = integ.angular_momentum(&st);
+    let balance = acc.clamp_impulse - (h_end - acc.h0) - a_r * acc.int_h + acc.int_rf;
+    let scale = acc.clamp_impulse.abs().max(h_end.abs()).max(1e-300);
+    let work = st.energy.work_of_loads;
+    let buckled_at = events.iter().find(|e| e.to.is_buckled()).map(|e| e.t / pulse.duration_s);
+    Ok(PulseResult {
+        case: spec.case,
+        td_frac: spec.td_frac,
+        theta_c_deg: wing.hinge.theta_c_rad.to_degrees(),
+        steps: spec.steps,
+        elements: model.elements.len(),
+        f_max: pulse.f_max_n,
+        angular_impulse: acc.impulse,
+        peak_moment: acc.peak_moment,
+        clamp_angular_impulse: acc.clamp_impulse,
+        peak_clamp_moment: acc.peak_clamp,
+        peak_stress: acc.peak_stress.0,
+        peak_stress_x: acc.peak_stress.1,
+        peak_stress_t: acc.peak_stress.2,
+        max_hinge_angle: acc.max_theta,
+        buckled_at_frac: buckled_at,
+        energy_error: integ.energy_residual(&st) / work.abs().max(1e-300),
+        momentum_balance_error: balance / scale,
+        work_of_load: work,
+        hinge_dissipation: st.hinge_dissipation(model),
+        tip_deflection_end: model.tip_deflection(&st.q),
+        series,
+        events,
+    })
+}
+
+/// Trapezoidal integrals and peaks over the time nodes.
+struct Accum {
+    t: f64,
+    m: f64,
+    mc: f64,
+    h: f64,
+    rf: f64,
+    h0: f64,
+    impulse: f64,
+    clamp_impulse: f64,
+    int_h: f64,
+    int_rf: f64,
+    peak_moment: f64,
+    peak_clamp: f64,
+    peak_stress: (f64, f64, f64),
+    max_theta: f64,
+}
+
+impl Accum {
+    fn new(st: &crate::fe::WingState, integ: &Integrator) -> Self {
+        let m = integ.model();
+        let mb = m.base_moment(&st.q);
+        let mc = integ.clamp_moment(st);
+        let ps = m.peak_stress(&st.q);
+        let h = integ.angular_momentum(st);
+        Accum {
+            t: st.t,
+            m: mb,
+            mc,
+            h,
+            rf: integ.load_moment(st),
+            h0: h,
+            impulse: 0.0,
+            clamp_impulse: 0.0,
+            int_h: 0.0,
+            int_rf: 0.0,
+            peak_moment: mb.abs(),
+            peak_clamp: mc.abs(),
+            peak_stress: (ps.0, ps.1, st.t),
+            max_theta: m.hinge_angle(&st.q).abs(),
+        }
+    }
+
+    /// Adds a time node (grid point or located event).
+    #[allow(clippy::too_many_arguments)]
+    fn node(&mut self, t: f64, m: f64, mc: f64, h: f64, rf: f64, theta: f64, ps: (f64, f64)) {
+        let dt = t - self.t;
+        self.impulse += 0.5 * dt * (self.m + m);
+        self.clamp_impulse += 0.5 * dt * (self.mc + mc);
+        self.int_h += 0.5 * dt * (self.h + h);
+        self.int_rf += 0.5 * dt * (self.rf + rf);
+        self.peak_moment = self.peak_moment.max(m.abs());
+        self.peak_clamp = self.peak_clamp.max(mc.abs());
+        if ps.0 > self.peak_stress.0 {
+            self.peak_stress = (ps.0, ps.1, t);
+        }
+        self.max_theta = self.max_theta.max(theta.abs());
+        self.t = t;
+        self.m = m;
+        self.mc = mc;
+        self.h = h;
+        self.rf = rf;
+    }
+}
