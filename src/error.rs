@@ -18,7 +18,11 @@ pub enum Error {
 }
 
 impl Error {
-    pub fn invalid(source: impl Into<String>, field: impl Into<String>, reason: impl Into<String>) -> Self {
+    pub fn invalid(
+        source: impl Into<String>,
+        field: impl Into<String>,
+        reason: impl Into<String>,
+    ) -> Self {
         Error::Invalid {
             source_name: source.into(),
             field: field.into(),

@@ -2,8 +2,10 @@
 //!
 //! - [`fe`]: the FE wing core (model, hinge law, Newmark integrator, modal analysis, exact references).
 
+pub mod cli;
 pub mod error;
 pub mod fe;
+pub mod report;
 pub mod study;
 
 pub use error::{Error, Result};

@@ -64,7 +64,13 @@ impl SymBand {
         assert_eq!(a.n, b.n);
         SymBand {
             n: a.n,
-            diag: std::array::from_fn(|k| a.diag[k].iter().zip(&b.diag[k]).map(|(x, y)| alpha * x + beta * y).collect()),
+            diag: std::array::from_fn(|k| {
+                a.diag[k]
+                    .iter()
+                    .zip(&b.diag[k])
+                    .map(|(x, y)| alpha * x + beta * y)
+                    .collect()
+            }),
         }
     }
 
@@ -103,16 +109,31 @@ impl SymBand {
     pub fn mul2_acc(a: &SymBand, x: &[f64], b: &SymBand, z: &[f64], y: &mut [f64]) {
         let n = a.n;
         assert!(b.n == n && x.len() == n && z.len() == n && y.len() == n);
-        for (((yi, (ai, bi)), xi), zi) in y.iter_mut().zip(a.diag[0].iter().zip(&b.diag[0])).zip(x).zip(z) {
+        for (((yi, (ai, bi)), xi), zi) in y
+            .iter_mut()
+            .zip(a.diag[0].iter().zip(&b.diag[0]))
+            .zip(x)
+            .zip(z)
+        {
             *yi = fma(*ai, *xi, fma(*bi, *zi, *yi));
         }
         for k in 1..=BW.min(n.saturating_sub(1)) {
             let da = &a.diag[k][k..];
             let db = &b.diag[k][k..];
-            for (((yi, (ai, bi)), xi), zi) in y[k..].iter_mut().zip(da.iter().zip(db)).zip(&x[..n - k]).zip(&z[..n - k]) {
+            for (((yi, (ai, bi)), xi), zi) in y[k..]
+                .iter_mut()
+                .zip(da.iter().zip(db))
+                .zip(&x[..n - k])
+                .zip(&z[..n - k])
+            {
                 *yi = fma(*ai, *xi, fma(*bi, *zi, *yi));
             }
-            for (((yi, (ai, bi)), xi), zi) in y[..n - k].iter_mut().zip(da.iter().zip(db)).zip(&x[k..]).zip(&z[k..]) {
+            for (((yi, (ai, bi)), xi), zi) in y[..n - k]
+                .iter_mut()
+                .zip(da.iter().zip(db))
+                .zip(&x[k..])
+                .zip(&z[k..])
+            {
                 *yi = fma(*ai, *xi, fma(*bi, *zi, *yi));
             }
         }
@@ -239,7 +260,9 @@ mod tests {
     fn random_spd(n: usize, seed: u64) -> SymBand {
         let mut s = seed;
         let mut rnd = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((s >> 11) as f64) / ((1u64 << 53) as f64) - 0.5
         };
         let mut a = SymBand::zeros(n);
@@ -261,7 +284,11 @@ mod tests {
             let mut b = vec![0.0; n];
             a.mul_acc(&x_true, &mut b);
             f.solve_in_place(&mut b);
-            let err = b.iter().zip(&x_true).map(|(u, v)| (u - v).abs()).fold(0.0, f64::max);
+            let err = b
+                .iter()
+                .zip(&x_true)
+                .map(|(u, v)| (u - v).abs())
+                .fold(0.0, f64::max);
             assert!(err < 1e-12, "n = {n}: error {err}");
             assert_eq!(f.negative_pivots(), 0);
         }
@@ -276,7 +303,8 @@ mod tests {
         let z: Vec<f64> = (0..n).map(|i| (i as f64).cos()).collect();
         let mut y1 = vec![1.0; n];
         SymBand::mul2_acc(&a, &x, &b, &z, &mut y1);
-        let dense = a.to_dense() * nalgebra::DVector::from_vec(x) + b.to_dense() * nalgebra::DVector::from_vec(z);
+        let dense = a.to_dense() * nalgebra::DVector::from_vec(x)
+            + b.to_dense() * nalgebra::DVector::from_vec(z);
         for i in 0..n {
             assert!((y1[i] - 1.0 - dense[i]).abs() < 1e-10);
         }
@@ -293,7 +321,11 @@ mod tests {
                 shifted.add(i, i, -sigma);
             }
             let below = eig.iter().filter(|l| **l < sigma).count();
-            assert_eq!(BandLdlt::factor(&shifted).unwrap().negative_pivots(), below, "σ = {sigma}");
+            assert_eq!(
+                BandLdlt::factor(&shifted).unwrap().negative_pivots(),
+                below,
+                "σ = {sigma}"
+            );
         }
     }
 }

@@ -16,7 +16,11 @@ type M8 = SMatrix<f64, 8, 8>;
 fn joint_stiffness(p: &WingParams, case: WingCase, buckled: bool) -> Option<f64> {
     match case {
         WingCase::Homog => None,
-        _ => Some(if buckled { p.hinge.alpha * p.hinge.k_t_nm_per_rad } else { p.hinge.k_t_nm_per_rad }),
+        _ => Some(if buckled {
+            p.hinge.alpha * p.hinge.k_t_nm_per_rad
+        } else {
+            p.hinge.k_t_nm_per_rad
+        }),
     }
 }
 
@@ -82,8 +86,16 @@ fn omega_of_lambda(p: &WingParams, lam: f64) -> f64 {
 
 /// The lowest `count` natural frequencies [Hz] of the continuous wing (beam 1 clamped,
 /// beam 2 free, hinge spring of the case's state).
-pub fn natural_frequencies_hz(p: &WingParams, case: WingCase, buckled: bool, count: usize) -> Vec<f64> {
-    natural_omegas(p, case, buckled, count).iter().map(|w| w / (2.0 * PI)).collect()
+pub fn natural_frequencies_hz(
+    p: &WingParams,
+    case: WingCase,
+    buckled: bool,
+    count: usize,
+) -> Vec<f64> {
+    natural_omegas(p, case, buckled, count)
+        .iter()
+        .map(|w| w / (2.0 * PI))
+        .collect()
 }
 
 /// The lowest `count` circular frequencies [rad/s]: scan of det(ω) in steps of 0.01 in β1·L,
@@ -135,7 +147,11 @@ pub struct ExactMode {
 
 impl ExactMode {
     fn raw(&self, x: f64, m: usize) -> f64 {
-        let (seg, s) = if x <= self.l[0] { (0, x) } else { (1, x - self.l[0]) };
+        let (seg, s) = if x <= self.l[0] {
+            (0, x)
+        } else {
+            (1, x - self.l[0])
+        };
         let v = basis(self.b[seg], self.l[seg], s, m);
         let c = &self.coeffs[4 * seg..4 * seg + 4];
         self.b[seg].powi(m as i32) * (0..4).map(|j| c[j] * v[j]).sum::<f64>()
@@ -158,7 +174,14 @@ pub fn modes(p: &WingParams, case: WingCase, buckled: bool, count: usize) -> Vec
             let a = char_matrix(p, k, omega);
             let svd = a.svd(false, true);
             let v_t = svd.v_t.unwrap();
-            let (imin, _) = svd.singular_values.iter().enumerate().fold((0, f64::MAX), |acc, (i, s)| if *s < acc.1 { (i, *s) } else { acc });
+            let (imin, _) =
+                svd.singular_values
+                    .iter()
+                    .enumerate()
+                    .fold(
+                        (0, f64::MAX),
+                        |acc, (i, s)| if *s < acc.1 { (i, *s) } else { acc },
+                    );
             let mut coeffs = [0.0; 8];
             for (j, c) in coeffs.iter_mut().enumerate() {
                 *c = v_t[(imin, j)];
@@ -205,7 +228,13 @@ const GAUSS4: [(f64, f64); 4] = [
 /// Static flexibility: deflection at `x_eval` per unit transverse force at `x_load`
 /// (unit-load method): ∫₀^{min} (x_l − s)(x_e − s)/EI ds + (x_l − L1)(x_e − L1)/k when both lie
 /// beyond the hinge.
-pub fn static_flexibility(p: &WingParams, case: WingCase, buckled: bool, x_load: f64, x_eval: f64) -> f64 {
+pub fn static_flexibility(
+    p: &WingParams,
+    case: WingCase,
+    buckled: bool,
+    x_load: f64,
+    x_eval: f64,
+) -> f64 {
     let (xl, xe) = (x_load, x_eval);
     let top = xl.min(xe);
     // antiderivative of (xl − s)(xe − s)
@@ -235,7 +264,12 @@ pub struct StaticTipLoad {
     pub base_moment_nm: f64,
 }
 
-pub fn static_tip_load(p: &WingParams, case: WingCase, buckled: bool, force_n: f64) -> StaticTipLoad {
+pub fn static_tip_load(
+    p: &WingParams,
+    case: WingCase,
+    buckled: bool,
+    force_n: f64,
+) -> StaticTipLoad {
     let l = p.total_length_m();
     StaticTipLoad {
         tip_deflection_m: force_n * static_flexibility(p, case, buckled, l, l),
@@ -262,7 +296,11 @@ pub fn half_sine_sdof(omega: f64, zeta: f64, big_omega: f64, t: f64) -> f64 {
     let z = zeta;
     let one = Complex::new(1.0, 0.0);
     // particular: Im[P e^{iΩt}], P = 1 / (ω² − Ω² + 2iζωΩ)
-    let pc = one / Complex::new(omega * omega - big_omega * big_omega, 2.0 * z * omega * big_omega);
+    let pc = one
+        / Complex::new(
+            omega * omega - big_omega * big_omega,
+            2.0 * z * omega * big_omega,
+        );
     let eta_p0 = pc.im;
     let deta_p0 = big_omega * pc.re;
     if (z - 1.0).abs() < 1e-12 {
@@ -312,7 +350,12 @@ mod tests {
         let w = natural_omegas(&p, WingCase::Homog, false, 4);
         let l = p.total_length_m();
         let c = (p.beam1.ei() / p.beam1.rho_a()).sqrt();
-        for (wn, bl) in w.iter().zip([1.875_104_068_711_961, 4.694_091_132_974_175, 7.854_757_438_237_613, 10.995_540_734_875_47]) {
+        for (wn, bl) in w.iter().zip([
+            1.875_104_068_711_961,
+            4.694_091_132_974_175,
+            7.854_757_438_237_613,
+            10.995_540_734_875_47,
+        ]) {
             let exact = (bl / l) * (bl / l) * c;
             assert!((wn / exact - 1.0).abs() < 1e-12, "{wn} vs {exact}");
         }
@@ -333,7 +376,107 @@ mod tests {
         }
         // critical damping: the exact form is the limit of the general one
         let c = half_sine_sdof(1000.0, 1.0, 3000.0, 2e-4);
-        let near = 0.5 * (half_sine_sdof(1000.0, 1.0 - 1e-5, 3000.0, 2e-4) + half_sine_sdof(1000.0, 1.0 + 1e-5, 3000.0, 2e-4));
+        let near = 0.5
+            * (half_sine_sdof(1000.0, 1.0 - 1e-5, 3000.0, 2e-4)
+                + half_sine_sdof(1000.0, 1.0 + 1e-5, 3000.0, 2e-4));
         assert!((c / near - 1.0).abs() < 1e-8, "{c} vs {near}");
+    }
+}
+
+/// The linear (no buckling) half-sine tip-pulse response of the continuous wing by modal
+/// superposition: `n_modes` exact modes with exact Duhamel integrals, plus the modes above
+/// them as a quasi-static remainder lagged by the stiffness-proportional damping
+/// (η_n ≈ b_n/ω_n² · g(t), g + b_R ġ = F, valid where ζ_n ≫ 1).
+#[derive(Debug, Clone)]
+pub struct ExactPulseResponse {
+    pub damping: super::model::Rayleigh,
+    moment_terms: Vec<ModalTerm>,
+    tip_terms: Vec<ModalTerm>,
+    moment_remainder: f64,
+    tip_remainder: f64,
+    /// Signed force amplitude along +w (negative for the paper's pulse).
+    force_amplitude: f64,
+    duration: f64,
+}
+
+impl ExactPulseResponse {
+    /// `pulse`: the paper's half-sine; damping ζ on the first two exact modes.
+    pub fn new(
+        p: &WingParams,
+        case: WingCase,
+        pulse: &super::loads::HalfSinePulse,
+        zeta: f64,
+        n_modes: usize,
+    ) -> Self {
+        let md = modes(p, case, false, n_modes.max(2));
+        let damping = super::model::Rayleigh::from_two_modes(zeta, md[0].omega, md[1].omega);
+        let l = p.total_length_m();
+        let ei1 = p.beam1.ei();
+        let term = |m: &ExactMode, c: f64| ModalTerm {
+            omega: m.omega,
+            zeta: damping.ratio_at(m.omega),
+            participation: m.value(pulse.x_m),
+            output_coeff: c,
+        };
+        let moment_terms: Vec<ModalTerm> = md
+            .iter()
+            .map(|m| term(m, ei1 * m.derivative(0.0, 2)))
+            .collect();
+        let tip_terms: Vec<ModalTerm> = md.iter().map(|m| term(m, m.value(l))).collect();
+        let static_sum = |ts: &[ModalTerm]| {
+            ts.iter()
+                .map(|t| t.output_coeff * t.participation / (t.omega * t.omega))
+                .sum::<f64>()
+        };
+        // static influence of a unit +w force at x on the root moment: EI w''(0) = x
+        let moment_remainder = pulse.x_m - static_sum(&moment_terms);
+        let tip_remainder =
+            static_flexibility(p, case, false, pulse.x_m, l) - static_sum(&tip_terms);
+        ExactPulseResponse {
+            damping,
+            moment_terms,
+            tip_terms,
+            moment_remainder,
+            tip_remainder,
+            force_amplitude: -pulse.f_max_n,
+            duration: pulse.duration_s,
+        }
+    }
+
+    fn eval(&self, terms: &[ModalTerm], remainder: f64, t: f64) -> f64 {
+        let big = PI / self.duration;
+        half_sine_response(terms, self.force_amplitude, self.duration, t)
+            + remainder * self.force_amplitude * half_sine_lag(self.damping.stiffness_coeff, big, t)
+    }
+
+    /// M_base(t) = E1I1 W''(0, t), 0 ≤ t ≤ T_d.
+    pub fn base_moment(&self, t: f64) -> f64 {
+        self.eval(&self.moment_terms, self.moment_remainder, t)
+    }
+
+    /// w(L, t).
+    pub fn tip_deflection(&self, t: f64) -> f64 {
+        self.eval(&self.tip_terms, self.tip_remainder, t)
+    }
+
+    /// ΔL = ∫₀^{T_d} M_base dt (Simpson, 4000 intervals) and max |M_base| on that grid.
+    pub fn impulse_and_peak(&self) -> (f64, f64) {
+        let n = 4000;
+        let h = self.duration / n as f64;
+        let mut s = 0.0;
+        let mut peak = 0.0f64;
+        for i in 0..=n {
+            let m = self.base_moment(i as f64 * h);
+            peak = peak.max(m.abs());
+            let w = if i == 0 || i == n {
+                1.0
+            } else if i % 2 == 1 {
+                4.0
+            } else {
+                2.0
+            };
+            s += w * m;
+        }
+        (s * h / 3.0, peak)
     }
 }

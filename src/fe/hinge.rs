@@ -73,8 +73,14 @@ impl HingeLaw {
     #[inline]
     pub fn next_state(&self, s: HingeState, theta: f64) -> HingeState {
         match s {
-            HingeState::Intact if self.can_buckle && theta.abs() > self.theta_c => HingeState::Buckled { positive: theta > 0.0 },
-            HingeState::Buckled { positive } if self.returned_to_zero(positive, theta) => HingeState::Intact,
+            HingeState::Intact if self.can_buckle && theta.abs() > self.theta_c => {
+                HingeState::Buckled {
+                    positive: theta > 0.0,
+                }
+            }
+            HingeState::Buckled { positive } if self.returned_to_zero(positive, theta) => {
+                HingeState::Intact
+            }
             other => other,
         }
     }
@@ -134,17 +140,28 @@ mod tests {
             assert!(s.is_buckled(), "θ = {th}");
         }
         s = l.next_state(s, 0.0);
-        assert_eq!(s, HingeState::Intact, "reaching zero restores the intact spring");
+        assert_eq!(
+            s,
+            HingeState::Intact,
+            "reaching zero restores the intact spring"
+        );
         s = l.next_state(s, 0.2);
         assert_eq!(s, HingeState::Buckled { positive: true });
         s = l.next_state(s, -0.3);
-        assert_eq!(s, HingeState::Intact, "a sign change restores the intact spring");
+        assert_eq!(
+            s,
+            HingeState::Intact,
+            "a sign change restores the intact spring"
+        );
         assert!((l.stiffness(HingeState::Buckled { positive: true }) - 0.11 * 7e-6).abs() < 1e-20);
     }
 
     #[test]
     fn cb_never_buckles() {
-        let l = HingeLaw { can_buckle: false, ..law() };
+        let l = HingeLaw {
+            can_buckle: false,
+            ..law()
+        };
         let mut s = HingeState::Intact;
         for th in [0.5, 1.0, -3.0, 10.0] {
             s = l.next_state(s, th);
@@ -155,7 +172,10 @@ mod tests {
     #[test]
     fn crossing_changes_sign_at_the_transition() {
         let l = law();
-        assert!(l.crossing(HingeState::Intact, 0.09) < 0.0 && l.crossing(HingeState::Intact, 0.11) > 0.0);
+        assert!(
+            l.crossing(HingeState::Intact, 0.09) < 0.0
+                && l.crossing(HingeState::Intact, 0.11) > 0.0
+        );
         let b = HingeState::Buckled { positive: true };
         assert!(l.crossing(b, 0.01) < 0.0 && l.crossing(b, -0.01) > 0.0);
     }

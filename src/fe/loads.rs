@@ -15,11 +15,21 @@ pub struct PointStencil {
 
 impl PointStencil {
     pub fn at(model: &WingModel, x_m: f64) -> Result<Self> {
-        let (e, xi) = model
-            .locate(x_m)
-            .ok_or_else(|| Error::invalid("load", "x", format!("{x_m} m lies outside the wing [0, {}] m", model.params.total_length_m())))?;
+        let (e, xi) = model.locate(x_m).ok_or_else(|| {
+            Error::invalid(
+                "load",
+                "x",
+                format!(
+                    "{x_m} m lies outside the wing [0, {}] m",
+                    model.params.total_length_m()
+                ),
+            )
+        })?;
         let el = &model.elements[e];
-        Ok(PointStencil { dofs: el.dofs, weights: el.shape(xi) })
+        Ok(PointStencil {
+            dofs: el.dofs,
+            weights: el.shape(xi),
+        })
     }
     /// f += F·N(x).
     #[inline]
@@ -31,7 +41,11 @@ impl PointStencil {
     /// w(x) = N(x)·q.
     #[inline]
     pub fn interpolate(&self, q: &[f64]) -> f64 {
-        self.dofs.iter().zip(self.weights).map(|(d, w)| q[*d] * w).sum()
+        self.dofs
+            .iter()
+            .zip(self.weights)
+            .map(|(d, w)| q[*d] * w)
+            .sum()
     }
 }
 

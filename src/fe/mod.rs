@@ -6,12 +6,12 @@ pub mod exact;
 pub mod hinge;
 pub mod loads;
 pub mod modal;
-pub mod newmark;
 pub mod model;
+pub mod newmark;
 pub mod params;
 
 pub use hinge::{HingeLaw, HingeState, WingCase};
-pub use model::{DampingSpec, Rayleigh, WingModel};
-pub use params::{BeamSection, HingeParams, WingParams};
 pub use loads::{HalfSinePulse, PointStencil};
+pub use model::{DampingSpec, Rayleigh, WingModel};
 pub use newmark::{Integrator, NewmarkScheme, SwitchMode, WingState};
+pub use params::{BeamSection, HingeParams, WingParams};

@@ -31,7 +31,9 @@ fn shifted(k: &SymBand, m: &SymBand, sigma: f64) -> Result<BandLdlt> {
         }
         s *= 1.0 + 1e-13; // landed exactly on an eigenvalue: step off it
     }
-    Err(Error::Other(format!("eigen solver: K − σM singular at σ = {sigma}")))
+    Err(Error::Other(format!(
+        "eigen solver: K − σM singular at σ = {sigma}"
+    )))
 }
 
 fn count_below(k: &SymBand, m: &SymBand, sigma: f64) -> Result<usize> {
@@ -40,7 +42,10 @@ fn count_below(k: &SymBand, m: &SymBand, sigma: f64) -> Result<usize> {
 
 /// The `count` lowest eigenvalues, ascending.
 pub fn lowest_eigenvalues(k: &SymBand, m: &SymBand, count: usize) -> Result<Vec<f64>> {
-    Ok(lowest_modes(k, m, count)?.into_iter().map(|md| md.lambda).collect())
+    Ok(lowest_modes(k, m, count)?
+        .into_iter()
+        .map(|md| md.lambda)
+        .collect())
 }
 
 /// The `count` lowest eigenpairs of K φ = λ M φ (K, M symmetric positive definite).
@@ -51,7 +56,9 @@ pub fn lowest_modes(k: &SymBand, m: &SymBand, count: usize) -> Result<Vec<Mode>>
         return Ok(vec![]);
     }
     if count_below(k, m, 0.0)? != 0 {
-        return Err(Error::Other("eigen solver: stiffness is not positive definite".into()));
+        return Err(Error::Other(
+            "eigen solver: stiffness is not positive definite".into(),
+        ));
     }
     // upper bracket
     let mut hi = 1.0;
@@ -60,7 +67,9 @@ pub fn lowest_modes(k: &SymBand, m: &SymBand, count: usize) -> Result<Vec<Mode>>
         hi *= 16.0;
         c_hi = count_below(k, m, hi)?;
         if !hi.is_finite() {
-            return Err(Error::Other("eigen solver: no upper bound for the spectrum".into()));
+            return Err(Error::Other(
+                "eigen solver: no upper bound for the spectrum".into(),
+            ));
         }
     }
     // samples (σ, count) shared by every eigenvalue's bracket
@@ -68,8 +77,16 @@ pub fn lowest_modes(k: &SymBand, m: &SymBand, count: usize) -> Result<Vec<Mode>>
     let mut modes = Vec::with_capacity(count);
     for j in 0..count {
         // bracket [lo, hi]: count(lo) ≤ j < count(hi)
-        let mut lo = samples.iter().filter(|s| s.1 <= j).map(|s| s.0).fold(0.0, f64::max);
-        let mut hi = samples.iter().filter(|s| s.1 > j).map(|s| s.0).fold(f64::INFINITY, f64::min);
+        let mut lo = samples
+            .iter()
+            .filter(|s| s.1 <= j)
+            .map(|s| s.0)
+            .fold(0.0, f64::max);
+        let mut hi = samples
+            .iter()
+            .filter(|s| s.1 > j)
+            .map(|s| s.0)
+            .fold(f64::INFINITY, f64::min);
         let isolated = |samples: &[(f64, usize)], lo: f64, hi: f64| {
             let cl = samples.iter().find(|s| s.0 == lo).map(|s| s.1);
             let ch = samples.iter().find(|s| s.0 == hi).map(|s| s.1);
@@ -77,7 +94,11 @@ pub fn lowest_modes(k: &SymBand, m: &SymBand, count: usize) -> Result<Vec<Mode>>
         };
         while !(isolated(&samples, lo, hi) && hi - lo <= 1e-3 * hi) && hi - lo > 1e-15 * hi {
             let mid = if lo > 0.0 { (lo * hi).sqrt() } else { hi / 8.0 };
-            let mid = if mid <= lo || mid >= hi { 0.5 * (lo + hi) } else { mid };
+            let mid = if mid <= lo || mid >= hi {
+                0.5 * (lo + hi)
+            } else {
+                mid
+            };
             let c = count_below(k, m, mid)?;
             samples.push((mid, c));
             if c <= j {
@@ -101,7 +122,10 @@ pub fn lowest_modes(k: &SymBand, m: &SymBand, count: usize) -> Result<Vec<Mode>>
             }
             0.5 * (lo + hi)
         };
-        modes.push(Mode { lambda, shape: mode.shape });
+        modes.push(Mode {
+            lambda,
+            shape: mode.shape,
+        });
     }
     Ok(modes)
 }
@@ -110,7 +134,9 @@ pub fn lowest_modes(k: &SymBand, m: &SymBand, count: usize) -> Result<Vec<Mode>>
 fn inverse_iteration(k: &SymBand, m: &SymBand, sigma: f64) -> Result<Mode> {
     let n = k.order();
     let f = shifted(k, m, sigma)?;
-    let mut x: Vec<f64> = (0..n).map(|i| 1.0 + 0.1 * ((i as f64) * 0.37).sin()).collect();
+    let mut x: Vec<f64> = (0..n)
+        .map(|i| 1.0 + 0.1 * ((i as f64) * 0.37).sin())
+        .collect();
     let mut lambda = sigma;
     for it in 0..30 {
         let mut y = vec![0.0; n];
@@ -163,7 +189,12 @@ mod tests {
         let mut ev: Vec<f64> = a.symmetric_eigenvalues().iter().copied().collect();
         ev.sort_by(|a, b| a.partial_cmp(b).unwrap());
         for j in 0..6 {
-            assert!((got[j] - ev[j]).abs() < 1e-12 * ev[j], "λ{j}: {} vs {}", got[j], ev[j]);
+            assert!(
+                (got[j] - ev[j]).abs() < 1e-12 * ev[j],
+                "λ{j}: {} vs {}",
+                got[j],
+                ev[j]
+            );
         }
     }
 }

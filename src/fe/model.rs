@@ -64,14 +64,24 @@ impl Element {
     pub fn shape(&self, xi: f64) -> [f64; 4] {
         let l = self.length;
         let (x2, x3) = (xi * xi, xi * xi * xi);
-        [1.0 - 3.0 * x2 + 2.0 * x3, l * (xi - 2.0 * x2 + x3), 3.0 * x2 - 2.0 * x3, l * (x3 - x2)]
+        [
+            1.0 - 3.0 * x2 + 2.0 * x3,
+            l * (xi - 2.0 * x2 + x3),
+            3.0 * x2 - 2.0 * x3,
+            l * (x3 - x2),
+        ]
     }
 
     /// Slope shape functions dN/dx at ξ.
     pub fn shape_slope(&self, xi: f64) -> [f64; 4] {
         let l = self.length;
         let x2 = xi * xi;
-        [(-6.0 * xi + 6.0 * x2) / l, 1.0 - 4.0 * xi + 3.0 * x2, (6.0 * xi - 6.0 * x2) / l, 3.0 * x2 - 2.0 * xi]
+        [
+            (-6.0 * xi + 6.0 * x2) / l,
+            1.0 - 4.0 * xi + 3.0 * x2,
+            (6.0 * xi - 6.0 * x2) / l,
+            3.0 * x2 - 2.0 * xi,
+        ]
     }
 
     /// Bending moments EI·w'' at the element's two ends from its nodal values.
@@ -115,7 +125,10 @@ impl Rayleigh {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum DampingSpec {
     /// ζ on the first two modes of the unbuckled configuration (paper: ζ = 0.10).
-    ModalRatio { zeta: f64, recompute_on_buckle: bool },
+    ModalRatio {
+        zeta: f64,
+        recompute_on_buckle: bool,
+    },
     /// Given coefficients.
     Coefficients(Rayleigh),
 }
@@ -260,9 +273,16 @@ impl WingModel {
         let k_buckled = model.stiffness(HingeState::Buckled { positive: true });
         let (d_intact, d_buckled, kc_buckled) = match damping {
             DampingSpec::Coefficients(r) => (r, r, k_intact.clone()),
-            DampingSpec::ModalRatio { zeta, recompute_on_buckle } => {
+            DampingSpec::ModalRatio {
+                zeta,
+                recompute_on_buckle,
+            } => {
                 let r_of = |k: &SymBand| -> Result<Rayleigh> {
-                    let lam = modal::lowest_eigenvalues(&k.trailing(FIXED), &model.mass.trailing(FIXED), 2)?;
+                    let lam = modal::lowest_eigenvalues(
+                        &k.trailing(FIXED),
+                        &model.mass.trailing(FIXED),
+                        2,
+                    )?;
                     Ok(Rayleigh::from_two_modes(zeta, lam[0].sqrt(), lam[1].sqrt()))
                 };
                 let ri = r_of(&k_intact)?;
@@ -377,7 +397,10 @@ impl WingModel {
         if !(x.is_finite() && (0.0..=l * (1.0 + 1e-12)).contains(&x)) {
             return None;
         }
-        let e = match self.nodes_x.binary_search_by(|p| p.partial_cmp(&x).unwrap()) {
+        let e = match self
+            .nodes_x
+            .binary_search_by(|p| p.partial_cmp(&x).unwrap())
+        {
             Ok(j) => j.saturating_sub(1).min(self.elements.len() - 1),
             Err(j) => (j - 1).min(self.elements.len() - 1),
         };
@@ -387,7 +410,9 @@ impl WingModel {
 
     /// Adds the consistent nodal load of a transverse point force `force_n` at `x_m` to f.
     pub fn add_point_force(&self, f: &mut [f64], x_m: f64, force_n: f64) -> Result<()> {
-        let (e, xi) = self.locate(x_m).ok_or_else(|| Error::Other(format!("point load at x = {x_m} m lies outside the wing")))?;
+        let (e, xi) = self.locate(x_m).ok_or_else(|| {
+            Error::Other(format!("point load at x = {x_m} m lies outside the wing"))
+        })?;
         let el = &self.elements[e];
         for (d, n) in el.dofs.iter().zip(el.shape(xi)) {
             f[*d] += force_n * n;
@@ -397,7 +422,9 @@ impl WingModel {
 
     /// Adds the consistent nodal load of a point moment at `x_m` (work-conjugate to w').
     pub fn add_point_moment(&self, f: &mut [f64], x_m: f64, moment_nm: f64) -> Result<()> {
-        let (e, xi) = self.locate(x_m).ok_or_else(|| Error::Other(format!("point moment at x = {x_m} m lies outside the wing")))?;
+        let (e, xi) = self.locate(x_m).ok_or_else(|| {
+            Error::Other(format!("point moment at x = {x_m} m lies outside the wing"))
+        })?;
         let el = &self.elements[e];
         for (d, n) in el.dofs.iter().zip(el.shape_slope(xi)) {
             f[*d] += moment_nm * n;
@@ -424,9 +451,26 @@ impl WingModel {
         }
     }
 
+    /// Static equilibrium K(s) q = f (clamped DOFs zero).
+    pub fn static_solve(&self, s: HingeState, f: &[f64]) -> Result<Vec<f64>> {
+        let fact = super::band::BandLdlt::factor(&self.stiffness(s).trailing(FIXED))
+            .map_err(|p| Error::Other(format!("stiffness singular at row {}", p.row)))?;
+        let mut q = vec![0.0; self.n_dofs()];
+        q[FIXED..].copy_from_slice(&f[FIXED..]);
+        fact.solve_in_place(&mut q[FIXED..]);
+        Ok(q)
+    }
+
     /// Natural frequencies [Hz] of a hinge state: the lowest `count` of K φ = ω² M φ.
     pub fn natural_frequencies_hz(&self, s: HingeState, count: usize) -> Result<Vec<f64>> {
-        let lam = modal::lowest_eigenvalues(&self.stiffness(s).trailing(FIXED), &self.mass.trailing(FIXED), count)?;
-        Ok(lam.iter().map(|l| l.sqrt() / (2.0 * std::f64::consts::PI)).collect())
+        let lam = modal::lowest_eigenvalues(
+            &self.stiffness(s).trailing(FIXED),
+            &self.mass.trailing(FIXED),
+            count,
+        )?;
+        Ok(lam
+            .iter()
+            .map(|l| l.sqrt() / (2.0 * std::f64::consts::PI))
+            .collect())
     }
 }

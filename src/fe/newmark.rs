@@ -7,8 +7,9 @@
 //!   q* = q + h v + h²(½ − β) a,   v* = v + h(1 − γ) a,
 //!   (M + γh C + βh² K(s)) a₁ = F₁ − C v* − K(s) q*,   C = a_R·M + b_R·K_C,
 //!   q₁ = q* + βh² a₁,   v₁ = v* + γh a₁.
-//! The hinge state is evaluated on q₁ (end of step) or, with event location, the step is cut at
-//! the crossing, the state switched there, and the rest of the step taken with the new stiffness.
+//! The hinge state is evaluated on q₁ (end of step; q̈ is kept, as on the paper's fixed grid) or,
+//! with event location, the step is cut at the crossing, the state switched there, q̈ restarted
+//! from equilibrium with the new stiffness, and the rest of the step taken from there.
 
 use super::band::{fma, BandLdlt, SymBand};
 use super::hinge::HingeState;
@@ -23,8 +24,14 @@ pub struct NewmarkScheme {
 }
 
 impl NewmarkScheme {
-    pub const AVERAGE_ACCELERATION: NewmarkScheme = NewmarkScheme { beta: 0.25, gamma: 0.5 };
-    pub const LINEAR_ACCELERATION: NewmarkScheme = NewmarkScheme { beta: 1.0 / 6.0, gamma: 0.5 };
+    pub const AVERAGE_ACCELERATION: NewmarkScheme = NewmarkScheme {
+        beta: 0.25,
+        gamma: 0.5,
+    };
+    pub const LINEAR_ACCELERATION: NewmarkScheme = NewmarkScheme {
+        beta: 1.0 / 6.0,
+        gamma: 0.5,
+    };
 }
 
 impl Default for NewmarkScheme {
@@ -86,7 +93,10 @@ pub struct HingeEvent {
     pub to: HingeState,
     pub hinge_angle: f64,
     pub base_moment: f64,
+    /// Clamp moment after the transition (q̈ restarted with the new stiffness under event
+    /// location) and before it (equal under end-of-step switching).
     pub clamp_moment: f64,
+    pub clamp_moment_before: f64,
     pub peak_stress: (f64, f64),
     /// H = rᵀ M q̇ and rᵀF at the event (for balances over the actual time nodes).
     pub angular_momentum: f64,
@@ -148,9 +158,18 @@ pub struct Integrator {
 
 impl Integrator {
     /// An integrator of step `h` [s] for `model`.
-    pub fn new(model: WingModel, h: f64, scheme: NewmarkScheme, switch: SwitchMode) -> Result<Self> {
+    pub fn new(
+        model: WingModel,
+        h: f64,
+        scheme: NewmarkScheme,
+        switch: SwitchMode,
+    ) -> Result<Self> {
         if !(h.is_finite() && h > 0.0) {
-            return Err(Error::invalid("integrator", "time_step", format!("must be positive and finite, got {h}")));
+            return Err(Error::invalid(
+                "integrator",
+                "time_step",
+                format!("must be positive and finite, got {h}"),
+            ));
         }
         let (b, g) = (scheme.beta, scheme.gamma);
         if !(b > 0.0 && g >= 0.5 && 2.0 * b >= g) {
@@ -167,20 +186,37 @@ impl Integrator {
             keff.push(Self::factor_keff(&model, scheme, s, h)?);
         }
         let keff: [BandLdlt; 2] = keff.try_into().unwrap();
-        let mass_free = BandLdlt::factor(&model.mass.trailing(FIXED)).map_err(|_| Error::Other("mass matrix is singular".into()))?;
+        let mass_free = BandLdlt::factor(&model.mass.trailing(FIXED))
+            .map_err(|_| Error::Other("mass matrix is singular".into()))?;
         let row = |m: &SymBand| std::array::from_fn(|j| m.get(ROOT_ROTATION, j));
         let mut m_r = vec![0.0; model.n_dofs()];
         model.mass.mul_acc(&model.rigid_rotation(), &mut m_r);
-        let ks = |s: HingeState| if model.hinge.is_some() { model.law.stiffness(s) } else { 0.0 };
+        let ks = |s: HingeState| {
+            if model.hinge.is_some() {
+                model.law.stiffness(s)
+            } else {
+                0.0
+            }
+        };
         let spring_stiffness_of_state = states.map(ks);
         let kc_buckled = model.damping_stiffness[1] != model.damping_stiffness[0];
-        let spring_stiffness_in_kc = [ks(HingeState::Intact), if kc_buckled { ks(states[1]) } else { ks(HingeState::Intact) }];
+        let spring_stiffness_in_kc = [
+            ks(HingeState::Intact),
+            if kc_buckled {
+                ks(states[1])
+            } else {
+                ks(HingeState::Intact)
+            },
+        ];
         Ok(Integrator {
             spring_stiffness_of_state,
             spring_stiffness_in_kc,
             root_row_m: row(&model.mass),
             root_row_k: row(&model.beam_stiffness),
-            root_row_kc: [row(&model.damping_stiffness[0]), row(&model.damping_stiffness[1])],
+            root_row_kc: [
+                row(&model.damping_stiffness[0]),
+                row(&model.damping_stiffness[1]),
+            ],
             m_r,
             model,
             scheme,
@@ -213,14 +249,25 @@ impl Integrator {
         self.switch
     }
 
-    fn factor_keff(model: &WingModel, scheme: NewmarkScheme, s: HingeState, h: f64) -> Result<BandLdlt> {
+    fn factor_keff(
+        model: &WingModel,
+        scheme: NewmarkScheme,
+        s: HingeState,
+        h: f64,
+    ) -> Result<BandLdlt> {
         let i = WingModel::state_index(s);
         let d = model.damping[i];
         let c = Coeffs::new(scheme, h);
         // (1 + γh·a_R)·M + γh·b_R·K_C + βh²·K(s)
-        let k = SymBand::lin_comb(c.bh2, &model.stiffness(s), c.gh * d.stiffness_coeff, &model.damping_stiffness[i]);
+        let k = SymBand::lin_comb(
+            c.bh2,
+            &model.stiffness(s),
+            c.gh * d.stiffness_coeff,
+            &model.damping_stiffness[i],
+        );
         let keff = SymBand::lin_comb(1.0, &k, 1.0 + c.gh * d.mass_coeff, &model.mass);
-        BandLdlt::factor(&keff.trailing(FIXED)).map_err(|p| Error::Other(format!("effective stiffness singular at row {}", p.row)))
+        BandLdlt::factor(&keff.trailing(FIXED))
+            .map_err(|p| Error::Other(format!("effective stiffness singular at row {}", p.row)))
     }
 
     /// The state at rest at t = 0 with the load `load(0)`, q̈ from equilibrium.
@@ -230,30 +277,23 @@ impl Integrator {
     }
 
     /// A state with given t, q, q̇ and hinge state; q̈ from equilibrium M q̈ = F − C q̇ − K q.
-    pub fn state_from(&self, t: f64, q: Vec<f64>, v: Vec<f64>, hinge: HingeState, load: &mut dyn FnMut(f64, &mut [f64])) -> WingState {
+    pub fn state_from(
+        &self,
+        t: f64,
+        q: Vec<f64>,
+        v: Vec<f64>,
+        hinge: HingeState,
+        load: &mut dyn FnMut(f64, &mut [f64]),
+    ) -> WingState {
         let n = self.model.n_dofs();
         let mut f = vec![0.0; n];
         load(t, &mut f);
-        let i = WingModel::state_index(hinge);
-        let d = self.model.damping[i];
-        let mut r = f.clone();
-        let neg_q: Vec<f64> = q.iter().map(|x| -x).collect();
-        let neg_v: Vec<f64> = v.iter().map(|x| -x).collect();
-        self.model.stiffness(hinge).mul_acc(&neg_q, &mut r);
-        let neg_vm: Vec<f64> = neg_v.iter().map(|x| x * d.mass_coeff).collect();
-        let neg_vk: Vec<f64> = neg_v.iter().map(|x| x * d.stiffness_coeff).collect();
-        SymBand::mul2_acc(&self.model.mass, &neg_vm, &self.model.damping_stiffness[i], &neg_vk, &mut r);
-        let mut a = vec![0.0; n];
-        let mut rf = r[FIXED..].to_vec();
-        self.mass_free.solve_in_place(&mut rf);
-        a[FIXED..].copy_from_slice(&rf);
-        let theta = self.model.hinge_angle(&q);
-        WingState {
+        let mut st = WingState {
             t,
-            spring_moment: self.model.law.stiffness(hinge) * theta,
+            spring_moment: 0.0,
+            a: vec![0.0; n],
             q,
             v,
-            a,
             f,
             hinge,
             equilibrium_state: hinge,
@@ -265,7 +305,48 @@ impl Integrator {
             u: vec![0.0; n],
             w: vec![0.0; n],
             scratch: vec![0.0; n],
+        };
+        self.restart(&mut st);
+        st
+    }
+
+    /// Makes q̈ consistent with the current hinge state: M q̈ = F − C q̇ − K(s) q (the start of
+    /// a new initial-value problem, as at t = 0 and after a located hinge transition).
+    fn restart(&self, st: &mut WingState) {
+        let i = WingModel::state_index(st.hinge);
+        let d = self.model.damping[i];
+        let n = st.q.len();
+        let WingState {
+            q,
+            v,
+            a,
+            f,
+            u,
+            w,
+            scratch,
+            ..
+        } = st;
+        scratch.copy_from_slice(f);
+        for j in 0..n {
+            u[j] = -q[j];
         }
+        self.model.stiffness(st.hinge).mul_acc(u, scratch);
+        for j in 0..n {
+            u[j] = -d.mass_coeff * v[j];
+            w[j] = -d.stiffness_coeff * v[j];
+        }
+        SymBand::mul2_acc(
+            &self.model.mass,
+            u,
+            &self.model.damping_stiffness[i],
+            w,
+            scratch,
+        );
+        self.mass_free.solve_in_place(&mut scratch[FIXED..]);
+        a[FIXED..].copy_from_slice(&scratch[FIXED..]);
+        a[..FIXED].iter_mut().for_each(|x| *x = 0.0);
+        st.spring_moment = self.model.law.stiffness(st.hinge) * self.model.hinge_angle(&st.q);
+        st.equilibrium_state = st.hinge;
     }
 
     /// One step t → t + h. `load(t, f)` adds the load at time t into the zeroed vector f.
@@ -293,7 +374,13 @@ impl Integrator {
     }
 
     /// Event location: cut the step at each hinge transition and go on from there.
-    fn step_with_events(&self, st: &mut WingState, t_end: f64, load: &mut dyn FnMut(f64, &mut [f64]), report: &mut StepReport) {
+    fn step_with_events(
+        &self,
+        st: &mut WingState,
+        t_end: f64,
+        load: &mut dyn FnMut(f64, &mut [f64]),
+        report: &mut StepReport,
+    ) {
         // at most a few transitions in one step
         for _ in 0..8 {
             let remaining = t_end - st.t;
@@ -305,7 +392,8 @@ impl Integrator {
             let law = self.model.law;
             let try_step = |st: &mut WingState, h: f64, load: &mut dyn FnMut(f64, &mut [f64])| {
                 let c = Coeffs::new(self.scheme, h);
-                let f = Self::factor_keff(&self.model, self.scheme, s, h).expect("K_eff of a sub-step is definite");
+                let f = Self::factor_keff(&self.model, self.scheme, s, h)
+                    .expect("K_eff of a sub-step is definite");
                 self.trial(st, &c, &f, i, st.t + h, load);
                 law.crossing(s, self.model.hinge_angle(&st.q1))
             };
@@ -321,7 +409,11 @@ impl Integrator {
             let tol = 1e-13 * law.theta_c.max(1e-12);
             let mut tau = remaining;
             for _ in 0..100 {
-                tau = if ghi != glo { (lo * ghi - hi * glo) / (ghi - glo) } else { 0.5 * (lo + hi) };
+                tau = if ghi != glo {
+                    (lo * ghi - hi * glo) / (ghi - glo)
+                } else {
+                    0.5 * (lo + hi)
+                };
                 if !(tau > lo && tau < hi) {
                     tau = 0.5 * (lo + hi);
                 }
@@ -358,7 +450,11 @@ impl Integrator {
                 HingeState::Buckled { .. } => HingeState::Intact,
             };
             st.hinge = next;
-            report.events.push(self.event_at(st, s, next));
+            let clamp_before = self.clamp_moment(st);
+            self.restart(st);
+            let mut ev = self.event_at(st, s, next);
+            ev.clamp_moment_before = clamp_before;
+            report.events.push(ev);
         }
     }
 
@@ -370,6 +466,7 @@ impl Integrator {
             hinge_angle: self.model.hinge_angle(&st.q),
             base_moment: self.model.base_moment(&st.q),
             clamp_moment: self.clamp_moment(st),
+            clamp_moment_before: self.clamp_moment(st),
             peak_stress: self.model.peak_stress(&st.q),
             angular_momentum: self.angular_momentum(st),
             load_moment: self.load_moment(st),
@@ -379,14 +476,40 @@ impl Integrator {
     /// Computes q₁, v₁, a₁ and F₁ into the state's scratch with step constants `c` and the
     /// factorised effective matrix `keff` of hinge state index `i`.
     #[inline]
-    fn trial(&self, st: &mut WingState, c: &Coeffs, keff: &BandLdlt, i: usize, t1: f64, load: &mut dyn FnMut(f64, &mut [f64])) {
+    fn trial(
+        &self,
+        st: &mut WingState,
+        c: &Coeffs,
+        keff: &BandLdlt,
+        i: usize,
+        t1: f64,
+        load: &mut dyn FnMut(f64, &mut [f64]),
+    ) {
         let d = self.model.damping[i];
         let (ar, br) = (d.mass_coeff, d.stiffness_coeff);
-        let WingState { q, v, a, q1, v1, a1, f1, u, w, .. } = st;
+        let WingState {
+            q,
+            v,
+            a,
+            q1,
+            v1,
+            a1,
+            f1,
+            u,
+            w,
+            ..
+        } = st;
         f1.iter_mut().for_each(|x| *x = 0.0);
         load(t1, f1);
         // predictors q* → q1, v* → v1; u = −a_R v*, w = −(q* + b_R v*)
-        for (((((q1i, v1i), ui), wi), (qi, vi)), ai) in q1.iter_mut().zip(v1.iter_mut()).zip(u.iter_mut()).zip(w.iter_mut()).zip(q.iter().zip(v.iter())).zip(a.iter()) {
+        for (((((q1i, v1i), ui), wi), (qi, vi)), ai) in q1
+            .iter_mut()
+            .zip(v1.iter_mut())
+            .zip(u.iter_mut())
+            .zip(w.iter_mut())
+            .zip(q.iter().zip(v.iter()))
+            .zip(a.iter())
+        {
             let qs = fma(c.qa, *ai, fma(c.h, *vi, *qi));
             let vs = fma(c.va, *ai, *vi);
             *q1i = qs;
@@ -424,7 +547,12 @@ impl Integrator {
             let d = self.model.damping[i];
             let mut work = 0.0;
             let n = st.q.len();
-            let WingState { u: vbar_m, w: vbar_k, scratch: cv, .. } = st;
+            let WingState {
+                u: vbar_m,
+                w: vbar_k,
+                scratch: cv,
+                ..
+            } = st;
             for j in 0..n {
                 work += (st.q1[j] - st.q[j]) * 0.5 * (st.f[j] + st.f1[j]);
                 let vb = 0.5 * (st.v[j] + st.v1[j]);
@@ -432,7 +560,13 @@ impl Integrator {
                 vbar_k[j] = d.stiffness_coeff * vb;
             }
             cv.iter_mut().for_each(|x| *x = 0.0);
-            SymBand::mul2_acc(&self.model.mass, vbar_m, &self.model.damping_stiffness[i], vbar_k, cv);
+            SymBand::mul2_acc(
+                &self.model.mass,
+                vbar_m,
+                &self.model.damping_stiffness[i],
+                vbar_k,
+                cv,
+            );
             let vcv: f64 = (0..n).map(|j| 0.5 * (st.v[j] + st.v1[j]) * cv[j]).sum();
             st.energy.work_of_loads += work;
             st.energy.damping_dissipation += h * vcv;
@@ -453,7 +587,9 @@ impl Integrator {
         let d = self.model.damping[i];
         let mut m = -st.f[ROOT_ROTATION];
         for j in 0..4 {
-            m += self.root_row_m[j] * (st.a[j] + d.mass_coeff * st.v[j]) + self.root_row_kc[i][j] * d.stiffness_coeff * st.v[j] + self.root_row_k[j] * st.q[j];
+            m += self.root_row_m[j] * (st.a[j] + d.mass_coeff * st.v[j])
+                + self.root_row_kc[i][j] * d.stiffness_coeff * st.v[j]
+                + self.root_row_k[j] * st.q[j];
         }
         m
     }
@@ -465,7 +601,12 @@ impl Integrator {
 
     /// rᵀF: moment of the current load about the root.
     pub fn load_moment(&self, st: &WingState) -> f64 {
-        self.model.rigid_rotation().iter().zip(&st.f).map(|(a, b)| a * b).sum()
+        self.model
+            .rigid_rotation()
+            .iter()
+            .zip(&st.f)
+            .map(|(a, b)| a * b)
+            .sum()
     }
 
     /// Kinetic energy ½ q̇ᵀ M q̇.
@@ -476,7 +617,10 @@ impl Integrator {
     /// Strain energy of the beams, ½ qᵀ K_beams q, and of the spring, ½ k(s) θ².
     pub fn strain_energy(&self, st: &WingState) -> (f64, f64) {
         let th = self.model.hinge_angle(&st.q);
-        (0.5 * self.model.beam_stiffness.bilinear(&st.q, &st.q), 0.5 * self.model.law.stiffness(st.hinge) * th * th)
+        (
+            0.5 * self.model.beam_stiffness.bilinear(&st.q, &st.q),
+            0.5 * self.model.law.stiffness(st.hinge) * th * th,
+        )
     }
 
     /// Energy balance residual W − (T + U + D_damping + D_hinge), where D_hinge is the energy
@@ -484,7 +628,8 @@ impl Integrator {
     pub fn energy_residual(&self, st: &WingState) -> f64 {
         let (ub, us) = self.strain_energy(st);
         let d_hinge = st.energy.spring_work - us;
-        st.energy.work_of_loads - (self.kinetic_energy(st) + ub + us + st.energy.damping_dissipation + d_hinge)
+        st.energy.work_of_loads
+            - (self.kinetic_energy(st) + ub + us + st.energy.damping_dissipation + d_hinge)
     }
 }
 

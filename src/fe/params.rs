@@ -125,13 +125,21 @@ impl WingParams {
         for (b, sec) in [("beam1", &self.beam1), ("beam2", &self.beam2)] {
             positive(source, &format!("{b}.length_m"), sec.length_m)?;
             positive(source, &format!("{b}.diameter_m"), sec.diameter_m)?;
-            positive(source, &format!("{b}.youngs_modulus_pa"), sec.youngs_modulus_pa)?;
+            positive(
+                source,
+                &format!("{b}.youngs_modulus_pa"),
+                sec.youngs_modulus_pa,
+            )?;
             positive(source, &format!("{b}.density_kg_m3"), sec.density_kg_m3)?;
         }
         positive(source, "hinge.k_t_nm_per_rad", self.hinge.k_t_nm_per_rad)?;
         let a = self.hinge.alpha;
         if !(a.is_finite() && a > 0.0 && a <= 1.0) {
-            return Err(Error::invalid(source, "hinge.alpha", format!("must satisfy 0 < alpha <= 1, got {a}")));
+            return Err(Error::invalid(
+                source,
+                "hinge.alpha",
+                format!("must satisfy 0 < alpha <= 1, got {a}"),
+            ));
         }
         positive(source, "hinge.theta_c_deg", self.hinge.theta_c_rad)?;
         if self.elements < 1 {
@@ -142,12 +150,14 @@ impl WingParams {
 
     /// Reads and validates a TOML wing file (see `WingFile`).
     pub fn from_toml_file(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::file(path, format!("cannot read wing file: {e}")))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| Error::file(path, format!("cannot read wing file: {e}")))?;
         Self::from_toml_str(&text, &path.display().to_string())
     }
 
     pub fn from_toml_str(text: &str, source: &str) -> Result<Self> {
-        let file: WingFile = toml::from_str(text).map_err(|e| Error::Other(format!("{source}: {}", e.to_string().trim_end())))?;
+        let file: WingFile = toml::from_str(text)
+            .map_err(|e| Error::Other(format!("{source}: {}", e.to_string().trim_end())))?;
         let wing = file.into_params(source)?;
         wing.validate(source)?;
         Ok(wing)
@@ -183,7 +193,11 @@ fn positive(source: &str, field: &str, v: f64) -> Result<()> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(Error::invalid(source, field, format!("must be a positive finite number, got {v}")))
+        Err(Error::invalid(
+            source,
+            field,
+            format!("must be a positive finite number, got {v}"),
+        ))
     }
 }
 
@@ -245,21 +259,38 @@ pub struct HingeFile {
 
 impl WingFile {
     pub fn into_params(self, source: &str) -> Result<WingParams> {
-        let pick = |beam: &str, field: &str, own: Option<f64>, shared: Option<f64>| -> Result<f64> {
-            own.or(shared).ok_or_else(|| {
-                Error::invalid(source, format!("{beam}.{field}"), format!("missing: give `{field}` at the top level or in [{beam}]"))
-            })
-        };
+        let pick =
+            |beam: &str, field: &str, own: Option<f64>, shared: Option<f64>| -> Result<f64> {
+                own.or(shared).ok_or_else(|| {
+                    Error::invalid(
+                        source,
+                        format!("{beam}.{field}"),
+                        format!("missing: give `{field}` at the top level or in [{beam}]"),
+                    )
+                })
+            };
         let section = |name: &str, b: &BeamFile| -> Result<BeamSection> {
             Ok(BeamSection {
                 length_m: b.length_m,
                 diameter_m: pick(name, "diameter_m", b.diameter_m, self.diameter_m)?,
-                youngs_modulus_pa: pick(name, "youngs_modulus_pa", b.youngs_modulus_pa, self.youngs_modulus_pa)?,
+                youngs_modulus_pa: pick(
+                    name,
+                    "youngs_modulus_pa",
+                    b.youngs_modulus_pa,
+                    self.youngs_modulus_pa,
+                )?,
                 density_kg_m3: pick(name, "density_kg_m3", b.density_kg_m3, self.density_kg_m3)?,
             })
         };
         if !(self.hinge.theta_c_deg.is_finite() && self.hinge.theta_c_deg > 0.0) {
-            return Err(Error::invalid(source, "hinge.theta_c_deg", format!("must be a positive finite angle, got {}", self.hinge.theta_c_deg)));
+            return Err(Error::invalid(
+                source,
+                "hinge.theta_c_deg",
+                format!(
+                    "must be a positive finite angle, got {}",
+                    self.hinge.theta_c_deg
+                ),
+            ));
         }
         Ok(WingParams {
             name: self.name.clone().unwrap_or_else(|| "custom".into()),

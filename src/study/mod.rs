@@ -1,3 +1,8 @@
 //! The paper's studies, one file each, as thin layers over [`crate::fe`].
 
+pub mod convergence;
+pub mod modal;
+pub mod output;
+pub mod paper;
 pub mod pulse;
+pub mod sweep;

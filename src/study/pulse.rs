@@ -3,7 +3,9 @@
 
 use crate::error::{Error, Result};
 use crate::fe::newmark::{HingeEvent, NewmarkScheme, SwitchMode};
-use crate::fe::{DampingSpec, HalfSinePulse, Integrator, PointStencil, WingCase, WingModel, WingParams};
+use crate::fe::{
+    DampingSpec, HalfSinePulse, Integrator, PointStencil, WingCase, WingModel, WingParams,
+};
 use serde::Serialize;
 
 /// What to run.
@@ -44,7 +46,14 @@ impl PulseSpec {
     /// The wing with this spec's overrides, validated (errors name the option).
     pub fn wing(&self, base: &WingParams) -> Result<WingParams> {
         if !(self.td_frac.is_finite() && self.td_frac > 0.0) {
-            return Err(Error::invalid("pulse", "td_frac", format!("must be a positive fraction of the wingbeat period, got {}", self.td_frac)));
+            return Err(Error::invalid(
+                "pulse",
+                "td_frac",
+                format!(
+                    "must be a positive fraction of the wingbeat period, got {}",
+                    self.td_frac
+                ),
+            ));
         }
         if self.steps == 0 {
             return Err(Error::invalid("pulse", "steps", "must be at least 1"));
@@ -55,7 +64,11 @@ impl PulseSpec {
         let mut w = base.clone();
         if let Some(tc) = self.theta_c_rad {
             if !(tc.is_finite() && tc > 0.0) {
-                return Err(Error::invalid("pulse", "theta_c_deg", format!("must be a positive angle, got {}", tc.to_degrees())));
+                return Err(Error::invalid(
+                    "pulse",
+                    "theta_c_deg",
+                    format!("must be a positive angle, got {}", tc.to_degrees()),
+                ));
             }
             w.hinge.theta_c_rad = tc;
         }
@@ -151,8 +164,11 @@ pub fn run_pulse(base: &WingParams, spec: &PulseSpec) -> Result<PulseResult> {
             let nn = model.nodes_x.len();
             let row = (0..nn)
                 .map(|j| {
-                    let left = (j > 0).then(|| end_moments[2 * (j - 1) + 1] * model.elements[j - 1].stress_per_moment);
-                    let right = (j + 1 < nn).then(|| end_moments[2 * j] * model.elements[j].stress_per_moment);
+                    let left = (j > 0).then(|| {
+                        end_moments[2 * (j - 1) + 1] * model.elements[j - 1].stress_per_moment
+                    });
+                    let right = (j + 1 < nn)
+                        .then(|| end_moments[2 * j] * model.elements[j].stress_per_moment);
                     match (left, right) {
                         (Some(a), Some(b)) => 0.5 * (a + b),
                         (Some(a), None) | (None, Some(a)) => a,
@@ -173,7 +189,18 @@ pub fn run_pulse(base: &WingParams, spec: &PulseSpec) -> Result<PulseResult> {
         for ev in &report.events {
             if ev.t < st.t {
                 // an event strictly inside the step is a node of its own
-                acc.node(ev.t, ev.base_moment, ev.clamp_moment, ev.angular_momentum, ev.load_moment, ev.hinge_angle, ev.peak_stress);
+                acc.node(
+                    ev.t,
+                    ev.base_moment,
+                    ev.clamp_moment_before,
+                    ev.angular_momentum,
+                    ev.load_moment,
+                    ev.hinge_angle,
+                    ev.peak_stress,
+                );
+                // q̈ restarted: the next interval starts from the clamp moment after the switch
+                acc.mc = ev.clamp_moment;
+                acc.peak_clamp = acc.peak_clamp.max(ev.clamp_moment.abs());
             }
         }
         events.extend(report.events);
@@ -193,7 +220,10 @@ pub fn run_pulse(base: &WingParams, spec: &PulseSpec) -> Result<PulseResult> {
     let balance = acc.clamp_impulse - (h_end - acc.h0) - a_r * acc.int_h + acc.int_rf;
     let scale = acc.clamp_impulse.abs().max(h_end.abs()).max(1e-300);
     let work = st.energy.work_of_loads;
-    let buckled_at = events.iter().find(|e| e.to.is_buckled()).map(|e| e.t / pulse.duration_s);
+    let buckled_at = events
+        .iter()
+        .find(|e| e.to.is_buckled())
+        .map(|e| e.t / pulse.duration_s);
     Ok(PulseResult {
         case: spec.case,
         td_frac: spec.td_frac,

@@ -1,0 +1,286 @@
+//! The command line: a thin layer over the library's studies.
+
+use crate::error::{Error, Result};
+use crate::fe::{SwitchMode, WingCase, WingParams};
+use crate::report::OutDir;
+use crate::study::{convergence, modal, output, paper, pulse, sweep};
+use clap::{Args, Parser, Subcommand};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "wingstrike",
+    version,
+    about = "Insect wings with a costal-break hinge striking vegetation: the FE model and the studies of Jankauski et al. (2022)"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct WingArgs {
+    /// TOML wing file (every parameter; see README, "Wing files").
+    #[arg(long, value_name = "FILE")]
+    pub wing: Option<PathBuf>,
+    /// Built-in wing when no file is given.
+    #[arg(long, default_value = "yellowjacket-dried")]
+    pub preset: String,
+}
+
+impl WingArgs {
+    pub fn load(&self) -> Result<WingParams> {
+        match &self.wing {
+            Some(p) => WingParams::from_toml_file(p),
+            None => WingParams::preset(&self.preset).ok_or_else(|| {
+                Error::invalid(
+                    "--preset",
+                    "preset",
+                    format!(
+                        "unknown preset `{}`; known: {}",
+                        self.preset,
+                        WingParams::PRESETS.join(", ")
+                    ),
+                )
+            }),
+        }
+    }
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct OutputArgs {
+    /// Print one JSON object to stdout instead of tables.
+    #[arg(long)]
+    pub json: bool,
+    /// Write CSV tables and time series into this directory.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Natural frequencies (FE and exact) and mode shapes of the homogeneous, intact and buckled wing (Fig. 7).
+    Modal {
+        #[arg(long, default_value_t = 100)]
+        elements: usize,
+        #[arg(long, default_value_t = 4)]
+        modes: usize,
+        #[command(flatten)]
+        wing: WingArgs,
+        #[command(flatten)]
+        output: OutputArgs,
+    },
+    /// Fig. 3: frequencies 1-4 against element count, and the dynamic convergence of a buckling run.
+    Convergence {
+        #[command(flatten)]
+        wing: WingArgs,
+        #[command(flatten)]
+        output: OutputArgs,
+    },
+    /// One half-sine tip pulse run (paper §4.2).
+    Pulse {
+        #[arg(long, value_enum)]
+        case: WingCase,
+        /// Pulse duration T_d as a fraction of the wingbeat period T_wb (0.02 = 2 %).
+        #[arg(long)]
+        td_frac: f64,
+        /// Critical hinge angle [deg] (default: the wing's).
+        #[arg(long, allow_negative_numbers = true)]
+        theta_c_deg: Option<f64>,
+        #[arg(long, default_value_t = 500)]
+        steps: usize,
+        #[arg(long, default_value_t = 100)]
+        elements: usize,
+        /// Locate hinge transitions inside a step instead of switching at its end.
+        #[arg(long)]
+        event_location: bool,
+        #[command(flatten)]
+        wing: WingArgs,
+        #[command(flatten)]
+        output: OutputArgs,
+    },
+    /// Fig. 8: theta_c sweep for T_d = 1, 2, 10 % with the cb and homog wings beside.
+    Sweep {
+        #[arg(long, default_value_t = 500)]
+        steps: usize,
+        #[command(flatten)]
+        wing: WingArgs,
+        #[command(flatten)]
+        output: OutputArgs,
+    },
+    /// The main job: every study, and the reproduction table against the paper.
+    Paper {
+        #[command(flatten)]
+        wing: WingArgs,
+        /// Print one JSON object to stdout instead of tables.
+        #[arg(long)]
+        json: bool,
+        /// Report directory.
+        #[arg(long, value_name = "DIR", default_value = "report")]
+        out: PathBuf,
+    },
+}
+
+fn print_json(v: &impl serde::Serialize) -> Result<()> {
+    println!(
+        "{}",
+        serde_json::to_string(v).map_err(|e| Error::Other(e.to_string()))?
+    );
+    Ok(())
+}
+
+fn open_out(o: &Option<PathBuf>) -> Result<Option<OutDir>> {
+    o.as_ref().map(OutDir::create).transpose()
+}
+
+/// Runs a parsed command.
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Modal {
+            elements,
+            modes,
+            wing,
+            output: o,
+        } => {
+            let mut w = wing.load()?;
+            if elements == 0 {
+                return Err(Error::invalid(
+                    "--elements",
+                    "elements",
+                    "must be at least 1",
+                ));
+            }
+            if modes == 0 {
+                return Err(Error::invalid("--modes", "modes", "must be at least 1"));
+            }
+            w.elements = elements;
+            let m = modal::run_modal(&w, modes)?;
+            if let Some(dir) = open_out(&o.out)? {
+                output::write_modal(&m, &dir)?;
+            }
+            if o.json {
+                print_json(&m)?;
+            } else {
+                print!("{}", output::modal_table(&m));
+            }
+        }
+        Command::Convergence { wing, output: o } => {
+            let w = wing.load()?;
+            let fc = convergence::frequency_convergence(&w, 4)?;
+            let dc = convergence::dynamic_convergence(
+                &w,
+                paper::FIG9_TD_FRAC,
+                paper::FIG9_THETA_C_DEG.to_radians(),
+            )?;
+            if let Some(dir) = open_out(&o.out)? {
+                output::write_frequency_convergence(&fc, &dir)?;
+                output::write_dynamic_convergence(&dc, &dir)?;
+            }
+            if o.json {
+                print_json(&serde_json::json!({ "frequencies": fc, "dynamics": dc }))?;
+            } else {
+                println!("{}", output::frequency_convergence_table(&fc));
+                print!("{}", output::dynamic_convergence_table(&dc));
+            }
+        }
+        Command::Pulse {
+            case,
+            td_frac,
+            theta_c_deg,
+            steps,
+            elements,
+            event_location,
+            wing,
+            output: o,
+        } => {
+            let w = wing.load()?;
+            let mut spec = pulse::PulseSpec::paper(case, td_frac);
+            spec.theta_c_rad = theta_c_deg.map(f64::to_radians);
+            spec.steps = steps;
+            spec.elements = Some(elements);
+            spec.switch = if event_location {
+                SwitchMode::EventLocation
+            } else {
+                SwitchMode::EndOfStep
+            };
+            spec.record = o.out.is_some();
+            let r = pulse::run_pulse(&w, &spec)?;
+            if let Some(dir) = open_out(&o.out)? {
+                output::write_pulse_series(&r, &dir, "")?;
+                let mut summary = r.clone();
+                summary.series = None;
+                dir.write_json("summary.json", &summary)?;
+            }
+            if o.json {
+                let mut summary = r.clone();
+                summary.series = None;
+                print_json(&summary)?;
+            } else {
+                print!("{}", output::pulse_table(&r));
+            }
+        }
+        Command::Sweep {
+            steps,
+            wing,
+            output: o,
+        } => {
+            let w = wing.load()?;
+            if steps == 0 {
+                return Err(Error::invalid("--steps", "steps", "must be at least 1"));
+            }
+            let bar = std::io::stdout().is_terminal().then(|| {
+                let b = indicatif::ProgressBar::new_spinner();
+                b.set_message("sweep runs");
+                b
+            });
+            let tick = || {
+                if let Some(b) = &bar {
+                    b.inc(1)
+                }
+            };
+            let s = sweep::run_sweep(&w, steps, &tick)?;
+            if let Some(b) = bar {
+                b.finish_and_clear();
+            }
+            if let Some(dir) = open_out(&o.out)? {
+                output::write_sweep(&s, &dir)?;
+            }
+            if o.json {
+                print_json(&s)?;
+            } else {
+                print!("{}", output::sweep_table(&s));
+            }
+        }
+        Command::Paper { wing, json, out } => {
+            let w = wing.load()?;
+            let t0 = std::time::Instant::now();
+            let rep = paper::run_paper(&w)?;
+            let dir = OutDir::create(&out)?;
+            rep.write(&dir)?;
+            if json {
+                print_json(&rep)?;
+            } else {
+                println!("{}", rep.text());
+                println!(
+                    "report written to {} in {:.2} s",
+                    dir.path.display(),
+                    t0.elapsed().as_secs_f64()
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Entry point: parse, run, print errors; never panics on bad input.
+pub fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

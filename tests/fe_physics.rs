@@ -1,0 +1,353 @@
+//! The FE core against exact and independent results.
+
+use wingstrike::fe::model::FIXED;
+use wingstrike::fe::newmark::SwitchMode;
+use wingstrike::fe::*;
+use wingstrike::study::pulse::{run_pulse, PulseSpec};
+
+fn wing() -> WingParams {
+    WingParams::yellowjacket_dried()
+}
+
+fn configs() -> [(WingCase, HingeState); 3] {
+    [
+        (WingCase::Homog, HingeState::Intact),
+        (WingCase::Cb, HingeState::Intact),
+        (WingCase::Buckle, HingeState::Buckled { positive: true }),
+    ]
+}
+
+fn fe_hz(w: &WingParams, case: WingCase, s: HingeState, n: usize) -> Vec<f64> {
+    let mut w = w.clone();
+    w.elements = n;
+    WingModel::with_damping(&w, case, DampingSpec::Coefficients(Rayleigh::NONE))
+        .unwrap()
+        .natural_frequencies_hz(s, 4)
+        .unwrap()
+}
+
+#[test]
+fn frequencies_converge_to_exact_at_fourth_order() {
+    let w = wing();
+    for (case, s) in configs() {
+        let ex = exact::natural_frequencies_hz(&w, case, s.is_buckled(), 4);
+        let err = |n| -> Vec<f64> {
+            fe_hz(&w, case, s, n)
+                .iter()
+                .zip(&ex)
+                .map(|(a, b)| (a - b) / b)
+                .collect()
+        };
+        let (e8, e16) = (err(8), err(16));
+        for k in 0..4 {
+            // consistent-mass Hermite elements converge from above as h^4
+            assert!(
+                e8[k] > 0.0 && e16[k] > 0.0,
+                "{case:?} mode {k}: FE must bound from above"
+            );
+            let order = (e8[k] / e16[k]).log2();
+            assert!(
+                (3.7..4.3).contains(&order),
+                "{case:?} mode {}: observed order {order}",
+                k + 1
+            );
+        }
+        for (k, e) in err(100).iter().enumerate() {
+            assert!(
+                e.abs() < 2e-7,
+                "{case:?} mode {}: error {e} at 100 elements",
+                k + 1
+            );
+        }
+    }
+}
+
+#[test]
+fn homogeneous_wing_is_the_stiff_spring_limit() {
+    let w = wing();
+    let mut stiff = w.clone();
+    stiff.hinge.k_t_nm_per_rad = 1e3;
+    let h = exact::natural_frequencies_hz(&w, WingCase::Homog, false, 4);
+    let c = exact::natural_frequencies_hz(&stiff, WingCase::Cb, false, 4);
+    for k in 0..4 {
+        assert!(
+            (c[k] / h[k] - 1.0).abs() < 1e-6,
+            "mode {k}: {} vs {}",
+            c[k],
+            h[k]
+        );
+    }
+    // a series spring can only lower the first frequency (why 798 Hz is unreachable)
+    let cb = exact::natural_frequencies_hz(&w, WingCase::Cb, false, 1)[0];
+    assert!(cb < h[0]);
+}
+
+#[test]
+fn unequal_sections_match_exact_determinant() {
+    let mut w = wing();
+    w.beam2.diameter_m = 70e-6;
+    w.beam2.youngs_modulus_pa = 2.0e9;
+    w.beam2.density_kg_m3 = 1200.0;
+    w.beam1.diameter_m = 120e-6;
+    for (case, s) in configs() {
+        let ex = exact::natural_frequencies_hz(&w, case, s.is_buckled(), 4);
+        let fe = fe_hz(&w, case, s, 200);
+        for k in 0..4 {
+            assert!(
+                ((fe[k] - ex[k]) / ex[k]).abs() < 1e-6,
+                "{case:?} mode {}: FE {} exact {}",
+                k + 1,
+                fe[k],
+                ex[k]
+            );
+        }
+    }
+}
+
+#[test]
+fn rigid_rotation_is_in_the_null_space_of_k() {
+    for (case, s) in configs() {
+        let m = WingModel::new(&wing(), case).unwrap();
+        let r = m.rigid_rotation();
+        let mut kr = vec![0.0; m.n_dofs()];
+        m.stiffness(s).mul_acc(&r, &mut kr);
+        let scale = m.elements[0].ei / m.elements[0].length.powi(2);
+        assert!(kr.iter().all(|v| v.abs() < 1e-9 * scale), "{case:?}");
+    }
+}
+
+#[test]
+fn rayleigh_damping_gives_ten_percent_on_modes_one_and_two() {
+    for case in [WingCase::Homog, WingCase::Cb] {
+        let m = WingModel::new(&wing(), case).unwrap();
+        let f = m.natural_frequencies_hz(HingeState::Intact, 3).unwrap();
+        for hz in &f[..2] {
+            let z = m.damping[0].ratio_at(2.0 * std::f64::consts::PI * hz);
+            assert!((z - 0.10).abs() < 1e-12, "{case:?}: ζ = {z}");
+        }
+        assert!(m.damping[0].ratio_at(2.0 * std::f64::consts::PI * f[2]) > 0.10);
+    }
+}
+
+#[test]
+fn static_tip_load_equals_closed_form() {
+    let mut w = wing();
+    w.beam2.diameter_m = 80e-6; // unequal sections exercise the piecewise integral
+    for (case, s) in configs() {
+        for n in [2, 10, 100] {
+            let mut wn = w.clone();
+            wn.elements = n;
+            let m = WingModel::new(&wn, case).unwrap();
+            let p = -1e-3;
+            let mut f = vec![0.0; m.n_dofs()];
+            m.add_point_force(&mut f, w.total_length_m(), p).unwrap();
+            let q = m.static_solve(s, &f).unwrap();
+            let ex = exact::static_tip_load(&w, case, s.is_buckled(), p);
+            let rel = |a: f64, b: f64| ((a - b) / b).abs();
+            // Hermite elements are nodally exact here; the tolerance is the round-off of a
+            // stiffness whose condition number grows as N⁴
+            let tol = 1e-13 * (n as f64).powi(4);
+            assert!(
+                rel(m.tip_deflection(&q), ex.tip_deflection_m) < tol,
+                "{case:?} N={n}: tip {:e}",
+                rel(m.tip_deflection(&q), ex.tip_deflection_m)
+            );
+            assert!(
+                rel(m.base_moment(&q), ex.base_moment_nm) < tol,
+                "{case:?} N={n}: base moment"
+            );
+            if case.has_hinge() {
+                assert!(
+                    rel(m.hinge_angle(&q), ex.hinge_angle_rad) < tol,
+                    "{case:?} N={n}: hinge angle"
+                );
+            }
+            // flexibility at an interior point (the load-cell position of the static tests)
+            let x = m.nodes_x[(0.8 * n as f64) as usize];
+            let mut f = vec![0.0; m.n_dofs()];
+            m.add_point_force(&mut f, x, p).unwrap();
+            let q = m.static_solve(s, &f).unwrap();
+            let st = loads::PointStencil::at(&m, x).unwrap();
+            let want = p * exact::static_flexibility(&w, case, s.is_buckled(), x, x);
+            assert!(
+                rel(st.interpolate(&q), want) < tol,
+                "{case:?} N={n}: deflection at a node inside the wing"
+            );
+        }
+    }
+}
+
+#[test]
+fn linear_pulse_matches_modal_superposition() {
+    let w = wing();
+    for case in [WingCase::Homog, WingCase::Cb] {
+        for td in [0.01, 0.02, 0.10] {
+            let mut spec = PulseSpec::paper(case, td);
+            spec.steps = 2000;
+            let r = run_pulse(&w, &spec).unwrap();
+            let pulse = HalfSinePulse::paper(&w, td, 150.0);
+            let ex = exact::ExactPulseResponse::new(&w, case, &pulse, 0.10, 60);
+            let (dl, pk) = ex.impulse_and_peak();
+            let rel = |a: f64, b: f64| ((a - b) / b).abs();
+            assert!(
+                rel(r.peak_moment, pk) < 2e-5,
+                "{case:?} {td}: M_peak {} vs {pk}",
+                r.peak_moment
+            );
+            assert!(
+                rel(r.angular_impulse, dl) < 1e-4,
+                "{case:?} {td}: ΔL {} vs {dl}",
+                r.angular_impulse
+            );
+            assert!(
+                rel(r.tip_deflection_end, ex.tip_deflection(pulse.duration_s)) < 1e-5,
+                "{case:?} {td}: tip"
+            );
+        }
+    }
+}
+
+/// Exact time integration of the FE system itself (all its modes, Duhamel): Newmark's error
+/// in M_base(T_d) falls as h².
+#[test]
+fn newmark_converges_at_second_order_to_exact_time_integration() {
+    let mut w = wing();
+    w.elements = 20;
+    let m = WingModel::new(&w, WingCase::Cb).unwrap();
+    let kd = m.stiffness(HingeState::Intact).trailing(FIXED).to_dense();
+    let md = m.mass.trailing(FIXED).to_dense();
+    let l = md.clone().cholesky().unwrap().l();
+    let li = l.clone().try_inverse().unwrap();
+    let eig = (&li * &kd * li.transpose()).symmetric_eigen();
+    let phi = li.transpose() * &eig.eigenvectors; // M-orthonormal FE modes
+    let pulse = HalfSinePulse::paper(&w, 0.02, 150.0);
+    let tip = m.tip_w - FIXED;
+    let e0 = &m.elements[0];
+    let terms: Vec<exact::ModalTerm> = (0..eig.eigenvalues.len())
+        .map(|j| {
+            let om = eig.eigenvalues[j].sqrt();
+            let (w1, t1) = (phi[(0, j)], phi[(1, j)]);
+            exact::ModalTerm {
+                omega: om,
+                zeta: m.damping[0].ratio_at(om),
+                participation: phi[(tip, j)],
+                output_coeff: e0.end_moments([0.0, 0.0, w1, t1]).0,
+            }
+        })
+        .collect();
+    let exact_end =
+        exact::half_sine_response(&terms, -pulse.f_max_n, pulse.duration_s, pulse.duration_s);
+    let err = |steps: usize| {
+        let integ =
+            Integrator::average_acceleration(m.clone(), pulse.duration_s / steps as f64).unwrap();
+        let st_tip = loads::PointStencil::at(&m, pulse.x_m).unwrap();
+        let mut load = |t: f64, f: &mut [f64]| st_tip.add(f, pulse.force(t));
+        let mut st = integ.rest_state(&mut load);
+        for _ in 0..steps {
+            integ.step(&mut st, &mut load);
+        }
+        (m.base_moment(&st.q) - exact_end).abs() / exact_end.abs()
+    };
+    let (e1, e2, e3) = (err(250), err(500), err(1000));
+    let (p1, p2) = ((e1 / e2).log2(), (e2 / e3).log2());
+    assert!(
+        (1.8..2.2).contains(&p1) && (1.8..2.2).contains(&p2),
+        "orders {p1}, {p2} (errors {e1:e} {e2:e} {e3:e})"
+    );
+}
+
+#[test]
+fn energy_and_angular_momentum_balances_close() {
+    let w = wing();
+    for case in [WingCase::Homog, WingCase::Cb, WingCase::Buckle] {
+        for sw in [SwitchMode::EndOfStep, SwitchMode::EventLocation] {
+            for td in [0.01, 0.02, 0.10] {
+                let mut spec = PulseSpec::paper(case, td);
+                spec.theta_c_rad = Some(2f64.to_radians());
+                spec.switch = sw;
+                let r = run_pulse(&w, &spec).unwrap();
+                assert!(
+                    r.energy_error.abs() < 1e-8,
+                    "{case:?} {sw:?} {td}: energy residual {}",
+                    r.energy_error
+                );
+                assert!(
+                    r.momentum_balance_error.abs() < 1e-8,
+                    "{case:?} {sw:?} {td}: momentum residual {}",
+                    r.momentum_balance_error
+                );
+                if case == WingCase::Buckle {
+                    assert!(r.buckled_at_frac.is_some());
+                    // buckling drops the spring energy by ½(1−α)k_T θc² (exactly, with event location)
+                    let d = 0.5
+                        * (1.0 - w.hinge.alpha)
+                        * w.hinge.k_t_nm_per_rad
+                        * 2f64.to_radians().powi(2);
+                    let unbuckles = r.events.iter().any(|e| !e.to.is_buckled());
+                    if !unbuckles {
+                        let tol = if sw == SwitchMode::EventLocation {
+                            1e-6
+                        } else {
+                            0.1
+                        };
+                        assert!(
+                            (r.hinge_dissipation / d - 1.0).abs() < tol,
+                            "{sw:?} {td}: hinge dissipation {} vs {d}",
+                            r.hinge_dissipation
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn event_location_lands_on_the_critical_angle() {
+    let w = wing();
+    let mut spec = PulseSpec::paper(WingCase::Buckle, 0.02);
+    spec.theta_c_rad = Some(5f64.to_radians());
+    spec.switch = SwitchMode::EventLocation;
+    let r = run_pulse(&w, &spec).unwrap();
+    let ev = r
+        .events
+        .iter()
+        .find(|e| e.to.is_buckled())
+        .expect("buckles");
+    assert!(
+        (ev.hinge_angle.abs() - 5f64.to_radians()).abs() < 1e-10,
+        "θ at event {}",
+        ev.hinge_angle.to_degrees()
+    );
+    // the located time lies inside the step in which end-of-step switching buckled
+    spec.switch = SwitchMode::EndOfStep;
+    let r2 = run_pulse(&w, &spec).unwrap();
+    let t_end = r2.buckled_at_frac.unwrap();
+    let frac = r.buckled_at_frac.unwrap();
+    assert!(
+        frac <= t_end && frac > t_end - 1.0 / 500.0 - 1e-12,
+        "{frac} vs {t_end}"
+    );
+}
+
+#[test]
+fn buckled_wing_follows_cb_until_it_buckles() {
+    let w = wing();
+    let mut spec = PulseSpec::paper(WingCase::Buckle, 0.02);
+    spec.record = true;
+    spec.theta_c_rad = Some(5f64.to_radians());
+    let b = run_pulse(&w, &spec).unwrap();
+    let mut spec_cb = PulseSpec::paper(WingCase::Cb, 0.02);
+    spec_cb.record = true;
+    let c = run_pulse(&w, &spec_cb).unwrap();
+    let (sb, sc) = (b.series.unwrap(), c.series.unwrap());
+    let k = sb.hinge_buckled.iter().position(|&s| s == 1).unwrap();
+    for i in 0..=k {
+        assert_eq!(sb.base_moment[i], sc.base_moment[i]);
+    }
+    assert!(
+        sb.hinge_angle[k].abs() > 5f64.to_radians()
+            && sb.hinge_angle[k - 1].abs() <= 5f64.to_radians()
+    );
+    assert_ne!(sb.base_moment[k + 1], sc.base_moment[k + 1]);
+}
