@@ -1,1 +1,90 @@
-fn main() {}
+//! Per-step cost of the FE wing (100 elements, hinge: 201 free DOFs, half-bandwidth 4),
+//! a 500-step pulse, the whole sweep and the whole paper job.
+
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use std::hint::black_box;
+use wingstrike::fe::newmark::SwitchMode;
+use wingstrike::fe::*;
+use wingstrike::study::{paper, pulse, sweep};
+
+fn setup(case: WingCase, switch: SwitchMode) -> (Integrator, PointStencil, HalfSinePulse) {
+    let mut w = WingParams::yellowjacket_dried();
+    w.hinge.theta_c_rad = 5f64.to_radians();
+    let m = WingModel::new(&w, case).unwrap();
+    let p = HalfSinePulse::paper(&w, 0.02, 150.0);
+    let integ = Integrator::new(m, p.duration_s / 500.0, NewmarkScheme::default(), switch).unwrap();
+    let tip = PointStencil::at(integ.model(), p.x_m).unwrap();
+    (integ, tip, p)
+}
+
+fn bench_step(c: &mut Criterion) {
+    let (integ, tip, p) = setup(WingCase::Cb, SwitchMode::EndOfStep);
+    let mut load = |_t: f64, f: &mut [f64]| tip.add(f, -p.f_max_n);
+    let mut st = integ.rest_state(&mut load);
+    c.bench_function("newmark_step_intact", |b| {
+        b.iter(|| black_box(integ.step(&mut st, &mut load)))
+    });
+    let model = integ.model().clone();
+    c.bench_function("newmark_step_intact_with_outputs", |b| {
+        b.iter(|| {
+            integ.step(&mut st, &mut load);
+            black_box((
+                model.base_moment(&st.q),
+                model.peak_stress(&st.q),
+                model.hinge_angle(&st.q),
+            ))
+        })
+    });
+
+    // a step that switches the hinge: the state just before buckling at θc = 5°
+    for (name, switch) in [
+        ("newmark_step_switching", SwitchMode::EndOfStep),
+        (
+            "newmark_step_switching_event_location",
+            SwitchMode::EventLocation,
+        ),
+    ] {
+        let (integ, tip, p) = setup(WingCase::Buckle, switch);
+        let mut load = |t: f64, f: &mut [f64]| tip.add(f, p.force(t));
+        let mut st = integ.rest_state(&mut load);
+        loop {
+            let mut probe = st.clone();
+            if !integ.step(&mut probe, &mut load).events.is_empty() {
+                break;
+            }
+            st = probe;
+        }
+        c.bench_function(name, |b| {
+            b.iter_batched_ref(
+                || st.clone(),
+                |s| {
+                    let r = integ.step(s, &mut load);
+                    assert!(!r.events.is_empty());
+                    black_box(r)
+                },
+                BatchSize::SmallInput,
+            )
+        });
+    }
+}
+
+fn bench_runs(c: &mut Criterion) {
+    let w = WingParams::yellowjacket_dried();
+    let mut spec = pulse::PulseSpec::paper(WingCase::Buckle, 0.02);
+    spec.theta_c_rad = Some(5f64.to_radians());
+    c.bench_function("pulse_500_steps_buckle", |b| {
+        b.iter(|| black_box(pulse::run_pulse(&w, &spec).unwrap()))
+    });
+    let mut g = c.benchmark_group("jobs");
+    g.sample_size(10);
+    g.bench_function("sweep", |b| {
+        b.iter(|| black_box(sweep::run_sweep(&w, 500, &|| {}).unwrap()))
+    });
+    g.bench_function("paper", |b| {
+        b.iter(|| black_box(paper::run_paper(&w).unwrap()))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench_step, bench_runs);
+criterion_main!(benches);

@@ -1,6 +1,4 @@
-//! wingstrike: insect wings with a costal-break hinge striking vegetation.
-//!
-//! - [`fe`]: the FE wing core (model, hinge law, Newmark integrator, modal analysis, exact references).
+#![doc = include_str!("../README.md")]
 
 pub mod cli;
 pub mod error;

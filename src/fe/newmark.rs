@@ -149,7 +149,8 @@ pub struct Integrator {
     root_row_m: [f64; 4],
     root_row_k: [f64; 4],
     root_row_kc: [[f64; 4]; 2],
-    /// M·r, so that H = rᵀ M q̇ is a dot product.
+    /// The rigid rotation r and M·r, so that H = rᵀ M q̇ and rᵀF are dot products.
+    r: Vec<f64>,
     m_r: Vec<f64>,
     /// Hinge spring stiffness of each state, and the one inside that state's K_C.
     spring_stiffness_of_state: [f64; 2],
@@ -189,8 +190,9 @@ impl Integrator {
         let mass_free = BandLdlt::factor(&model.mass.trailing(FIXED))
             .map_err(|_| Error::Other("mass matrix is singular".into()))?;
         let row = |m: &SymBand| std::array::from_fn(|j| m.get(ROOT_ROTATION, j));
+        let r = model.rigid_rotation();
         let mut m_r = vec![0.0; model.n_dofs()];
-        model.mass.mul_acc(&model.rigid_rotation(), &mut m_r);
+        model.mass.mul_acc(&r, &mut m_r);
         let ks = |s: HingeState| {
             if model.hinge.is_some() {
                 model.law.stiffness(s)
@@ -217,6 +219,7 @@ impl Integrator {
                 row(&model.damping_stiffness[0]),
                 row(&model.damping_stiffness[1]),
             ],
+            r,
             m_r,
             model,
             scheme,
@@ -601,12 +604,7 @@ impl Integrator {
 
     /// rᵀF: moment of the current load about the root.
     pub fn load_moment(&self, st: &WingState) -> f64 {
-        self.model
-            .rigid_rotation()
-            .iter()
-            .zip(&st.f)
-            .map(|(a, b)| a * b)
-            .sum()
+        self.r.iter().zip(&st.f).map(|(a, b)| a * b).sum()
     }
 
     /// Kinetic energy ½ q̇ᵀ M q̇.

@@ -228,7 +228,7 @@ pub fn reproduction_table(
         wingstrike: format!("{:.1} mm mN us", rigid * 1e12),
         exact: format!("{:.1} mm mN us", rigid * 1e12),
         agrees: (rigid * 1e12 / 460.0 - 1.0).abs() < 0.01,
-        note: "2.7 % below the paper: I0 = rho A L^3/3 with A = pi d^2/4 gives 447; 460 would need L = 5.71 mm or A = 0.00808 mm^2".into(),
+        note: "lower by 2.7 %: I0 = rho A L^3/3 with A = pi d^2/4 gives 447; 460 would need L = 5.71 mm or A = 0.00808 mm^2".into(),
     });
     let series = |td: f64| {
         sweep
