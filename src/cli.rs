@@ -3,7 +3,7 @@
 use crate::error::{Error, Result};
 use crate::fe::{SwitchMode, WingCase, WingParams};
 use crate::report::OutDir;
-use crate::study::{convergence, modal, output, paper, pulse, sweep};
+use crate::study::{convergence, fit, modal, output, paper, pulse, static_test, sweep};
 use clap::{Args, Parser, Subcommand};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -104,6 +104,40 @@ pub enum Command {
     Sweep {
         #[arg(long, default_value_t = 500)]
         steps: usize,
+        #[command(flatten)]
+        wing: WingArgs,
+        #[command(flatten)]
+        output: OutputArgs,
+    },
+    /// Fig. 6: quasi-static test, the base turned in steps into a load cell, loading then unloading.
+    Static {
+        #[arg(long, value_enum)]
+        test: static_test::StaticTest,
+        /// Load-cell position X [m] along the wing (trimmed: 0 < X <= L1; intact: L1 < X <= L).
+        #[arg(long, allow_negative_numbers = true)]
+        load_cell_x: f64,
+        /// Largest base angle [deg] if the hinge does not buckle first.
+        #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
+        max_angle_deg: f64,
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+        step_deg: f64,
+        #[command(flatten)]
+        wing: WingArgs,
+        #[command(flatten)]
+        output: OutputArgs,
+    },
+    /// Table 1: E from the trimmed test, then k_T, alpha and theta_c from the intact test.
+    Fit {
+        /// CSV `base_angle_deg,force_n,phase` of the trimmed test.
+        #[arg(long, value_name = "FILE")]
+        trimmed: PathBuf,
+        #[arg(long, allow_negative_numbers = true)]
+        trimmed_load_cell_x: f64,
+        /// CSV of the intact test.
+        #[arg(long, value_name = "FILE")]
+        intact: PathBuf,
+        #[arg(long, allow_negative_numbers = true)]
+        intact_load_cell_x: f64,
         #[command(flatten)]
         wing: WingArgs,
         #[command(flatten)]
@@ -250,6 +284,60 @@ pub fn run(cli: Cli) -> Result<()> {
                 print_json(&s)?;
             } else {
                 print!("{}", output::sweep_table(&s));
+            }
+        }
+        Command::Static {
+            test,
+            load_cell_x,
+            max_angle_deg,
+            step_deg,
+            wing,
+            output: o,
+        } => {
+            let w = wing.load()?;
+            let spec = static_test::StaticSpec {
+                test,
+                load_cell_x_m: load_cell_x,
+                max_angle_deg,
+                step_deg,
+            };
+            let r = static_test::run_static(&w, &spec)?;
+            if let Some(dir) = open_out(&o.out)? {
+                r.write_csv(&dir, "static.csv")?;
+            }
+            if o.json {
+                print_json(&r)?;
+            } else {
+                print!("{}", r.table());
+            }
+        }
+        Command::Fit {
+            trimmed,
+            trimmed_load_cell_x,
+            intact,
+            intact_load_cell_x,
+            wing,
+            output: o,
+        } => {
+            let w = wing.load()?;
+            let t = fit::read_measurements(&trimmed)?;
+            let i = fit::read_measurements(&intact)?;
+            let r = fit::fit(
+                &w,
+                &t,
+                trimmed_load_cell_x,
+                &trimmed.display().to_string(),
+                &i,
+                intact_load_cell_x,
+                &intact.display().to_string(),
+            )?;
+            if let Some(dir) = open_out(&o.out)? {
+                dir.write_json("fit.json", &r)?;
+            }
+            if o.json {
+                print_json(&r)?;
+            } else {
+                print!("{}", r.table());
             }
         }
         Command::Paper { wing, json, out } => {

@@ -1,8 +1,10 @@
 //! The paper's studies, one file each, as thin layers over [`crate::fe`].
 
 pub mod convergence;
+pub mod fit;
 pub mod modal;
 pub mod output;
 pub mod paper;
 pub mod pulse;
+pub mod static_test;
 pub mod sweep;

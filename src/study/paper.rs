@@ -8,6 +8,10 @@ use super::convergence::{
 use super::modal::{run_modal, ModalStudy};
 use super::output;
 use super::pulse::{run_pulse, PulseResult, PulseSpec};
+use super::static_test::{
+    buckling_base_angle_deg, run_static, StaticResult, StaticSpec, StaticTest,
+    SMALL_ANGLE_LIMIT_DEG,
+};
 use super::sweep::{run_sweep, Sweep};
 use crate::error::Result;
 use crate::fe::{exact, HalfSinePulse, WingCase, WingParams};
@@ -50,7 +54,32 @@ pub struct PaperReport {
     pub time_histories: Vec<PulseResult>,
     pub linear_checks: Vec<LinearCheck>,
     pub sweep: Sweep,
+    /// Fig. 6: the two static tests of Table 1's wing (load cells at 0.9 L1 and L1 + 0.9 L2).
+    pub static_trimmed: StaticResult,
+    pub static_intact: StaticResult,
     pub reproduction: Vec<ReproductionRow>,
+}
+
+/// Load-cell positions of the report's static tests (the paper gives none: "near the tip").
+pub fn static_load_cells(wing: &WingParams) -> (f64, f64) {
+    (
+        0.9 * wing.beam1.length_m,
+        wing.beam1.length_m + 0.9 * wing.beam2.length_m,
+    )
+}
+
+fn static_tests(wing: &WingParams) -> Result<(StaticResult, StaticResult)> {
+    let (xt, xi) = static_load_cells(wing);
+    let spec = |test, x, max| StaticSpec {
+        test,
+        load_cell_x_m: x,
+        max_angle_deg: max,
+        step_deg: 1.0,
+    };
+    Ok((
+        run_static(wing, &spec(StaticTest::Trimmed, xt, 10.0))?,
+        run_static(wing, &spec(StaticTest::Intact, xi, 89.0))?,
+    ))
 }
 
 pub const FIG9_TD_FRAC: f64 = 0.02;
@@ -82,7 +111,22 @@ pub fn run_paper(wing: &WingParams) -> Result<PaperReport> {
         },
     );
     let (modal, fc, dc, hist, lin, sweep) = (modal?, fc?, dc?, hist?, lin?, sweep?);
-    let reproduction = reproduction_table(wing, &modal, &hist, &sweep, &dc);
+    let (static_trimmed, static_intact) = static_tests(wing)?;
+    let mut reproduction = reproduction_table(wing, &modal, &hist, &sweep, &dc);
+    let xi = static_intact.load_cell_x_m;
+    let psi = buckling_base_angle_deg(wing, xi);
+    reproduction.push(ReproductionRow {
+        quantity: format!("Table 1 wing in the intact static test (load cell at {:.3} mm): base angle at buckling", xi * 1e3),
+        paper: "buckles within the test (Fig. 6)".into(),
+        wingstrike: format!("{psi:.1} deg"),
+        exact: format!("theta_c k_T c(X) / ((X - L1) X) = {psi:.1} deg"),
+        agrees: psi <= SMALL_ANGLE_LIMIT_DEG,
+        note: if psi <= SMALL_ANGLE_LIMIT_DEG {
+            "within the small-angle range".into()
+        } else {
+            format!("far outside the small-angle range (> {SMALL_ANGLE_LIMIT_DEG} deg): with E, k_T of Table 1 a hinge angle of 19.1 deg needs a base rotation this large, so Table 1's theta_c and k_T cannot both come from a small-angle fit of this model")
+        },
+    });
     Ok(PaperReport {
         wing: wing.name.clone(),
         modal,
@@ -91,6 +135,8 @@ pub fn run_paper(wing: &WingParams) -> Result<PaperReport> {
         time_histories: hist,
         linear_checks: lin,
         sweep,
+        static_trimmed,
+        static_intact,
         reproduction,
     })
 }
@@ -475,6 +521,8 @@ impl PaperReport {
             ],
             lin,
         )?;
+        self.static_trimmed.write_csv(out, "static_trimmed.csv")?;
+        self.static_intact.write_csv(out, "static_intact.csv")?;
         out.write_text("report.md", &format!("```\n{}\n```\n", self.text()))?;
         Ok(())
     }
@@ -525,6 +573,8 @@ impl PaperReport {
                 .collect::<Vec<_>>()
                 .join("\n"),
             output::sweep_table(&self.sweep),
+            self.static_trimmed.table(),
+            self.static_intact.table(),
         ]
         .join("\n")
     }

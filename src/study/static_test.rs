@@ -1,0 +1,315 @@
+//! The quasi-static force–deflection tests of paper §3 (Figs. 4–6): the clamp turns the base
+//! in steps into a load cell at x = X, first until the hinge buckles (or a maximum angle),
+//! then back to 0°. Each step is a static equilibrium of the FE wing with the load cell as a
+//! unilateral point support (it pushes, never pulls). Small-angle, linear: with base rotation ψ
+//! the wing is q = ψ·r + q_e, r the rigid rotation (K r = 0), and the support holds w(X) = 0,
+//! so F = ψ·X / c(X), c the clamped wing's compliance at X.
+
+use crate::error::{Error, Result};
+use crate::fe::{HingeState, PointStencil, WingCase, WingModel, WingParams};
+use serde::Serialize;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum StaticTest {
+    /// Wing trimmed at the costal break: beam 1 alone.
+    Trimmed,
+    /// Intact wing, load cell distal of the costal break.
+    Intact,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Phase {
+    Loading,
+    Unloading,
+}
+
+impl Phase {
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Loading => "loading",
+            Phase::Unloading => "unloading",
+        }
+    }
+}
+
+/// Base angles above this make the linear (small-angle) model doubtful: tan ψ / ψ − 1 > 1 %.
+pub const SMALL_ANGLE_LIMIT_DEG: f64 = 10.0;
+
+#[derive(Debug, Clone)]
+pub struct StaticSpec {
+    pub test: StaticTest,
+    pub load_cell_x_m: f64,
+    pub max_angle_deg: f64,
+    pub step_deg: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct StaticStep {
+    pub base_angle_deg: f64,
+    pub phase: Phase,
+    /// Force the load cell measures [N] (≥ 0).
+    pub force_n: f64,
+    pub hinge_angle_rad: f64,
+    pub hinge_buckled: bool,
+    /// The hinge buckled at this step (the force is the one after buckling).
+    pub buckled_here: bool,
+    /// The wing would pull away from the load cell (force clipped to 0).
+    pub lift_off: bool,
+    pub small_angle_ok: bool,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct StaticResult {
+    pub test: StaticTest,
+    pub load_cell_x_m: f64,
+    pub steps: Vec<StaticStep>,
+    pub buckled_at_base_angle_deg: Option<f64>,
+    /// Compliance of the clamped wing at X [m/N], intact and buckled hinge.
+    pub compliance_intact: f64,
+    pub compliance_buckled: f64,
+    /// Any step outside the small-angle range.
+    pub beyond_small_angle: bool,
+}
+
+/// The wing of a test: the trimmed wing is beam 1 alone (two halves of its section, no hinge).
+pub fn test_model(wing: &WingParams, test: StaticTest) -> Result<WingModel> {
+    match test {
+        StaticTest::Intact => WingModel::new(wing, WingCase::Buckle),
+        StaticTest::Trimmed => {
+            let mut w = wing.clone();
+            w.beam1.length_m = wing.beam1.length_m / 2.0;
+            w.beam2 = w.beam1;
+            w.elements = (wing.element_split().0).max(2);
+            WingModel::with_damping(
+                &w,
+                WingCase::Homog,
+                crate::fe::DampingSpec::Coefficients(crate::fe::Rayleigh::NONE),
+            )
+        }
+    }
+}
+
+pub fn validate(wing: &WingParams, spec: &StaticSpec) -> Result<()> {
+    let x = spec.load_cell_x_m;
+    let (lo, hi) = match spec.test {
+        StaticTest::Trimmed => (0.0, wing.beam1.length_m),
+        StaticTest::Intact => (wing.beam1.length_m, wing.total_length_m()),
+    };
+    if !(x.is_finite() && x > lo && x <= hi * (1.0 + 1e-12)) {
+        let where_ = match spec.test {
+            StaticTest::Trimmed => "on the trimmed wing, 0 < X <= L1",
+            StaticTest::Intact => "distal of the costal break, L1 < X <= L1 + L2",
+        };
+        return Err(Error::invalid(
+            "--load-cell-x",
+            "load_cell_x",
+            format!("{x} m is not {where_} = ({lo}, {hi}] m"),
+        ));
+    }
+    if !(spec.step_deg.is_finite() && spec.step_deg > 0.0) {
+        return Err(Error::invalid(
+            "--step-deg",
+            "step_deg",
+            format!("must be positive, got {}", spec.step_deg),
+        ));
+    }
+    if !(spec.max_angle_deg.is_finite()
+        && spec.max_angle_deg >= spec.step_deg
+        && spec.max_angle_deg < 90.0)
+    {
+        return Err(Error::invalid(
+            "--max-angle-deg",
+            "max_angle_deg",
+            format!(
+                "must be at least one step and below 90, got {}",
+                spec.max_angle_deg
+            ),
+        ));
+    }
+    Ok(())
+}
+
+pub fn run_static(wing: &WingParams, spec: &StaticSpec) -> Result<StaticResult> {
+    validate(wing, spec)?;
+    let model = test_model(wing, spec.test)?;
+    let x = spec.load_cell_x_m;
+    let cell = PointStencil::at(&model, x)?;
+    let mut unit = vec![0.0; model.n_dofs()];
+    cell.add(&mut unit, 1.0);
+    // per hinge state: compliance at X and hinge angle per unit +w force
+    let response = |s: HingeState| -> Result<(f64, f64)> {
+        let q = model.static_solve(s, &unit)?;
+        Ok((cell.interpolate(&q), model.hinge_angle(&q)))
+    };
+    let intact = response(HingeState::Intact)?;
+    let buckled = response(HingeState::Buckled { positive: true })?;
+    let law = model.law;
+    let mut state = HingeState::Intact;
+    let mut steps = vec![];
+    let mut buckled_at = None;
+    let n_max = (spec.max_angle_deg / spec.step_deg + 1e-9).floor() as usize;
+    let mut angles: Vec<(f64, Phase)> = vec![];
+    for k in 1..=n_max {
+        angles.push((k as f64 * spec.step_deg, Phase::Loading));
+    }
+    let mut k_top = n_max;
+    let mut i = 0;
+    while i < angles.len() {
+        let (psi_deg, phase) = angles[i];
+        let psi = psi_deg.to_radians();
+        let solve = |s: HingeState| {
+            let (c, th) = if s.is_buckled() { buckled } else { intact };
+            // support: ψX − F c = 0 (F pushes along −w), clipped at lift-off
+            let f = psi * x / c;
+            let lift = f < 0.0;
+            let f = f.max(0.0);
+            (f, -(f * th) + 0.0, lift)
+        };
+        let (mut f, mut th, mut lift) = solve(state);
+        let next = law.next_state(state, th);
+        let changed = next != state;
+        if changed {
+            state = next;
+            (f, th, lift) = solve(state);
+        }
+        let buckled_here = changed && state.is_buckled();
+        steps.push(StaticStep {
+            base_angle_deg: psi_deg,
+            phase,
+            force_n: f,
+            hinge_angle_rad: th,
+            hinge_buckled: state.is_buckled(),
+            buckled_here,
+            lift_off: lift,
+            small_angle_ok: psi_deg <= SMALL_ANGLE_LIMIT_DEG,
+        });
+        if buckled_here && phase == Phase::Loading && buckled_at.is_none() {
+            buckled_at = Some(psi_deg);
+            // loading stops at the first step that buckles
+            angles.truncate(i + 1);
+            k_top = i + 1;
+        }
+        if i + 1 == angles.len() && phase == Phase::Loading {
+            for k in (0..k_top).rev() {
+                angles.push((k as f64 * spec.step_deg, Phase::Unloading));
+            }
+        }
+        i += 1;
+    }
+    Ok(StaticResult {
+        test: spec.test,
+        load_cell_x_m: x,
+        beyond_small_angle: steps.iter().any(|s| !s.small_angle_ok),
+        steps,
+        buckled_at_base_angle_deg: buckled_at,
+        compliance_intact: intact.0,
+        compliance_buckled: buckled.0,
+    })
+}
+
+/// Base angle [deg] at which the hinge would buckle in the intact test (θ = θc on the intact branch).
+pub fn buckling_base_angle_deg(wing: &WingParams, load_cell_x_m: f64) -> f64 {
+    let l1 = wing.beam1.length_m;
+    let k = wing.hinge.k_t_nm_per_rad;
+    let c = crate::fe::exact::static_flexibility(
+        wing,
+        WingCase::Cb,
+        false,
+        load_cell_x_m,
+        load_cell_x_m,
+    );
+    // θ = F (X − L1)/k and F = ψ X / c
+    (wing.hinge.theta_c_rad * k / (load_cell_x_m - l1) * c / load_cell_x_m).to_degrees()
+}
+
+impl StaticResult {
+    pub fn table(&self) -> String {
+        let mut t = crate::report::Table::new(&[
+            "base angle [deg]",
+            "phase",
+            "force [mN]",
+            "hinge angle [deg]",
+            "hinge",
+            "note",
+        ]);
+        for s in &self.steps {
+            let mut note = vec![];
+            if s.buckled_here {
+                note.push("buckled here");
+            }
+            if s.lift_off {
+                note.push("lift-off");
+            }
+            if !s.small_angle_ok {
+                note.push("beyond small-angle range");
+            }
+            t.row(vec![
+                format!("{:.2}", s.base_angle_deg),
+                s.phase.name().into(),
+                format!("{:.5}", s.force_n * 1e3),
+                format!("{:.4}", s.hinge_angle_rad.to_degrees()),
+                if s.hinge_buckled {
+                    "buckled".into()
+                } else {
+                    "intact".into()
+                },
+                note.join(", "),
+            ]);
+        }
+        let head = format!(
+            "Static test `{}`, load cell at X = {:.4} mm: compliance {:.5e} m/N intact, {:.5e} m/N buckled; buckled at base angle {}{}\n",
+            match self.test {
+                StaticTest::Trimmed => "trimmed",
+                StaticTest::Intact => "intact",
+            },
+            self.load_cell_x_m * 1e3,
+            self.compliance_intact,
+            self.compliance_buckled,
+            self.buckled_at_base_angle_deg.map_or("- (did not buckle)".into(), |a| format!("{a} deg")),
+            if self.beyond_small_angle {
+                format!("\nWARNING: base angles above {SMALL_ANGLE_LIMIT_DEG} deg are outside the small-angle range of this linear model")
+            } else {
+                String::new()
+            }
+        );
+        format!("{head}{}", t.render())
+    }
+
+    /// CSV in the fit's input format: base_angle_deg,force_n,phase.
+    pub fn write_csv(&self, out: &crate::report::OutDir, name: &str) -> Result<()> {
+        let rows = self.steps.iter().map(|s| {
+            vec![
+                s.base_angle_deg.to_string(),
+                s.force_n.to_string(),
+                s.phase.name().to_string(),
+            ]
+        });
+        out.write_csv_strings(name, &["base_angle_deg", "force_n", "phase"], rows)?;
+        let rows = self.steps.iter().map(|s| {
+            vec![
+                s.base_angle_deg.to_string(),
+                s.phase.name().to_string(),
+                s.force_n.to_string(),
+                s.hinge_angle_rad.to_string(),
+                s.hinge_buckled.to_string(),
+                s.lift_off.to_string(),
+                s.small_angle_ok.to_string(),
+            ]
+        });
+        out.write_csv_strings(
+            &format!("{}_detail.csv", name.trim_end_matches(".csv")),
+            &[
+                "base_angle_deg",
+                "phase",
+                "force_n",
+                "hinge_angle_rad",
+                "hinge_buckled",
+                "lift_off",
+                "small_angle_ok",
+            ],
+            rows,
+        )
+    }
+}
