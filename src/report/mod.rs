@@ -45,17 +45,12 @@ impl OutDir {
         header: &[&str],
         rows: impl IntoIterator<Item = Vec<f64>>,
     ) -> Result<()> {
-        let mut w = csv::Writer::from_writer(vec![]);
-        let err = |e: csv::Error| Error::file(self.join(name), e.to_string());
-        w.write_record(header).map_err(err)?;
-        for r in rows {
-            w.write_record(r.iter().map(|v| format_number(*v)))
-                .map_err(err)?;
-        }
-        let bytes = w
-            .into_inner()
-            .map_err(|e| Error::file(self.join(name), e.to_string()))?;
-        self.write_bytes(name, &bytes)
+        self.write_csv_strings(
+            name,
+            header,
+            rows.into_iter()
+                .map(|r| r.iter().map(|v| format_number(*v)).collect()),
+        )
     }
 
     /// A CSV file whose cells are already strings.

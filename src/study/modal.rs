@@ -64,26 +64,26 @@ pub struct ModalStudy {
     pub configurations: Vec<ConfigurationModes>,
 }
 
-/// FE frequencies of one configuration (no damping needed).
-pub fn fe_frequencies_hz(wing: &WingParams, cfg: Configuration, count: usize) -> Result<Vec<f64>> {
-    let (case, state) = cfg.case_and_state();
-    let m = WingModel::with_damping(
+/// The FE model of a configuration, undamped (modes need no damping).
+fn undamped_model(wing: &WingParams, case: WingCase) -> Result<WingModel> {
+    WingModel::with_damping(
         wing,
         case,
         crate::fe::DampingSpec::Coefficients(crate::fe::Rayleigh::NONE),
-    )?;
-    m.natural_frequencies_hz(state, count)
+    )
+}
+
+/// FE frequencies of one configuration.
+pub fn fe_frequencies_hz(wing: &WingParams, cfg: Configuration, count: usize) -> Result<Vec<f64>> {
+    let (case, state) = cfg.case_and_state();
+    undamped_model(wing, case)?.natural_frequencies_hz(state, count)
 }
 
 pub fn run_modal(wing: &WingParams, modes: usize) -> Result<ModalStudy> {
     let mut configurations = vec![];
     for cfg in Configuration::ALL {
         let (case, state) = cfg.case_and_state();
-        let m = WingModel::with_damping(
-            wing,
-            case,
-            crate::fe::DampingSpec::Coefficients(crate::fe::Rayleigh::NONE),
-        )?;
+        let m = undamped_model(wing, case)?;
         let md = modal::lowest_modes(
             &m.stiffness(state).trailing(FIXED),
             &m.mass.trailing(FIXED),
