@@ -62,8 +62,9 @@ pub struct OutputArgs {
 pub enum Command {
     /// Natural frequencies (FE and exact) and mode shapes of the homogeneous, intact and buckled wing (Fig. 7).
     Modal {
-        #[arg(long, default_value_t = 100)]
-        elements: usize,
+        /// Element count (default: the wing's, 100 for the preset).
+        #[arg(long)]
+        elements: Option<usize>,
         #[arg(long, default_value_t = 4)]
         modes: usize,
         #[command(flatten)]
@@ -90,8 +91,9 @@ pub enum Command {
         theta_c_deg: Option<f64>,
         #[arg(long, default_value_t = 500)]
         steps: usize,
-        #[arg(long, default_value_t = 100)]
-        elements: usize,
+        /// Element count (default: the wing's, 100 for the preset).
+        #[arg(long)]
+        elements: Option<usize>,
         /// Locate hinge transitions inside a step instead of switching at its end.
         #[arg(long)]
         event_location: bool,
@@ -178,7 +180,7 @@ pub fn run(cli: Cli) -> Result<()> {
             output: o,
         } => {
             let mut w = wing.load()?;
-            if elements == 0 {
+            if elements == Some(0) {
                 return Err(Error::invalid(
                     "--elements",
                     "elements",
@@ -188,7 +190,7 @@ pub fn run(cli: Cli) -> Result<()> {
             if modes == 0 {
                 return Err(Error::invalid("--modes", "modes", "must be at least 1"));
             }
-            w.elements = elements;
+            w.elements = elements.unwrap_or(w.elements);
             let m = modal::run_modal(&w, modes)?;
             if let Some(dir) = open_out(&o.out)? {
                 output::write_modal(&m, &dir)?;
@@ -232,7 +234,7 @@ pub fn run(cli: Cli) -> Result<()> {
             let mut spec = pulse::PulseSpec::paper(case, td_frac);
             spec.theta_c_rad = theta_c_deg.map(f64::to_radians);
             spec.steps = steps;
-            spec.elements = Some(elements);
+            spec.elements = elements;
             spec.switch = if event_location {
                 SwitchMode::EventLocation
             } else {
