@@ -3,6 +3,7 @@
 use crate::error::{Error, Result};
 use crate::fe::{SwitchMode, WingCase, WingParams};
 use crate::report::OutDir;
+use crate::sandbox::{self, scene::Scene};
 use crate::study::{convergence, fit, modal, output, paper, pulse, static_test, sweep};
 use clap::{Args, Parser, Subcommand};
 use std::io::IsTerminal;
@@ -144,6 +145,20 @@ pub enum Command {
         wing: WingArgs,
         #[command(flatten)]
         output: OutputArgs,
+    },
+    /// Run a scene: the FE wing, flapped into Rapier obstacles; collisions from contact.
+    Run {
+        /// Scene file (TOML; see docs/scenes.md).
+        scene: PathBuf,
+        #[command(flatten)]
+        output: OutputArgs,
+    },
+    /// Each collision of a scene beside the half-sine pulse of the same impulse and duration.
+    Compare {
+        scene: PathBuf,
+        /// Print one JSON object to stdout instead of tables.
+        #[arg(long)]
+        json: bool,
     },
     /// The main job: every study, and the reproduction table against the paper.
     Paper {
@@ -342,6 +357,31 @@ pub fn run(cli: Cli) -> Result<()> {
                 print!("{}", r.table());
             }
         }
+        Command::Run { scene, output: o } => {
+            let sc = Scene::from_file(&scene)?;
+            let (sb, summary) = run_with_progress(sc)?;
+            if let Some(dir) = open_out(&o.out)? {
+                sandbox::output::write_run(&sb, &summary, &dir)?;
+            }
+            if o.json {
+                print_json(&summary)?;
+            } else {
+                print!("{}", sandbox::output::run_table(&summary));
+            }
+        }
+        Command::Compare { scene, json } => {
+            let sc = Scene::from_file(&scene)?;
+            let inertia = (sc.body.kind == sandbox::scene::BodyKind::Free)
+                .then(|| sc.body.inertia_kg_m2.unwrap());
+            let case = sc.wing.case;
+            let (sb, summary) = run_with_progress(sc)?;
+            let cmp = sandbox::compare::compare(&sb.wing, case, &summary.collisions, inertia)?;
+            if json {
+                print_json(&serde_json::json!({ "scene": summary.scene, "collisions": cmp }))?;
+            } else {
+                print!("{}", sandbox::output::compare_table(&cmp));
+            }
+        }
         Command::Paper { wing, json, out } => {
             let w = wing.load()?;
             let t0 = std::time::Instant::now();
@@ -361,6 +401,27 @@ pub fn run(cli: Cli) -> Result<()> {
         }
     }
     Ok(())
+}
+
+fn run_with_progress(sc: Scene) -> Result<(sandbox::run::Sandbox, sandbox::run::RunSummary)> {
+    let bar = std::io::stderr()
+        .is_terminal()
+        .then(|| indicatif::ProgressBar::new(0));
+    let mut tick = |done: usize, total: usize| {
+        if let Some(b) = &bar {
+            if done == 1 {
+                b.set_length(total as u64);
+            }
+            if done.is_multiple_of(1000) || done == total {
+                b.set_position(done as u64);
+            }
+        }
+    };
+    let r = sandbox::run::run_scene(sc, &mut tick);
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    r
 }
 
 /// Entry point: parse, run, print errors; never panics on bad input.

@@ -4,6 +4,7 @@ pub mod cli;
 pub mod error;
 pub mod fe;
 pub mod report;
+pub mod sandbox;
 pub mod study;
 
 pub use error::{Error, Result};

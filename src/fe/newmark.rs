@@ -584,6 +584,17 @@ impl Integrator {
         st.t += h;
     }
 
+    /// Newmark predictors at t + h: q* = q + h v + h²(½ − β) a, v* = v + h(1 − γ) a (the
+    /// state a step reaches before its own acceleration is known; used to evaluate explicit
+    /// loads such as contacts at the end of the step).
+    pub fn predict(&self, st: &WingState, q_out: &mut [f64], v_out: &mut [f64]) {
+        let c = &self.coeffs[0];
+        for i in 0..st.q.len() {
+            q_out[i] = st.q[i] + c.h * st.v[i] + c.qa * st.a[i];
+            v_out[i] = st.v[i] + c.va * st.a[i];
+        }
+    }
+
     /// Clamp moment M_clamp = θ0-row of (M q̈ + C q̇ + K q − F) (SPEC §6).
     pub fn clamp_moment(&self, st: &WingState) -> f64 {
         let i = WingModel::state_index(st.equilibrium_state);

@@ -136,8 +136,19 @@ pub struct PulseResult {
 /// Runs one pulse on `base` (the wing before the spec's overrides).
 pub fn run_pulse(base: &WingParams, spec: &PulseSpec) -> Result<PulseResult> {
     let wing = spec.wing(base)?;
-    let model = WingModel::with_damping(&wing, spec.case, spec.damping)?;
     let pulse = HalfSinePulse::paper(&wing, spec.td_frac, spec.wingbeat_hz);
+    run_half_sine(&wing, spec, pulse)
+}
+
+/// Runs a given half-sine pulse (any amplitude, duration and position) on `wing` as it is;
+/// `spec` gives the case, steps, switch mode and damping (its overrides are not applied).
+pub fn run_half_sine(
+    wing: &WingParams,
+    spec: &PulseSpec,
+    pulse: HalfSinePulse,
+) -> Result<PulseResult> {
+    let wing = wing.clone();
+    let model = WingModel::with_damping(&wing, spec.case, spec.damping)?;
     let h = pulse.duration_s / spec.steps as f64;
     let integ = Integrator::new(model, h, spec.scheme, spec.switch)?.with_energy_tracking(true);
     let model = integ.model();

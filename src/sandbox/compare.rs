@@ -1,0 +1,133 @@
+//! Contact against the idealised pulse (the question paper §5 leaves open): for each collision,
+//! the half-sine of the same impulse and duration, at the collision's mean contact position, on
+//! the same wing (same case, hinge law and θc) from rest.
+
+use super::run::Collision;
+use crate::error::Result;
+use crate::fe::{HalfSinePulse, WingCase, WingParams};
+use crate::study::pulse::{run_half_sine, PulseSpec};
+use serde::Serialize;
+
+/// The keys of a collision, for either side.
+#[derive(Debug, Clone, Serialize)]
+pub struct Side {
+    pub obstacle: String,
+    pub start: f64,
+    pub end: f64,
+    pub duration: f64,
+    pub impulse: f64,
+    pub peak_force: f64,
+    pub angular_impulse: f64,
+    pub peak_moment: f64,
+    pub peak_stress: f64,
+    pub peak_stress_x: f64,
+    pub max_hinge_angle: f64,
+    pub buckled: bool,
+    pub body_delta_omega: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Comparison {
+    pub contact: Side,
+    pub half_sine: Side,
+    /// Where the two differ by more than 10 % (or in buckling).
+    pub differences: Vec<String>,
+}
+
+fn side_of(c: &Collision) -> Side {
+    Side {
+        obstacle: c.obstacle.clone(),
+        start: c.start,
+        end: c.end,
+        duration: c.duration,
+        impulse: c.impulse,
+        peak_force: c.peak_force,
+        angular_impulse: c.angular_impulse,
+        peak_moment: c.peak_moment,
+        peak_stress: c.peak_stress,
+        peak_stress_x: c.peak_stress_x,
+        max_hinge_angle: c.max_hinge_angle,
+        buckled: c.buckled,
+        body_delta_omega: c.body_delta_omega,
+    }
+}
+
+/// `body_inertia`: the free body's inertia about the stroke axis (None: fixed body, Δω = 0).
+pub fn compare(
+    wing: &WingParams,
+    case: WingCase,
+    collisions: &[Collision],
+    body_inertia: Option<f64>,
+) -> Result<Vec<Comparison>> {
+    collisions
+        .iter()
+        .filter(|c| c.duration > 0.0 && c.impulse != 0.0)
+        .map(|c| {
+            let x = if c.mean_x.is_finite() {
+                c.mean_x.clamp(0.0, wing.total_length_m())
+            } else {
+                wing.total_length_m()
+            };
+            // force(t) = −f_max sin(πt/T): f_max = −π·impulse/(2T) keeps the impulse and its sign
+            let pulse = HalfSinePulse {
+                f_max_n: -std::f64::consts::PI * c.impulse / (2.0 * c.duration),
+                duration_s: c.duration,
+                x_m: x,
+            };
+            let mut spec = PulseSpec::paper(case, c.duration * crate::fe::loads::PAPER_WINGBEAT_HZ);
+            spec.steps = 500;
+            let r = run_half_sine(wing, &spec, pulse)?;
+            let hs = Side {
+                obstacle: c.obstacle.clone(),
+                start: 0.0,
+                end: c.duration,
+                duration: c.duration,
+                impulse: -2.0 * c.duration * pulse.f_max_n / std::f64::consts::PI,
+                peak_force: pulse.f_max_n.abs(),
+                angular_impulse: r.angular_impulse,
+                peak_moment: r.peak_moment,
+                peak_stress: r.peak_stress,
+                peak_stress_x: r.peak_stress_x,
+                max_hinge_angle: r.max_hinge_angle,
+                buckled: r.buckled_at_frac.is_some(),
+                // the body turns by the clamp's angular impulse: Δω = −∫M_clamp dt / I
+                body_delta_omega: body_inertia.map_or(0.0, |i| -r.clamp_angular_impulse / i),
+            };
+            let contact = side_of(c);
+            let mut differences = vec![];
+            let mut rel = |name: &str, a: f64, b: f64| {
+                let d = (a - b) / b.abs().max(1e-300);
+                if d.abs() > 0.10 {
+                    differences.push(format!(
+                        "{name}: contact {a:.4e} vs half-sine {b:.4e} ({:+.0} %)",
+                        d * 100.0
+                    ));
+                }
+            };
+            rel("peak_force", contact.peak_force, hs.peak_force);
+            rel(
+                "angular_impulse",
+                contact.angular_impulse,
+                hs.angular_impulse,
+            );
+            rel("peak_moment", contact.peak_moment, hs.peak_moment);
+            rel("peak_stress", contact.peak_stress, hs.peak_stress);
+            rel(
+                "max_hinge_angle",
+                contact.max_hinge_angle,
+                hs.max_hinge_angle,
+            );
+            if contact.buckled != hs.buckled {
+                differences.push(format!(
+                    "buckled: contact {} vs half-sine {}",
+                    contact.buckled, hs.buckled
+                ));
+            }
+            Ok(Comparison {
+                contact,
+                half_sine: hs,
+                differences,
+            })
+        })
+        .collect()
+}

@@ -1,0 +1,11 @@
+//! The collision sandbox (SPEC §9): the FE wing (same hinge law) driven by a flapping root into
+//! a Rapier scene of stems, leaves and shapes; parry finds the contacts, whose forces load the FE
+//! wing and, equal and opposite, the obstacles.
+
+pub mod compare;
+pub mod contact;
+pub mod output;
+pub mod run;
+pub mod scene;
+pub mod units;
+pub mod world;

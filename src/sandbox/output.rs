@@ -1,0 +1,216 @@
+//! Tables and CSV of a sandbox run.
+
+use super::compare::Comparison;
+use super::run::{RunSummary, Sandbox};
+use crate::error::Result;
+use crate::report::{OutDir, Table};
+
+/// `timeseries.csv` (one row per recorded step, per-obstacle force/x/position columns),
+/// `collisions.csv`, `summary.json`.
+pub fn write_run(sb: &Sandbox, summary: &RunSummary, out: &OutDir) -> Result<()> {
+    let mut header: Vec<String> = [
+        "t_s",
+        "stroke_angle_rad",
+        "base_moment_nm",
+        "clamp_moment_nm",
+        "hinge_angle_rad",
+        "hinge_buckled",
+        "tip_deflection_m",
+        "peak_stress_so_far_pa",
+        "body_omega_rad_s",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    for o in &sb.world.obstacles {
+        for c in ["force_n", "contact_x_m", "pos_x_m", "pos_y_m", "pos_z_m"] {
+            header.push(format!("{}_{c}", o.name));
+        }
+    }
+    let rows = sb.samples.iter().map(|s| {
+        let mut r = vec![
+            s.t,
+            s.stroke_angle,
+            s.base_moment,
+            s.clamp_moment,
+            s.hinge_angle,
+            s.hinge_buckled as f64,
+            s.tip_deflection,
+            s.peak_stress_so_far,
+            s.body_omega,
+        ];
+        for i in 0..s.obstacle_force.len() {
+            r.extend([
+                s.obstacle_force[i],
+                s.obstacle_x[i],
+                s.obstacle_pos[i][0],
+                s.obstacle_pos[i][1],
+                s.obstacle_pos[i][2],
+            ]);
+        }
+        r
+    });
+    let h: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
+    out.write_csv("timeseries.csv", &h, rows)?;
+    let rows = summary.collisions.iter().map(|c| {
+        vec![
+            c.obstacle.clone(),
+            c.start.to_string(),
+            c.end.to_string(),
+            c.duration.to_string(),
+            c.impulse.to_string(),
+            c.peak_force.to_string(),
+            c.angular_impulse.to_string(),
+            c.peak_moment.to_string(),
+            c.peak_stress.to_string(),
+            c.max_hinge_angle.to_string(),
+            c.buckled.to_string(),
+            c.body_delta_omega.to_string(),
+        ]
+    });
+    out.write_csv_strings(
+        "collisions.csv",
+        &[
+            "obstacle",
+            "start_s",
+            "end_s",
+            "duration_s",
+            "impulse_ns",
+            "peak_force_n",
+            "angular_impulse_nms",
+            "peak_moment_nm",
+            "peak_stress_pa",
+            "max_hinge_angle_rad",
+            "buckled",
+            "body_delta_omega_rad_s",
+        ],
+        rows,
+    )?;
+    out.write_json("summary.json", summary)
+}
+
+pub fn run_table(summary: &RunSummary) -> String {
+    let mut t = Table::new(&[
+        "obstacle",
+        "start [ms]",
+        "duration [us]",
+        "impulse [mN us]",
+        "peak F [mN]",
+        "dL [mm mN us]",
+        "M_peak [mN mm]",
+        "sigma_peak [MPa]",
+        "theta_max [deg]",
+        "buckled",
+        "d omega [rad/s]",
+    ]);
+    for c in &summary.collisions {
+        t.row(vec![
+            c.obstacle.clone(),
+            format!("{:.4}", c.start * 1e3),
+            format!("{:.2}", c.duration * 1e6),
+            format!("{:.4}", c.impulse * 1e9),
+            format!("{:.4}", c.peak_force * 1e3),
+            format!("{:.4}", c.angular_impulse * 1e12),
+            format!("{:.5}", c.peak_moment * 1e6),
+            format!("{:.3}", c.peak_stress * 1e-6),
+            format!("{:.3}", c.max_hinge_angle.to_degrees()),
+            if c.buckled { "yes".into() } else { "no".into() },
+            format!("{:.4}", c.body_delta_omega),
+        ]);
+    }
+    format!(
+        "Scene {}: {:.4} ms, {} coupled steps, {} collisions; coupling energy balance error {:.2e}; largest stable dt {:.3e} s\n{}",
+        summary.scene,
+        summary.duration * 1e3,
+        summary.steps,
+        summary.collisions.len(),
+        summary.energy_error,
+        summary.stable_dt,
+        t.render()
+    ) + &summary.warnings.iter().map(|w| format!("WARNING: {w}\n")).collect::<String>()
+}
+
+pub fn compare_table(cmp: &[Comparison]) -> String {
+    let mut out = String::new();
+    for (i, c) in cmp.iter().enumerate() {
+        let mut t = Table::new(&["", "contact", "half-sine"]);
+        let (a, b) = (&c.contact, &c.half_sine);
+        let row = |t: &mut Table, name: &str, x: String, y: String| t.row(vec![name.into(), x, y]);
+        row(
+            &mut t,
+            "duration [us]",
+            format!("{:.2}", a.duration * 1e6),
+            format!("{:.2}", b.duration * 1e6),
+        );
+        row(
+            &mut t,
+            "impulse [mN us]",
+            format!("{:.4}", a.impulse * 1e9),
+            format!("{:.4}", b.impulse * 1e9),
+        );
+        row(
+            &mut t,
+            "peak force [mN]",
+            format!("{:.4}", a.peak_force * 1e3),
+            format!("{:.4}", b.peak_force * 1e3),
+        );
+        row(
+            &mut t,
+            "dL [mm mN us]",
+            format!("{:.4}", a.angular_impulse * 1e12),
+            format!("{:.4}", b.angular_impulse * 1e12),
+        );
+        row(
+            &mut t,
+            "M_peak [mN mm]",
+            format!("{:.5}", a.peak_moment * 1e6),
+            format!("{:.5}", b.peak_moment * 1e6),
+        );
+        row(
+            &mut t,
+            "sigma_peak [MPa]",
+            format!("{:.3}", a.peak_stress * 1e-6),
+            format!("{:.3}", b.peak_stress * 1e-6),
+        );
+        row(
+            &mut t,
+            "  at x [mm]",
+            format!("{:.3}", a.peak_stress_x * 1e3),
+            format!("{:.3}", b.peak_stress_x * 1e3),
+        );
+        row(
+            &mut t,
+            "theta_max [deg]",
+            format!("{:.3}", a.max_hinge_angle.to_degrees()),
+            format!("{:.3}", b.max_hinge_angle.to_degrees()),
+        );
+        row(
+            &mut t,
+            "buckled",
+            a.buckled.to_string(),
+            b.buckled.to_string(),
+        );
+        row(
+            &mut t,
+            "body d omega [rad/s]",
+            format!("{:.4}", a.body_delta_omega),
+            format!("{:.4}", b.body_delta_omega),
+        );
+        out.push_str(&format!(
+            "Collision {} with {} at {:.4} ms\n{}",
+            i + 1,
+            a.obstacle,
+            a.start * 1e3,
+            t.render()
+        ));
+        if c.differences.is_empty() {
+            out.push_str("differences: none above 10 %\n\n");
+        } else {
+            out.push_str(&format!("differences: {}\n\n", c.differences.join("; ")));
+        }
+    }
+    if cmp.is_empty() {
+        out.push_str("no collisions\n");
+    }
+    out
+}

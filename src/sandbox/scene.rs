@@ -1,0 +1,668 @@
+//! Scene files (TOML): the wing, the insect body, root kinematics, obstacles (stems, leaves,
+//! fixed shapes), the contact law, time stepping and recording. Every field carries its SI
+//! unit in its name; unknown fields are refused; every value is checked on load and errors
+//! name the file and the field. Schema: docs/scenes.md.
+
+use crate::error::{Error, Result};
+use crate::fe::{WingCase, WingParams};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    pub name: String,
+    pub wing: WingSpec,
+    #[serde(default)]
+    pub body: BodySpec,
+    pub kinematics: Kinematics,
+    #[serde(default, rename = "stem")]
+    pub stems: Vec<StemSpec>,
+    /// Stems at positions drawn from a seeded generator, appended after `stem`.
+    #[serde(default)]
+    pub random_stems: Option<RandomStems>,
+    #[serde(default, rename = "leaf")]
+    pub leaves: Vec<LeafSpec>,
+    #[serde(default, rename = "shape")]
+    pub shapes: Vec<ShapeSpec>,
+    pub contact: ContactSpec,
+    pub time: TimeSpec,
+    #[serde(default)]
+    pub record: RecordSpec,
+    /// Directory of the scene file (wing files are read relative to it).
+    #[serde(skip)]
+    pub dir: PathBuf,
+    #[serde(skip)]
+    pub source: String,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WingSpec {
+    /// Built-in wing (default `yellowjacket-dried`), or `file`.
+    pub preset: Option<String>,
+    /// A wing TOML file, relative to the scene file.
+    pub file: Option<PathBuf>,
+    #[serde(default = "default_case")]
+    pub case: WingCase,
+    pub theta_c_deg: Option<f64>,
+    pub elements: Option<usize>,
+    /// Modal damping ratio on the first two modes (paper: 0.10).
+    #[serde(default = "default_zeta")]
+    pub damping_ratio: f64,
+    /// Chord of the optional membrane plates behind the vein [m] (0: vein capsules only).
+    #[serde(default)]
+    pub membrane_chord_m: f64,
+    /// Rigid wing angular velocity not used; the root is driven by `kinematics`.
+    #[serde(default = "default_span_dir")]
+    pub span_direction_at_zero: [f64; 3],
+}
+
+fn default_case() -> WingCase {
+    WingCase::Buckle
+}
+fn default_zeta() -> f64 {
+    0.10
+}
+fn default_span_dir() -> [f64; 3] {
+    [1.0, 0.0, 0.0]
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum BodyKind {
+    #[default]
+    Fixed,
+    Free,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodySpec {
+    #[serde(default)]
+    pub kind: BodyKind,
+    /// Wing root position in the world [m].
+    #[serde(default)]
+    pub root_position_m: [f64; 3],
+    /// Free body only: mass [kg] and rotational inertia about the stroke axis [kg m²].
+    pub mass_kg: Option<f64>,
+    pub inertia_kg_m2: Option<f64>,
+}
+
+impl Default for BodySpec {
+    fn default() -> Self {
+        BodySpec {
+            kind: BodyKind::Fixed,
+            root_position_m: [0.0; 3],
+            mass_kg: None,
+            inertia_kg_m2: None,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum KinematicsKind {
+    /// φ(t) = Φ sin(2πft + phase) + offset.
+    Sinusoidal,
+    /// φ(t) = start + ω t.
+    ConstantRate,
+    /// The root held at `start_angle_deg`.
+    Fixed,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Kinematics {
+    pub kind: KinematicsKind,
+    /// Stroke axis (world, normalised on load); positive φ turns the span by the right-hand rule.
+    #[serde(default = "default_axis")]
+    pub stroke_axis: [f64; 3],
+    #[serde(default)]
+    pub amplitude_deg: f64,
+    #[serde(default)]
+    pub frequency_hz: f64,
+    #[serde(default)]
+    pub phase_deg: f64,
+    #[serde(default)]
+    pub offset_deg: f64,
+    #[serde(default)]
+    pub rate_rad_per_s: f64,
+    #[serde(default)]
+    pub start_angle_deg: f64,
+}
+
+fn default_axis() -> [f64; 3] {
+    [0.0, 1.0, 0.0]
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StemSpec {
+    /// Base point on the ground [m]; the stem grows along +y.
+    pub base_m: [f64; 3],
+    pub height_m: f64,
+    pub radius_m: f64,
+    pub youngs_modulus_pa: f64,
+    pub density_kg_m3: f64,
+    #[serde(default = "default_links")]
+    pub links: usize,
+    /// Damping ratio of the stem's first mode.
+    #[serde(default = "default_stem_zeta")]
+    pub damping_ratio: f64,
+}
+
+fn default_links() -> usize {
+    10
+}
+fn default_stem_zeta() -> f64 {
+    0.05
+}
+
+/// `count` stems at stroke angles and radii drawn uniformly (seeded, reproducible) from the
+/// given ranges around the root, bases at `base_y_m`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RandomStems {
+    pub count: usize,
+    pub seed: u64,
+    pub radial_min_m: f64,
+    pub radial_max_m: f64,
+    pub angle_min_deg: f64,
+    pub angle_max_deg: f64,
+    pub base_y_m: f64,
+    pub height_m: f64,
+    pub radius_m: f64,
+    pub youngs_modulus_pa: f64,
+    pub density_kg_m3: f64,
+    #[serde(default = "default_links")]
+    pub links: usize,
+    #[serde(default = "default_stem_zeta")]
+    pub damping_ratio: f64,
+}
+
+impl RandomStems {
+    /// The stems, for a stroke about +y with the span along +x at zero angle.
+    pub fn generate(&self, root: [f64; 3]) -> Vec<StemSpec> {
+        let mut s = self.seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut uniform = move || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 11) as f64) / ((1u64 << 53) as f64)
+        };
+        (0..self.count)
+            .map(|_| {
+                let r = self.radial_min_m + (self.radial_max_m - self.radial_min_m) * uniform();
+                let a = (self.angle_min_deg
+                    + (self.angle_max_deg - self.angle_min_deg) * uniform())
+                .to_radians();
+                StemSpec {
+                    base_m: [root[0] + r * a.cos(), self.base_y_m, root[2] - r * a.sin()],
+                    height_m: self.height_m,
+                    radius_m: self.radius_m,
+                    youngs_modulus_pa: self.youngs_modulus_pa,
+                    density_kg_m3: self.density_kg_m3,
+                    links: self.links,
+                    damping_ratio: self.damping_ratio,
+                }
+            })
+            .collect()
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LeafSpec {
+    /// Blade length (along its petiole direction), width and thickness [m].
+    pub length_m: f64,
+    pub width_m: f64,
+    pub thickness_m: f64,
+    pub density_kg_m3: f64,
+    /// Blade tilt about the vertical, and its pitch from horizontal [deg].
+    #[serde(default)]
+    pub yaw_deg: f64,
+    #[serde(default)]
+    pub tilt_deg: f64,
+    /// Attach to stem number `stem` (0-based) at `height_m`, or to the ground at `position_m`.
+    pub stem: Option<usize>,
+    pub height_m: Option<f64>,
+    pub position_m: Option<[f64; 3]>,
+    /// Petiole: bending stiffness [N m/rad] and damping [N m s/rad] of the joint at the blade's base.
+    pub petiole_stiffness_nm_per_rad: f64,
+    #[serde(default)]
+    pub petiole_damping_nms_per_rad: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ShapeKind {
+    Cylinder,
+    Capsule,
+    Cuboid,
+    Convex,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShapeSpec {
+    pub kind: ShapeKind,
+    pub position_m: [f64; 3],
+    /// Rotation as a scaled axis [deg] (direction = axis, length = angle).
+    #[serde(default)]
+    pub rotation_deg: [f64; 3],
+    /// Cylinder and capsule: along local y.
+    pub half_height_m: Option<f64>,
+    pub radius_m: Option<f64>,
+    pub half_extents_m: Option<[f64; 3]>,
+    pub points_m: Option<Vec<[f64; 3]>>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactSpec {
+    /// Normal penalty stiffness [N/m].
+    pub normal_stiffness_n_per_m: f64,
+    /// Normal damping [N s/m], or `restitution` (0 < e ≤ 1) to derive it.
+    pub normal_damping_ns_per_m: Option<f64>,
+    pub restitution: Option<f64>,
+    /// Coulomb friction coefficient.
+    #[serde(default)]
+    pub friction: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimeSpec {
+    /// Coupled (Rapier) step [s].
+    pub dt_s: f64,
+    /// FE steps per coupled step.
+    #[serde(default = "default_substeps")]
+    pub fe_substeps: usize,
+    pub duration_wingbeats: Option<f64>,
+    pub duration_s: Option<f64>,
+    /// Rapier solver iterations per step.
+    #[serde(default = "default_iterations")]
+    pub solver_iterations: usize,
+}
+
+fn default_substeps() -> usize {
+    2
+}
+fn default_iterations() -> usize {
+    1
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RecordSpec {
+    /// Record every n-th coupled step.
+    #[serde(default = "default_every")]
+    pub every: usize,
+    /// Keep the FE energy ledger (one more mat-vec per FE step).
+    #[serde(default = "default_true")]
+    pub energy: bool,
+}
+
+fn default_true() -> bool {
+    true
+}
+
+fn default_every() -> usize {
+    10
+}
+
+impl Default for RecordSpec {
+    fn default() -> Self {
+        RecordSpec {
+            every: default_every(),
+            energy: true,
+        }
+    }
+}
+
+fn check(source: &str, field: &str, ok: bool, reason: impl Into<String>) -> Result<()> {
+    if ok {
+        Ok(())
+    } else {
+        Err(Error::invalid(source, field, reason))
+    }
+}
+
+fn positive(source: &str, field: &str, v: f64) -> Result<()> {
+    check(
+        source,
+        field,
+        v.is_finite() && v > 0.0,
+        format!("must be a positive finite number, got {v}"),
+    )
+}
+
+fn finite3(source: &str, field: &str, v: &[f64; 3]) -> Result<()> {
+    check(
+        source,
+        field,
+        v.iter().all(|x| x.is_finite()),
+        "must be three finite numbers",
+    )
+}
+
+pub fn norm(v: [f64; 3]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
+
+impl Scene {
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| Error::file(path, format!("cannot read scene: {e}")))?;
+        let mut s = Self::from_str_named(&text, &path.display().to_string())?;
+        s.dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        Ok(s)
+    }
+
+    pub fn from_str_named(text: &str, source: &str) -> Result<Self> {
+        let mut s: Scene = toml::from_str(text)
+            .map_err(|e| Error::Other(format!("{source}: {}", e.to_string().trim_end())))?;
+        s.source = source.to_string();
+        if let Some(rs) = &s.random_stems {
+            let src = source;
+            check(
+                src,
+                "random_stems.count",
+                rs.count >= 1,
+                "must be at least 1",
+            )?;
+            check(
+                src,
+                "random_stems.radial_min_m",
+                rs.radial_min_m > 0.0 && rs.radial_max_m >= rs.radial_min_m,
+                "need 0 < radial_min_m <= radial_max_m",
+            )?;
+            check(
+                src,
+                "random_stems.angle_min_deg",
+                rs.angle_max_deg >= rs.angle_min_deg,
+                "need angle_min_deg <= angle_max_deg",
+            )?;
+            let extra = rs.generate(s.body.root_position_m);
+            s.stems.extend(extra);
+        }
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// The wing with the scene's overrides.
+    pub fn wing_params(&self) -> Result<WingParams> {
+        let src = &self.source;
+        let mut w = match (&self.wing.preset, &self.wing.file) {
+            (Some(_), Some(_)) => {
+                return Err(Error::invalid(
+                    src,
+                    "wing",
+                    "give `preset` or `file`, not both",
+                ))
+            }
+            (_, Some(f)) => WingParams::from_toml_file(&self.dir.join(f))?,
+            (p, None) => {
+                let name = p.clone().unwrap_or_else(|| "yellowjacket-dried".into());
+                WingParams::preset(&name).ok_or_else(|| {
+                    Error::invalid(src, "wing.preset", format!("unknown preset `{name}`"))
+                })?
+            }
+        };
+        if let Some(t) = self.wing.theta_c_deg {
+            w.hinge.theta_c_rad = t.to_radians();
+        }
+        if let Some(n) = self.wing.elements {
+            w.elements = n;
+        }
+        w.validate(src)?;
+        Ok(w)
+    }
+
+    pub fn duration_s(&self) -> f64 {
+        match (self.time.duration_s, self.time.duration_wingbeats) {
+            (Some(d), _) => d,
+            (None, Some(n)) => n / self.wingbeat_hz(),
+            (None, None) => 0.0,
+        }
+    }
+
+    /// Wingbeat frequency: the sinusoid's, or one stroke of 2Φ… for a constant rate, 150 Hz.
+    pub fn wingbeat_hz(&self) -> f64 {
+        match self.kinematics.kind {
+            KinematicsKind::Sinusoidal => self.kinematics.frequency_hz,
+            KinematicsKind::ConstantRate | KinematicsKind::Fixed => {
+                crate::fe::loads::PAPER_WINGBEAT_HZ
+            }
+        }
+    }
+
+    fn validate(&self) -> Result<()> {
+        let src = self.source.as_str();
+        let w = &self.wing;
+        if let Some(t) = w.theta_c_deg {
+            positive(src, "wing.theta_c_deg", t)?;
+        }
+        if let Some(n) = w.elements {
+            check(src, "wing.elements", n >= 2, "must be at least 2")?;
+        }
+        check(
+            src,
+            "wing.damping_ratio",
+            w.damping_ratio.is_finite() && w.damping_ratio >= 0.0,
+            "must be >= 0",
+        )?;
+        check(
+            src,
+            "wing.membrane_chord_m",
+            w.membrane_chord_m.is_finite() && w.membrane_chord_m >= 0.0,
+            "must be >= 0",
+        )?;
+        finite3(
+            src,
+            "wing.span_direction_at_zero",
+            &w.span_direction_at_zero,
+        )?;
+        check(
+            src,
+            "wing.span_direction_at_zero",
+            norm(w.span_direction_at_zero) > 0.0,
+            "must not be zero",
+        )?;
+        let b = &self.body;
+        finite3(src, "body.root_position_m", &b.root_position_m)?;
+        if b.kind == BodyKind::Free {
+            positive(src, "body.mass_kg", b.mass_kg.unwrap_or(f64::NAN))?;
+            positive(
+                src,
+                "body.inertia_kg_m2",
+                b.inertia_kg_m2.unwrap_or(f64::NAN),
+            )?;
+        }
+        let k = &self.kinematics;
+        finite3(src, "kinematics.stroke_axis", &k.stroke_axis)?;
+        check(
+            src,
+            "kinematics.stroke_axis",
+            norm(k.stroke_axis) > 0.0,
+            "must not be zero",
+        )?;
+        let (a, s) = (k.stroke_axis, w.span_direction_at_zero);
+        let cos = (a[0] * s[0] + a[1] * s[1] + a[2] * s[2]) / (norm(a) * norm(s));
+        check(
+            src,
+            "wing.span_direction_at_zero",
+            cos.abs() < 1e-6,
+            "must be perpendicular to kinematics.stroke_axis",
+        )?;
+        match k.kind {
+            KinematicsKind::Sinusoidal => {
+                positive(src, "kinematics.amplitude_deg", k.amplitude_deg)?;
+                positive(src, "kinematics.frequency_hz", k.frequency_hz)?;
+            }
+            KinematicsKind::ConstantRate => {
+                check(
+                    src,
+                    "kinematics.rate_rad_per_s",
+                    k.rate_rad_per_s.is_finite() && k.rate_rad_per_s != 0.0,
+                    "must be non-zero",
+                )?;
+            }
+            KinematicsKind::Fixed => {}
+        }
+        for (i, st) in self.stems.iter().enumerate() {
+            let f = |n: &str| format!("stem[{i}].{n}");
+            finite3(src, &f("base_m"), &st.base_m)?;
+            positive(src, &f("height_m"), st.height_m)?;
+            positive(src, &f("radius_m"), st.radius_m)?;
+            positive(src, &f("youngs_modulus_pa"), st.youngs_modulus_pa)?;
+            positive(src, &f("density_kg_m3"), st.density_kg_m3)?;
+            check(src, &f("links"), st.links >= 1, "must be at least 1")?;
+            check(
+                src,
+                &f("damping_ratio"),
+                st.damping_ratio.is_finite() && st.damping_ratio >= 0.0,
+                "must be >= 0",
+            )?;
+            check(
+                src,
+                &f("radius_m"),
+                st.radius_m * 2.0 < st.height_m / st.links as f64,
+                "links must be longer than the stem is thick (fewer links or a thinner stem)",
+            )?;
+        }
+        for (i, l) in self.leaves.iter().enumerate() {
+            let f = |n: &str| format!("leaf[{i}].{n}");
+            positive(src, &f("length_m"), l.length_m)?;
+            positive(src, &f("width_m"), l.width_m)?;
+            positive(src, &f("thickness_m"), l.thickness_m)?;
+            positive(src, &f("density_kg_m3"), l.density_kg_m3)?;
+            positive(
+                src,
+                &f("petiole_stiffness_nm_per_rad"),
+                l.petiole_stiffness_nm_per_rad,
+            )?;
+            check(
+                src,
+                &f("petiole_damping_nms_per_rad"),
+                l.petiole_damping_nms_per_rad >= 0.0,
+                "must be >= 0",
+            )?;
+            match (l.stem, l.height_m, l.position_m) {
+                (Some(s), Some(h), None) => {
+                    check(src, &f("stem"), s < self.stems.len(), format!("no stem number {s} (the scene has {})", self.stems.len()))?;
+                    check(src, &f("height_m"), h > 0.0 && h <= self.stems[s].height_m, "must lie on the stem (0 < height <= stem height)")?;
+                }
+                (None, None, Some(p)) => finite3(src, &f("position_m"), &p)?,
+                _ => return Err(Error::invalid(src, f("stem"), "attach a leaf to a stem (`stem` and `height_m`) or to the ground (`position_m`)")),
+            }
+        }
+        for (i, sh) in self.shapes.iter().enumerate() {
+            let f = |n: &str| format!("shape[{i}].{n}");
+            finite3(src, &f("position_m"), &sh.position_m)?;
+            finite3(src, &f("rotation_deg"), &sh.rotation_deg)?;
+            match sh.kind {
+                ShapeKind::Cylinder | ShapeKind::Capsule => {
+                    positive(
+                        src,
+                        &f("half_height_m"),
+                        sh.half_height_m.unwrap_or(f64::NAN),
+                    )?;
+                    positive(src, &f("radius_m"), sh.radius_m.unwrap_or(f64::NAN))?;
+                }
+                ShapeKind::Cuboid => {
+                    let h = sh
+                        .half_extents_m
+                        .ok_or_else(|| Error::invalid(src, f("half_extents_m"), "missing"))?;
+                    for (j, v) in h.iter().enumerate() {
+                        positive(src, &format!("shape[{i}].half_extents_m[{j}]"), *v)?;
+                    }
+                }
+                ShapeKind::Convex => {
+                    let p = sh
+                        .points_m
+                        .as_ref()
+                        .ok_or_else(|| Error::invalid(src, f("points_m"), "missing"))?;
+                    check(
+                        src,
+                        &f("points_m"),
+                        p.len() >= 4 && p.iter().all(|q| q.iter().all(|x| x.is_finite())),
+                        "needs at least 4 finite points",
+                    )?;
+                }
+            }
+        }
+        let c = &self.contact;
+        positive(
+            src,
+            "contact.normal_stiffness_n_per_m",
+            c.normal_stiffness_n_per_m,
+        )?;
+        match (c.normal_damping_ns_per_m, c.restitution) {
+            (Some(d), None) => check(
+                src,
+                "contact.normal_damping_ns_per_m",
+                d.is_finite() && d >= 0.0,
+                "must be >= 0",
+            )?,
+            (None, Some(e)) => check(
+                src,
+                "contact.restitution",
+                e > 0.0 && e <= 1.0,
+                format!("must satisfy 0 < e <= 1, got {e}"),
+            )?,
+            _ => {
+                return Err(Error::invalid(
+                    src,
+                    "contact",
+                    "give `normal_damping_ns_per_m` or `restitution` (one of them)",
+                ))
+            }
+        }
+        check(
+            src,
+            "contact.friction",
+            c.friction.is_finite() && c.friction >= 0.0,
+            "must be >= 0",
+        )?;
+        let t = &self.time;
+        positive(src, "time.dt_s", t.dt_s)?;
+        check(
+            src,
+            "time.fe_substeps",
+            t.fe_substeps >= 1,
+            "must be at least 1",
+        )?;
+        check(
+            src,
+            "time.solver_iterations",
+            t.solver_iterations >= 1,
+            "must be at least 1",
+        )?;
+        match (t.duration_s, t.duration_wingbeats) {
+            (Some(d), None) => positive(src, "time.duration_s", d)?,
+            (None, Some(n)) => positive(src, "time.duration_wingbeats", n)?,
+            _ => {
+                return Err(Error::invalid(
+                    src,
+                    "time",
+                    "give `duration_s` or `duration_wingbeats` (one of them)",
+                ))
+            }
+        }
+        check(
+            src,
+            "time.duration_s",
+            self.duration_s() / t.dt_s <= 5e7,
+            "more than 5e7 coupled steps",
+        )?;
+        check(
+            src,
+            "record.every",
+            self.record.every >= 1,
+            "must be at least 1",
+        )?;
+        Ok(())
+    }
+}

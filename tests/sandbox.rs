@@ -1,0 +1,401 @@
+//! The Rapier sandbox: contact geometry at insect scale, action = reaction, energy, the contact
+//! load path against the pulse run, time-step convergence, the stem's cantilever frequency,
+//! determinism, and bad scenes.
+
+use rapier3d_f64::parry::query::{self, ClosestPoints};
+use rapier3d_f64::parry::shape::{Capsule, Segment};
+use rapier3d_f64::prelude::*;
+use wingstrike::fe::{HalfSinePulse, WingParams};
+use wingstrike::sandbox::contact::{candidates, detect, WingPose};
+use wingstrike::sandbox::run::{run_scene, Sandbox};
+use wingstrike::sandbox::scene::Scene;
+use wingstrike::sandbox::world::{cantilever_first_omega, ObstacleWorld};
+use wingstrike::study::pulse::{run_half_sine, PulseSpec};
+
+const BASE: &str = r#"
+name = "test"
+[wing]
+case = "cb"
+[kinematics]
+kind = "fixed"
+[contact]
+normal_stiffness_n_per_m = 200.0
+normal_damping_ns_per_m = 0.0
+[time]
+dt_s = 1.0e-6
+duration_s = 1.0e-4
+"#;
+
+fn scene(extra: &str) -> Scene {
+    Scene::from_str_named(&format!("{BASE}\n{extra}"), "test.toml").unwrap()
+}
+
+/// A 50 µm-radius vein proxy in contact with a 0.25 mm stem capsule by 10 µm: parry in mm finds
+/// the depth to round-off; the same query in SI metres is recorded beside it (RAPIER-NOTES §8).
+#[test]
+fn vein_proxy_finds_contact_at_the_right_depth() {
+    let sc = scene(
+        r#"
+[[shape]]
+kind = "capsule"
+position_m = [4.0e-3, 0.0, -0.29e-3]
+half_height_m = 2.0e-3
+radius_m = 0.25e-3
+"#,
+    );
+    let world = ObstacleWorld::build(&sc).unwrap();
+    // the vein along x at height z: depth = r_vein + r_stem − (distance of the axes) = 0.30 − (0.29 + z)
+    for z_mm in [-0.01, 0.0, 0.02, -0.02, -0.05] {
+        let nodes: Vec<Vector> = (0..=20)
+            .map(|i| Vector::new(i as f64 * 0.283, 0.0, z_mm))
+            .collect();
+        let pose = WingPose {
+            nodes: &nodes,
+            radius: 0.05,
+            chord: 0.0,
+            chord_dir: Vector::new(0.0, -1.0, 0.0),
+            e_w: Vector::new(0.0, 0.0, -1.0),
+        };
+        let mut c = vec![];
+        candidates(&world, pose.aabb(0.05), &mut c);
+        let mut found = vec![];
+        detect(&world, &pose, &c, &mut found);
+        let depth = 0.05 + 0.25 - (0.29 + z_mm);
+        if depth > 0.0 {
+            let f = found.first().expect("contact found");
+            assert!(
+                (f.depth - depth).abs() < 1e-8,
+                "z = {z_mm}: depth {} vs {depth}",
+                f.depth
+            );
+            assert!(
+                (f.normal - Vector::new(0.0, 0.0, -1.0)).length() < 1e-7,
+                "normal {:?}",
+                f.normal
+            );
+        } else {
+            assert!(found.is_empty(), "z = {z_mm}: no contact expected");
+        }
+    }
+    // the same 10 µm contact between a vein segment and the stem's core segment, in mm and in m
+    let depth = |scale: f64| {
+        let seg = Segment::new(
+            Vector::new(3.0, 0.0, 0.0) * scale,
+            Vector::new(5.0, 0.0, 0.0) * scale,
+        );
+        let stem = Capsule::new(
+            Vector::new(4.0, -2.0, -0.29) * scale,
+            Vector::new(4.0, 2.0, -0.29) * scale,
+            0.25 * scale,
+        );
+        match query::closest_points(&Pose::IDENTITY, &seg, &Pose::IDENTITY, &stem, 0.05 * scale) {
+            Ok(ClosestPoints::WithinMargin(a, b)) => {
+                Some((0.05 * scale - (b - a).length()) / scale)
+            }
+            _ => None,
+        }
+    };
+    let mm = depth(1.0).expect("found in mm");
+    assert!((mm - 0.01).abs() < 1e-9, "mm: {mm}");
+    let si = depth(1e-3);
+    eprintln!("segment-capsule closest points, 10 um contact: mm {mm}, SI metres {si:?}");
+    // RAPIER-NOTES §8: capsule–capsule `query::contact`, 0.2 mm capsules crossing with 25 µm overlap
+    let overlap = |scale: f64| {
+        let a = Capsule::new(
+            Vector::new(-1.0, 0.0, 0.0) * scale,
+            Vector::new(1.0, 0.0, 0.0) * scale,
+            0.2 * scale,
+        );
+        let b = Capsule::new(
+            Vector::new(0.0, -1.0, 0.375) * scale,
+            Vector::new(0.0, 1.0, 0.375) * scale,
+            0.2 * scale,
+        );
+        query::contact(&Pose::IDENTITY, &a, &Pose::IDENTITY, &b, 0.0)
+            .ok()
+            .flatten()
+            .map(|c| c.dist / scale)
+    };
+    let mm = overlap(1.0).expect("found in mm");
+    assert!(
+        (mm + 0.025).abs() < 1e-9,
+        "capsule-capsule in mm: dist {mm}"
+    );
+    eprintln!(
+        "capsule-capsule contact, 25 um overlap, crossing: mm dist {mm}, SI metres dist {:?}",
+        overlap(1e-3)
+    );
+    // nearly parallel segments: the case where an absolute epsilon on a·e − b² (∝ L⁴) bites
+    let parallel = |scale: f64| {
+        let a = Capsule::new(
+            Vector::new(-1.0, 0.0, 0.0) * scale,
+            Vector::new(1.0, 0.0, 0.0) * scale,
+            0.2 * scale,
+        );
+        let b = Capsule::new(
+            Vector::new(-0.5, 0.01, 0.375) * scale,
+            Vector::new(1.5, -0.01, 0.375) * scale,
+            0.2 * scale,
+        );
+        query::contact(&Pose::IDENTITY, &a, &Pose::IDENTITY, &b, 0.0)
+            .ok()
+            .flatten()
+            .map(|c| c.dist / scale)
+    };
+    let mm = parallel(1.0).expect("found in mm");
+    assert!(
+        (mm + 0.025).abs() < 1e-6,
+        "parallel capsules in mm: dist {mm}"
+    );
+    eprintln!(
+        "capsule-capsule contact, 25 um overlap, parallel: mm dist {mm}, SI metres dist {:?}",
+        parallel(1e-3)
+    );
+}
+
+#[test]
+fn action_equals_reaction_every_step() {
+    let sc = Scene::from_file(std::path::Path::new("scenes/single-stem.toml")).unwrap();
+    let mut sb = Sandbox::new(sc).unwrap();
+    let mut touching = 0;
+    for _ in 0..1500 {
+        sb.step();
+        let (w, o) = (sb.last_wing_force, sb.last_obstacle_force);
+        let scale = w.length().max(1e-12);
+        assert!(
+            (w + o).length() <= 1e-12 * scale,
+            "t = {}: wing {w:?} obstacles {o:?}",
+            sb.t
+        );
+        touching += (w.length() > 0.0) as usize;
+    }
+    assert!(
+        touching > 10,
+        "the wing must touch the stem in this window ({touching} steps)"
+    );
+}
+
+fn post_scene(dt: f64, damping: f64) -> Scene {
+    let text = std::fs::read_to_string("scenes/rigid-post.toml").unwrap();
+    let text = text
+        .replace("dt_s = 1.0e-6", &format!("dt_s = {dt:e}"))
+        .replace(
+            "normal_damping_ns_per_m = 2.0e-5",
+            &format!("normal_damping_ns_per_m = {damping:e}"),
+        )
+        .replace("duration_wingbeats = 0.5", "duration_s = 1.4e-3");
+    Scene::from_str_named(&text, "rigid-post.toml").unwrap()
+}
+
+#[test]
+fn frictionless_strike_on_the_rigid_post_balances_energy() {
+    // W_wing + W_obstacle + E_penalty + D = 0 in the root frame; the residual is the explicit
+    // coupling's O(h) error and falls as the step halves
+    let mut errs = vec![];
+    for dt in [1.0e-6, 0.5e-6, 0.25e-6] {
+        let (sb, s) = run_scene(post_scene(dt, 0.0), &mut |_, _| {}).unwrap();
+        assert!(!s.collisions.is_empty(), "the wing strikes the post");
+        assert!(sb.energy.contact_work_on_wing.abs() > 0.0);
+        errs.push(s.energy_error.abs());
+    }
+    assert!(
+        errs[0] < 0.02,
+        "energy balance error {:.2e} at dt = 1 us",
+        errs[0]
+    );
+    assert!(
+        errs[1] < errs[0] && errs[2] < errs[1],
+        "errors must fall with dt: {errs:?}"
+    );
+}
+
+#[test]
+fn results_converge_as_the_time_step_halves() {
+    let first = |dt: f64| {
+        let (_, s) = run_scene(post_scene(dt, 2e-5), &mut |_, _| {}).unwrap();
+        let c = s.collisions.first().expect("collision").clone();
+        (c.impulse, c.peak_moment, c.start)
+    };
+    let (a, b, c) = (first(1.0e-6), first(0.5e-6), first(0.25e-6));
+    for (name, x, y, z) in [("impulse", a.0, b.0, c.0), ("peak moment", a.1, b.1, c.1)] {
+        let (d1, d2) = ((x - y).abs(), (y - z).abs());
+        assert!(
+            d2 < d1,
+            "{name}: differences {d1:e} then {d2:e} must shrink ({x:e}, {y:e}, {z:e})"
+        );
+        assert!(
+            d2 / z.abs() < 0.02,
+            "{name}: change {:.2e} at the finest step",
+            d2 / z.abs()
+        );
+    }
+}
+
+/// A prescribed half-sine through the sandbox's contact load path, root fixed, reproduces the
+/// pulse run's M_base on the same wing.
+#[test]
+fn half_sine_through_the_contact_path_reproduces_the_pulse_run() {
+    let w = WingParams::yellowjacket_dried();
+    let td = 0.02 / 150.0;
+    let pulse = HalfSinePulse::paper(&w, 0.02, 150.0);
+    let steps = 500;
+    let dt = td / steps as f64;
+    let text = BASE
+        .replace("dt_s = 1.0e-6", &format!("dt_s = {dt:e}\nfe_substeps = 1"))
+        .replace("duration_s = 1.0e-4", &format!("duration_s = {td:e}"))
+        .replace("case = \"cb\"", "case = \"cb\"\ndamping_ratio = 0.10");
+    let mut sc = Scene::from_str_named(&text, "pulse.toml").unwrap();
+    sc.record.every = 1;
+    let mut sb = Sandbox::new(sc).unwrap();
+    sb.prescribed_force = Some(Box::new(move |t| (pulse.x_m, pulse.force(t))));
+    let mut mb = vec![];
+    for _ in 0..steps {
+        sb.step();
+        mb.push(sb.integ.model().base_moment(&sb.state.q));
+    }
+    let mut spec = PulseSpec::paper(wingstrike::fe::WingCase::Cb, 0.02);
+    spec.record = true;
+    let r = run_half_sine(&w, &spec, pulse).unwrap();
+    let s = r.series.unwrap();
+    let peak = s.base_moment.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    for (i, m) in mb.iter().enumerate() {
+        assert!(
+            (m - s.base_moment[i + 1]).abs() < 1e-9 * peak,
+            "step {i}: {m} vs {}",
+            s.base_moment[i + 1]
+        );
+    }
+}
+
+#[test]
+fn stem_chain_has_the_cantilever_frequency() {
+    let sc = scene(
+        r#"
+[[stem]]
+base_m = [20.0e-3, -5.0e-3, 0.0]
+height_m = 10.0e-3
+radius_m = 0.1e-3
+youngs_modulus_pa = 0.1e9
+density_kg_m3 = 800.0
+links = 10
+damping_ratio = 0.0
+"#,
+    );
+    let mut w = ObstacleWorld::build(&sc).unwrap();
+    w.gravity = Vector::ZERO;
+    w.params.dt = 0.01; // 10 µs: 40 periods in 40 000 steps
+    let tip = *w.obstacles[0].bodies.last().unwrap();
+    // pluck: a small sideways impulse at the top, then free vibration
+    w.bodies[tip].apply_impulse(Vector::new(0.0, 0.0, 1e-6), true);
+    let dt = w.params.dt; // ms
+    let mut z = vec![];
+    for _ in 0..40_000 {
+        w.step();
+        z.push(w.bodies[tip].translation().z);
+    }
+    // period from upward zero crossings of z − mean
+    let mean = z.iter().sum::<f64>() / z.len() as f64;
+    let crossings: Vec<f64> = (1..z.len())
+        .filter(|&i| z[i - 1] - mean < 0.0 && z[i] - mean >= 0.0)
+        .map(|i| (i as f64 - 1.0 + (mean - z[i - 1]) / (z[i] - z[i - 1])) * dt)
+        .collect();
+    assert!(
+        crossings.len() > 4,
+        "oscillates ({} crossings)",
+        crossings.len()
+    );
+    let period_ms = (crossings.last().unwrap() - crossings[0]) / (crossings.len() - 1) as f64;
+    let f_measured = 1e3 / period_ms;
+    let f_exact =
+        cantilever_first_omega(0.1e9, 0.1e-3, 800.0, 10.0e-3) / (2.0 * std::f64::consts::PI);
+    eprintln!("stem f1 {f_measured:.3} Hz, cantilever {f_exact:.3} Hz");
+    assert!(
+        (f_measured / f_exact - 1.0).abs() < 0.03,
+        "stem f1 {f_measured:.2} Hz vs cantilever {f_exact:.2} Hz"
+    );
+}
+
+#[test]
+fn same_scene_gives_byte_identical_outputs() {
+    let d = tempfile::tempdir().unwrap();
+    let bin = env!("CARGO_BIN_EXE_wingstrike");
+    let mut outs = vec![];
+    for k in 0..2 {
+        let out = d.path().join(format!("run{k}"));
+        let o = std::process::Command::new(bin)
+            .args(["run", "scenes/meadow.toml", "--out", out.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        outs.push(out);
+    }
+    for f in ["timeseries.csv", "collisions.csv", "summary.json"] {
+        let a = std::fs::read(outs[0].join(f)).unwrap();
+        let b = std::fs::read(outs[1].join(f)).unwrap();
+        assert!(a == b, "{f} differs between two runs");
+    }
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(outs[0].join("summary.json")).unwrap()).unwrap();
+    assert!(
+        s["collisions"].as_array().unwrap().len() >= 2,
+        "the meadow has at least two collisions"
+    );
+}
+
+#[test]
+fn bad_scenes_are_refused_with_the_field_named() {
+    let bin = env!("CARGO_BIN_EXE_wingstrike");
+    let d = tempfile::tempdir().unwrap();
+    let good = std::fs::read_to_string("scenes/single-stem.toml").unwrap();
+    let cases: Vec<(String, &str)> = vec![
+        (good.replace("[time]", "[time\n"), "line"),
+        (
+            good.replace("friction = 0.3", "friction = 0.3\nstickiness = 2"),
+            "stickiness",
+        ),
+        (
+            good.replace("radius_m = 0.1e-3", "radius_m = -0.1e-3"),
+            "stem[0].radius_m",
+        ),
+        (
+            good.replace("height_m = 10.0e-3", "height_m = 0.0"),
+            "stem[0].height_m",
+        ),
+        (
+            good.replace(
+                "base_m = [3.182e-3, -5.0e-3, -3.182e-3]",
+                "base_m = [5.0e-3, -5.0e-3, 0.0]",
+            ),
+            "overlaps the wing at t = 0",
+        ),
+        (
+            good.replace("dt_s = 1.0e-6", "dt_s = 2.0e-5"),
+            "largest stable",
+        ),
+        (
+            good.replace("amplitude_deg = 60.0", "amplitude_deg = -60.0"),
+            "kinematics.amplitude_deg",
+        ),
+        (
+            good.replace("normal_damping_ns_per_m = 2.0e-5", ""),
+            "contact",
+        ),
+    ];
+    for (text, needle) in cases {
+        let p = d.path().join("bad.toml");
+        std::fs::write(&p, &text).unwrap();
+        let out = d.path().join("out");
+        let o = std::process::Command::new(bin)
+            .args(["run", p.to_str().unwrap(), "--out", out.to_str().unwrap()])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{needle}: should fail");
+        assert!(!err.contains("panicked"), "{needle}: panicked: {err}");
+        assert!(
+            err.contains("bad.toml") && err.contains(needle),
+            "{needle}: message `{err}`"
+        );
+        assert!(!out.exists(), "{needle}: no output for a refused scene");
+    }
+}
