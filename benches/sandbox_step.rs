@@ -20,7 +20,11 @@ fn warm(text: &str, t_s: f64) -> Sandbox {
 
 fn bench_scenes(c: &mut Criterion) {
     let mut g = c.benchmark_group("sandbox_step");
-    for (name, t) in [("rigid-post", 1.04e-3), ("single-stem", 0.78e-3), ("meadow", 0.5e-3)] {
+    for (name, t) in [
+        ("rigid-post", 1.04e-3),
+        ("single-stem", 0.78e-3),
+        ("meadow", 0.5e-3),
+    ] {
         let text = std::fs::read_to_string(format!("scenes/{name}.toml")).unwrap();
         let mut sb = warm(&text, t);
         g.bench_function(name, |b| b.iter(|| black_box(sb.step())));
@@ -30,7 +34,8 @@ fn bench_scenes(c: &mut Criterion) {
 
 fn bench_stem_count(c: &mut Criterion) {
     let base = std::fs::read_to_string("scenes/single-stem.toml").unwrap();
-    let stem_block = base[base.find("[[stem]]").unwrap()..base.find("[contact]").unwrap()].to_string();
+    let stem_block =
+        base[base.find("[[stem]]").unwrap()..base.find("[contact]").unwrap()].to_string();
     let mut g = c.benchmark_group("sandbox_step_stems");
     g.sample_size(20);
     for n in [1usize, 10, 100] {
@@ -47,7 +52,9 @@ fn bench_stem_count(c: &mut Criterion) {
         }
         let text = base.replace(&stem_block, &format!("{stem_block}{extra}"));
         let mut sb = warm(&text, 0.78e-3);
-        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| b.iter(|| black_box(sb.step())));
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| black_box(sb.step()))
+        });
     }
     g.finish();
 }
@@ -59,7 +66,11 @@ fn bench_wingbeat(c: &mut Criterion) {
     g.bench_function("single_stem_one_wingbeat", |b| {
         b.iter(|| {
             let sc = Scene::from_str_named(&text, "single-stem").unwrap();
-            black_box(wingstrike::sandbox::run::run_scene(sc, &mut |_, _| {}).unwrap().1)
+            black_box(
+                wingstrike::sandbox::run::run_scene(sc, &mut |_, _| {})
+                    .unwrap()
+                    .1,
+            )
         })
     });
     g.finish();

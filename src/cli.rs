@@ -374,8 +374,24 @@ pub fn run(cli: Cli) -> Result<()> {
             let inertia = (sc.body.kind == sandbox::scene::BodyKind::Free)
                 .then(|| sc.body.inertia_kg_m2.unwrap());
             let case = sc.wing.case;
+            // the same flapping without obstacles, for what the collision itself adds
+            let mut free = sc.clone();
+            free.stems.clear();
+            free.leaves.clear();
+            free.shapes.clear();
             let (sb, summary) = run_with_progress(sc)?;
-            let cmp = sandbox::compare::compare(&sb.wing, case, &summary.collisions, inertia)?;
+            let mut fsb = sandbox::run::Sandbox::new(free)?;
+            fsb.keep_moment_history = true;
+            for _ in 0..sb.steps_done {
+                fsb.step();
+            }
+            let cmp = sandbox::compare::compare(
+                &sb.wing,
+                case,
+                &summary.collisions,
+                inertia,
+                &fsb.moment_history,
+            )?;
             if json {
                 print_json(&serde_json::json!({ "scene": summary.scene, "collisions": cmp }))?;
             } else {

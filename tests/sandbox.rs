@@ -399,3 +399,60 @@ fn bad_scenes_are_refused_with_the_field_named() {
         assert!(!out.exists(), "{needle}: no output for a refused scene");
     }
 }
+
+#[test]
+fn run_and_compare_json_have_the_documented_keys() {
+    let bin = env!("CARGO_BIN_EXE_wingstrike");
+    let o = std::process::Command::new(bin)
+        .args(["run", "scenes/rigid-post.toml", "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for k in ["scene", "duration", "steps", "collisions", "energy_error"] {
+        assert!(v.get(k).is_some(), "run: missing {k}");
+    }
+    let keys = [
+        "obstacle",
+        "start",
+        "end",
+        "duration",
+        "impulse",
+        "peak_force",
+        "angular_impulse",
+        "peak_moment",
+        "peak_stress",
+        "max_hinge_angle",
+        "buckled",
+        "body_delta_omega",
+    ];
+    let cols = v["collisions"].as_array().unwrap();
+    assert!(!cols.is_empty());
+    for c in cols {
+        for k in keys {
+            assert!(c.get(k).is_some(), "collision: missing {k}");
+        }
+        assert!(c["end"].as_f64().unwrap() > c["start"].as_f64().unwrap());
+    }
+    let o = std::process::Command::new(bin)
+        .args(["compare", "scenes/rigid-post.toml", "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let cmp = v["collisions"].as_array().unwrap();
+    assert_eq!(cmp.len(), cols.len());
+    for c in cmp {
+        for side in ["contact", "half_sine"] {
+            for k in keys {
+                assert!(c[side].get(k).is_some(), "{side}: missing {k}");
+            }
+        }
+        // the half-sine has the contact's impulse and duration
+        let (a, b) = (&c["contact"], &c["half_sine"]);
+        assert!(
+            (a["impulse"].as_f64().unwrap() / b["impulse"].as_f64().unwrap() - 1.0).abs() < 1e-12
+        );
+        assert_eq!(a["duration"], b["duration"]);
+    }
+}

@@ -26,10 +26,19 @@ pub struct Side {
     pub body_delta_omega: f64,
 }
 
+/// The contact run minus the same flapping without obstacles: what the collision itself adds.
+#[derive(Debug, Clone, Serialize)]
+pub struct ContactMinusFreeFlight {
+    pub angular_impulse: f64,
+    pub peak_moment: f64,
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct Comparison {
     pub contact: Side,
     pub half_sine: Side,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub contact_minus_free_flight: Option<ContactMinusFreeFlight>,
     /// Where the two differ by more than 10 % (or in buckling).
     pub differences: Vec<String>,
 }
@@ -52,12 +61,42 @@ fn side_of(c: &Collision) -> Side {
     }
 }
 
+/// M_base(t) of free flight at the collision's substeps (the histories share the substep grid).
+fn free_flight_difference(c: &Collision, free: &[(f64, f64)]) -> Option<ContactMinusFreeFlight> {
+    if free.len() < 2 || c.moment_history.is_empty() {
+        return None;
+    }
+    let h = free[1].0 - free[0].0;
+    let at = |t: f64| -> Option<f64> {
+        let i = ((t - free[0].0) / h).round() as usize;
+        free.get(i)
+            .filter(|p| (p.0 - t).abs() < 1e-3 * h)
+            .map(|p| p.1)
+    };
+    let mut prev: Option<(f64, f64)> = None;
+    let (mut dl, mut peak) = (0.0, 0.0f64);
+    for &(t, m) in &c.moment_history {
+        let d = m - at(t)?;
+        peak = peak.max(d.abs());
+        if let Some((t0, d0)) = prev {
+            dl += 0.5 * (d0 + d) * (t - t0);
+        }
+        prev = Some((t, d));
+    }
+    Some(ContactMinusFreeFlight {
+        angular_impulse: dl,
+        peak_moment: peak,
+    })
+}
+
 /// `body_inertia`: the free body's inertia about the stroke axis (None: fixed body, Δω = 0).
+/// `free_flight`: (t, M_base) of the same scene without obstacles, at every FE substep.
 pub fn compare(
     wing: &WingParams,
     case: WingCase,
     collisions: &[Collision],
     body_inertia: Option<f64>,
+    free_flight: &[(f64, f64)],
 ) -> Result<Vec<Comparison>> {
     collisions
         .iter()
@@ -124,6 +163,7 @@ pub fn compare(
                 ));
             }
             Ok(Comparison {
+                contact_minus_free_flight: free_flight_difference(c, free_flight),
                 contact,
                 half_sine: hs,
                 differences,

@@ -184,6 +184,12 @@ pub fn compare_table(cmp: &[Comparison]) -> String {
             format!("{:.3}", a.max_hinge_angle.to_degrees()),
             format!("{:.3}", b.max_hinge_angle.to_degrees()),
         );
+        if let Some(d) = &c.contact_minus_free_flight {
+            let dl = format!("{:.4}", d.angular_impulse * 1e12);
+            row(&mut t, "dL minus free flight", dl, String::new());
+            let mp = format!("{:.5}", d.peak_moment * 1e6);
+            row(&mut t, "M_peak minus free flight", mp, String::new());
+        }
         row(
             &mut t,
             "buckled",

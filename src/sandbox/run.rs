@@ -64,8 +64,11 @@ pub struct Collision {
     pub body_delta_omega: f64,
     /// Impulse-weighted contact position along the span [m].
     pub mean_x: f64,
+    /// (t, F·e_w) and (t, M_base) at every FE substep of the collision.
     #[serde(skip)]
     pub force_history: Vec<(f64, f64)>,
+    #[serde(skip)]
+    pub moment_history: Vec<(f64, f64)>,
 }
 
 #[derive(Debug, Clone)]
@@ -182,6 +185,9 @@ pub struct Sandbox {
     pub energy: CouplingEnergy,
     inertial_work: f64,
     pub peak_stress: (f64, f64),
+    /// (t, M_base) at every FE substep, when `keep_moment_history` is set.
+    pub moment_history: Vec<(f64, f64)>,
+    pub keep_moment_history: bool,
     /// Largest |w_tip| and |θ| of the run.
     pub max_tip_deflection: f64,
     pub max_hinge_angle: f64,
@@ -313,6 +319,8 @@ impl Sandbox {
             peak_stress: (0.0, 0.0),
             max_tip_deflection: 0.0,
             max_hinge_angle: 0.0,
+            moment_history: vec![],
+            keep_moment_history: false,
             samples: vec![],
             last_force: vec![(0.0, f64::NAN); n_obst],
             last_wing_force: Vector::ZERO,
@@ -546,6 +554,9 @@ impl Sandbox {
     fn after_substep(&mut self, t: f64) {
         let m = self.integ.model();
         let mb = m.base_moment(&self.state.q);
+        if self.keep_moment_history {
+            self.moment_history.push((t, mb));
+        }
         let ps = m.peak_stress(&self.state.q);
         if ps.0 > self.peak_stress.0 {
             self.peak_stress = ps;
@@ -589,6 +600,7 @@ impl Sandbox {
                     body_delta_omega: 0.0,
                     mean_x: 0.0,
                     force_history: vec![(t - h, 0.0)],
+                    moment_history: vec![],
                 },
                 body_omega_start: self.body_omega,
                 x_impulse: 0.0,
@@ -612,6 +624,7 @@ impl Sandbox {
             c.max_hinge_angle = c.max_hinge_angle.max(theta);
             c.buckled |= buckled;
             c.force_history.push((t, fe));
+            c.moment_history.push((t, mb));
         }
         for (slot, touched) in self.open.iter_mut().zip(&touched) {
             if !touched {
