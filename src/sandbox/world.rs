@@ -29,8 +29,10 @@ pub struct Obstacle {
     pub colliders: Vec<ColliderHandle>,
     /// Smallest body mass [kg] (for the stability limit of the explicit coupling).
     pub min_mass_kg: f64,
-    /// Stems: the first natural frequency [Hz] the chain was calibrated to.
+    /// Stems: the first natural frequency [Hz] the chain was calibrated to, and the base
+    /// point and link length [mm] (the stem is built straight).
     pub frequency_hz: Option<f64>,
+    pub stem_geometry: Option<(Vector, f64)>,
 }
 
 /// The Rapier side of the scene.
@@ -248,6 +250,7 @@ impl ObstacleWorld {
             colliders,
             min_mass_kg: mg_to_kg(link_mass),
             frequency_hz: Some(w_target * MS_PER_S / (2.0 * PI)),
+            stem_geometry: Some((base, l)),
         });
     }
 
@@ -261,28 +264,11 @@ impl ObstacleWorld {
         // attachment point and parent body
         let (parent, anchor_world) = match (leaf.stem, leaf.height_m, leaf.position_m) {
             (Some(s), Some(hgt), _) => {
-                let stem = self
-                    .obstacles
-                    .iter()
-                    .filter(|o| o.kind == ObstacleKind::Stem)
-                    .nth(s)
-                    .ok_or_else(|| Error::Other(format!("leaf {index}: no stem {s}")))?;
-                let n = stem.bodies.len();
-                let base = self.bodies[stem.bodies[0]].translation() - Vector::new(0.0, 0.0, 0.0);
-                let l = (self.bodies[stem.bodies[n.min(2) - 1]].translation().y
-                    - self.bodies[stem.bodies[0]].translation().y)
-                    .abs()
-                    .max(1e-12);
-                let link_len = if n > 1 {
-                    l
-                } else {
-                    2.0 * (self.bodies[stem.bodies[0]].translation().y - base.y).abs()
-                };
-                let y_base = self.bodies[stem.bodies[0]].translation().y - link_len / 2.0;
-                let y = y_base + m_to_mm(hgt);
-                let i = (((y - y_base) / link_len).floor() as usize).min(n - 1);
-                let p = self.bodies[stem.bodies[i]].translation();
-                (stem.bodies[i], Vector::new(p.x, y, p.z))
+                let stem = self.obstacles.iter().filter(|o| o.kind == ObstacleKind::Stem).nth(s).ok_or_else(|| Error::Other(format!("leaf {index}: no stem {s}")))?;
+                let (base, link_len) = stem.stem_geometry.expect("stems record their geometry");
+                let y = m_to_mm(hgt);
+                let i = ((y / link_len).floor() as usize).min(stem.bodies.len() - 1);
+                (stem.bodies[i], base + Vector::new(0.0, y, 0.0))
             }
             (_, _, Some(pos)) => (self.ground, point_m_to_mm(pos)),
             _ => unreachable!("validated"),
@@ -321,6 +307,7 @@ impl ObstacleWorld {
             colliders: vec![c],
             min_mass_kg: mg_to_kg(mass),
             frequency_hz: None,
+            stem_geometry: None,
         });
         Ok(())
     }
@@ -374,6 +361,7 @@ impl ObstacleWorld {
             colliders: vec![c],
             min_mass_kg: f64::INFINITY,
             frequency_hz: None,
+            stem_geometry: None,
         });
         Ok(())
     }
