@@ -456,3 +456,42 @@ fn run_and_compare_json_have_the_documented_keys() {
         assert_eq!(a["duration"], b["duration"]);
     }
 }
+
+#[test]
+fn membrane_plates_touch_what_the_vein_misses() {
+    // a thin cuboid 0.5 mm below the stroke plane: out of reach of the vein, inside a 1 mm chord
+    let sc = scene(
+        r#"
+[[shape]]
+kind = "cuboid"
+position_m = [4.0e-3, -0.5e-3, -0.06e-3]
+half_extents_m = [0.2e-3, 0.2e-3, 0.02e-3]
+"#,
+    );
+    let world = ObstacleWorld::build(&sc).unwrap();
+    let nodes: Vec<Vector> = (0..=20)
+        .map(|i| Vector::new(i as f64 * 0.283, 0.0, 0.0))
+        .collect();
+    for (chord, expect) in [(0.0, false), (1.0, true)] {
+        let pose = WingPose {
+            nodes: &nodes,
+            radius: 0.05,
+            chord,
+            chord_dir: Vector::new(0.0, -1.0, 0.0),
+            e_w: Vector::new(0.0, 0.0, -1.0),
+        };
+        let mut c = vec![];
+        candidates(&world, pose.aabb(0.05), &mut c);
+        let mut found = vec![];
+        detect(&world, &pose, &c, &mut found);
+        assert_eq!(!found.is_empty(), expect, "chord {chord} mm");
+        if expect {
+            // the plate (half-thickness = vein radius 0.05 mm) overlaps the cuboid (z from −0.08 to −0.04) by 0.01 mm
+            assert!(
+                (found[0].depth - 0.01).abs() < 1e-6,
+                "depth {}",
+                found[0].depth
+            );
+        }
+    }
+}

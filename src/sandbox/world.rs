@@ -264,7 +264,12 @@ impl ObstacleWorld {
         // attachment point and parent body
         let (parent, anchor_world) = match (leaf.stem, leaf.height_m, leaf.position_m) {
             (Some(s), Some(hgt), _) => {
-                let stem = self.obstacles.iter().filter(|o| o.kind == ObstacleKind::Stem).nth(s).ok_or_else(|| Error::Other(format!("leaf {index}: no stem {s}")))?;
+                let stem = self
+                    .obstacles
+                    .iter()
+                    .filter(|o| o.kind == ObstacleKind::Stem)
+                    .nth(s)
+                    .ok_or_else(|| Error::Other(format!("leaf {index}: no stem {s}")))?;
                 let (base, link_len) = stem.stem_geometry.expect("stems record their geometry");
                 let y = m_to_mm(hgt);
                 let i = ((y / link_len).floor() as usize).min(stem.bodies.len() - 1);
