@@ -4,7 +4,7 @@ use crate::error::{Error, Result};
 use crate::fe::{SwitchMode, WingCase, WingParams};
 use crate::report::OutDir;
 use crate::sandbox::{self, scene::Scene};
-use crate::study::{convergence, fit, modal, output, paper, pulse, static_test, sweep};
+use crate::study::{convergence, figures, fit, modal, output, paper, pulse, static_test, sweep};
 use clap::{Args, Parser, Subcommand};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -209,6 +209,7 @@ pub fn run(cli: Cli) -> Result<()> {
             let m = modal::run_modal(&w, modes)?;
             if let Some(dir) = open_out(&o.out)? {
                 output::write_modal(&m, &dir)?;
+                figures::fig7(&m, &dir)?;
             }
             if o.json {
                 print_json(&m)?;
@@ -227,6 +228,7 @@ pub fn run(cli: Cli) -> Result<()> {
             if let Some(dir) = open_out(&o.out)? {
                 output::write_frequency_convergence(&fc, &dir)?;
                 output::write_dynamic_convergence(&dc, &dir)?;
+                figures::fig3(&fc, &dir)?;
             }
             if o.json {
                 print_json(&serde_json::json!({ "frequencies": fc, "dynamics": dc }))?;
@@ -259,6 +261,8 @@ pub fn run(cli: Cli) -> Result<()> {
             let r = pulse::run_pulse(&w, &spec)?;
             if let Some(dir) = open_out(&o.out)? {
                 output::write_pulse_series(&r, &dir, "")?;
+                figures::fig9(&[&r], &dir, "base_moment")?;
+                figures::fig10(&[&r], &dir, "stress_map")?;
                 let mut summary = r.clone();
                 summary.series = None;
                 dir.write_json("summary.json", &summary)?;
@@ -296,6 +300,7 @@ pub fn run(cli: Cli) -> Result<()> {
             }
             if let Some(dir) = open_out(&o.out)? {
                 output::write_sweep(&s, &dir)?;
+                figures::fig8(&s, &dir)?;
             }
             if o.json {
                 print_json(&s)?;
@@ -321,6 +326,7 @@ pub fn run(cli: Cli) -> Result<()> {
             let r = static_test::run_static(&w, &spec)?;
             if let Some(dir) = open_out(&o.out)? {
                 r.write_csv(&dir, "static.csv")?;
+                figures::fig6(&[&r], &dir, "force_vs_base_angle")?;
             }
             if o.json {
                 print_json(&r)?;

@@ -2,6 +2,8 @@
 //! Files are written whole to a temporary name and renamed, so a failed run leaves no
 //! half-written file behind.
 
+pub mod figures;
+
 use crate::error::{Error, Result};
 use std::path::{Path, PathBuf};
 

@@ -1,6 +1,7 @@
 //! The paper's studies, one file each, as thin layers over [`crate::fe`].
 
 pub mod convergence;
+pub mod figures;
 pub mod fit;
 pub mod modal;
 pub mod output;

@@ -5,6 +5,7 @@
 use super::convergence::{
     dynamic_convergence, frequency_convergence, DynamicConvergence, FrequencySeries,
 };
+use super::figures;
 use super::modal::{run_modal, ModalStudy};
 use super::output;
 use super::pulse::{run_pulse, PulseResult, PulseSpec};
@@ -523,6 +524,17 @@ impl PaperReport {
         )?;
         self.static_trimmed.write_csv(out, "static_trimmed.csv")?;
         self.static_intact.write_csv(out, "static_intact.csv")?;
+        let hist: Vec<&PulseResult> = self.time_histories.iter().collect();
+        figures::fig3(&self.frequency_convergence, out)?;
+        figures::fig6(
+            &[&self.static_trimmed, &self.static_intact],
+            out,
+            "fig6_static",
+        )?;
+        figures::fig7(&self.modal, out)?;
+        figures::fig8(&self.sweep, out)?;
+        figures::fig9(&hist, out, "fig9_base_moment")?;
+        figures::fig10(&hist, out, "fig10_stress_maps")?;
         out.write_text("report.md", &format!("```\n{}\n```\n", self.text()))?;
         Ok(())
     }

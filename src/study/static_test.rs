@@ -34,6 +34,13 @@ impl Phase {
     }
 }
 
+pub fn test_label(t: StaticTest) -> &'static str {
+    match t {
+        StaticTest::Trimmed => "trimmed",
+        StaticTest::Intact => "intact",
+    }
+}
+
 /// Base angles above this make the linear (small-angle) model doubtful: tan ψ / ψ − 1 > 1 %.
 pub const SMALL_ANGLE_LIMIT_DEG: f64 = 10.0;
 
@@ -260,10 +267,7 @@ impl StaticResult {
         }
         let head = format!(
             "Static test `{}`, load cell at X = {:.4} mm: compliance {:.5e} m/N intact, {:.5e} m/N buckled; buckled at base angle {}{}\n",
-            match self.test {
-                StaticTest::Trimmed => "trimmed",
-                StaticTest::Intact => "intact",
-            },
+            test_label(self.test),
             self.load_cell_x_m * 1e3,
             self.compliance_intact,
             self.compliance_buckled,

@@ -1,0 +1,237 @@
+//! The paper's figures from wingstrike's own results (Figs. 3, 6–10).
+
+use super::convergence::FrequencySeries;
+use super::modal::ModalStudy;
+use super::pulse::PulseResult;
+use super::static_test::{Phase, StaticResult};
+use super::sweep::{Sweep, SweepPoint};
+use crate::error::Result;
+use crate::report::figures::{heatmaps, panels, Heatmap, Panel, Series, PALETTE};
+use crate::report::OutDir;
+
+/// Fig. 3: modes 1–4 against element count, exact values as dashed lines; and the relative errors.
+pub fn fig3(fc: &[FrequencySeries], out: &OutDir) -> Result<()> {
+    let mut ps = vec![];
+    for k in 0..4 {
+        let mut p = Panel::new(format!("Mode {}", k + 1), "elements", "frequency [Hz]");
+        p.log_x = true;
+        let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+        for (i, s) in fc.iter().enumerate() {
+            let pts: Vec<(f64, f64)> = s
+                .elements
+                .iter()
+                .zip(&s.fe_hz)
+                .filter_map(|(n, f)| f.get(k).map(|v| (*n as f64, *v)))
+                .collect();
+            p.series
+                .push(Series::line(format!("{} FE", s.name), pts, PALETTE[i]).with_markers());
+            p.series.push(
+                Series::line(
+                    format!("{} exact", s.name),
+                    vec![(1.0, s.exact_hz[k]), (200.0, s.exact_hz[k])],
+                    PALETTE[i],
+                )
+                .dashed(),
+            );
+            lo = lo.min(s.exact_hz[k]);
+            hi = hi.max(s.exact_hz[k]);
+        }
+        p.y_range = Some((0.9 * lo, 1.15 * hi));
+        ps.push(p);
+    }
+    panels(&out.join("fig3_frequencies"), &ps, 2, (560, 380))?;
+    let mut ps = vec![];
+    for s in fc {
+        let mut p = Panel::new(
+            format!("{}: |f_FE - f_exact| / f_exact", s.name),
+            "elements",
+            "relative error",
+        );
+        p.log_x = true;
+        p.log_y = true;
+        for k in 0..4 {
+            let pts: Vec<(f64, f64)> = s
+                .elements
+                .iter()
+                .zip(&s.fe_hz)
+                .filter_map(|(n, f)| {
+                    f.get(k)
+                        .map(|v| (*n as f64, ((v - s.exact_hz[k]) / s.exact_hz[k]).abs()))
+                })
+                .collect();
+            p.series.push(Series::line(
+                format!("mode {} (order {:.2})", k + 1, s.observed_order[k]),
+                pts,
+                PALETTE[k],
+            ));
+        }
+        ps.push(p);
+    }
+    panels(&out.join("fig3_errors"), &ps, 3, (480, 380))
+}
+
+/// Fig. 6: force at the load cell against base angle, loading and unloading.
+pub fn fig6(tests: &[&StaticResult], out: &OutDir, name: &str) -> Result<()> {
+    let ps: Vec<Panel> = tests
+        .iter()
+        .map(|r| {
+            let mut p = Panel::new(
+                format!(
+                    "{} wing, load cell at {:.2} mm",
+                    super::static_test::test_label(r.test),
+                    r.load_cell_x_m * 1e3
+                ),
+                "base angle [deg]",
+                "force [mN]",
+            );
+            for (i, ph) in [Phase::Loading, Phase::Unloading].into_iter().enumerate() {
+                let mut pts: Vec<(f64, f64)> = r
+                    .steps
+                    .iter()
+                    .filter(|s| s.phase == ph)
+                    .map(|s| (s.base_angle_deg, s.force_n * 1e3))
+                    .collect();
+                if ph == Phase::Loading {
+                    pts.insert(0, (0.0, 0.0));
+                }
+                p.series
+                    .push(Series::line(ph.name(), pts, PALETTE[i]).with_markers());
+            }
+            p
+        })
+        .collect();
+    panels(&out.join(name), &ps, ps.len(), (520, 380))
+}
+
+/// Fig. 7: first mode shapes (tip = 1).
+pub fn fig7(m: &ModalStudy, out: &OutDir) -> Result<()> {
+    let mut p = Panel::new("First mode shapes", "x [mm]", "w / w_tip");
+    for (i, c) in m.configurations.iter().enumerate() {
+        let pts = c
+            .x_nodes
+            .iter()
+            .zip(&c.shapes[0])
+            .map(|(x, w)| (x * 1e3, *w))
+            .collect();
+        p.series.push(Series::line(
+            format!("{} ({:.0} Hz)", c.name, c.fe_hz[0]),
+            pts,
+            PALETTE[i],
+        ));
+    }
+    panels(&out.join("fig7_mode_shapes"), &[p], 1, (640, 420))
+}
+
+/// Fig. 8: ΔL, M_peak, σ_peak against θc for each T_d; cb and homog as reference lines.
+pub fn fig8(sw: &Sweep, out: &OutDir) -> Result<()> {
+    let mut ps = vec![];
+    type Get = fn(&PulseResult) -> f64;
+    type GetPoint = fn(&SweepPoint) -> f64;
+    let rows: [(&str, f64, Get, GetPoint); 3] = [
+        (
+            "|dL| [mm mN us]",
+            1e12,
+            |r| r.angular_impulse.abs(),
+            |p| p.angular_impulse.abs(),
+        ),
+        ("M_peak [mN mm]", 1e6, |r| r.peak_moment, |p| p.peak_moment),
+        (
+            "sigma_peak [MPa]",
+            1e-6,
+            |r| r.peak_stress,
+            |p| p.peak_stress,
+        ),
+    ];
+    for (label, scale, get, get_point) in rows {
+        for s in &sw.series {
+            let mut p = Panel::new(
+                format!("T_d = {} % T_wb", s.td_frac * 100.0),
+                "theta_c [deg]",
+                label,
+            );
+            let pts: Vec<(f64, f64)> = s
+                .points
+                .iter()
+                .filter(|pt| pt.buckled)
+                .map(|pt| (pt.theta_c_deg, get_point(pt) * scale))
+                .collect();
+            let (a, b) = (
+                pts.first().map_or(0.0, |p| p.0),
+                pts.last().map_or(1.0, |p| p.0),
+            );
+            p.series
+                .push(Series::line("buckle", pts, PALETTE[0]).with_markers());
+            p.series.push(
+                Series::line(
+                    "cb",
+                    vec![(a, get(&s.cb) * scale), (b, get(&s.cb) * scale)],
+                    PALETTE[1],
+                )
+                .dashed(),
+            );
+            p.series.push(
+                Series::line(
+                    "homog",
+                    vec![(a, get(&s.homog) * scale), (b, get(&s.homog) * scale)],
+                    PALETTE[2],
+                )
+                .dashed(),
+            );
+            ps.push(p);
+        }
+    }
+    panels(&out.join("fig8_sweep"), &ps, sw.series.len(), (440, 320))
+}
+
+/// Fig. 9: M_base against t/T_d for recorded runs.
+pub fn fig9(runs: &[&PulseResult], out: &OutDir, name: &str) -> Result<()> {
+    let mut p = Panel::new(
+        format!(
+            "Base reaction moment, T_d = {} % T_wb",
+            runs.first().map_or(0.0, |r| r.td_frac * 100.0)
+        ),
+        "t / T_d",
+        "M_base [mN mm]",
+    );
+    for (i, r) in runs.iter().enumerate() {
+        let Some(s) = &r.series else { continue };
+        let td = s.t.last().copied().unwrap_or(1.0);
+        let label = if r.case == crate::fe::WingCase::Buckle {
+            format!("buckle (theta_c = {} deg)", r.theta_c_deg)
+        } else {
+            r.case.name().to_string()
+        };
+        p.series.push(Series::line(
+            label,
+            s.t.iter()
+                .zip(&s.base_moment)
+                .map(|(t, m)| (t / td, m * 1e6))
+                .collect(),
+            PALETTE[i],
+        ));
+    }
+    panels(&out.join(name), &[p], 1, (700, 440))
+}
+
+/// Fig. 10: σ(x, t/T_d) maps with a colour bar.
+pub fn fig10(runs: &[&PulseResult], out: &OutDir, name: &str) -> Result<()> {
+    let maps: Vec<Heatmap> = runs
+        .iter()
+        .filter_map(|r| {
+            let s = r.series.as_ref()?;
+            let td = *s.t.last()?;
+            Some(Heatmap {
+                title: r.case.name().to_string(),
+                x_label: "x [mm]".into(),
+                y_label: "t / T_d".into(),
+                x: s.x_nodes.iter().map(|x| x * 1e3).collect(),
+                y: s.t.iter().map(|t| t / td).collect(),
+                z: s.stress_map
+                    .iter()
+                    .map(|row| row.iter().map(|v| v * 1e-6).collect())
+                    .collect(),
+            })
+        })
+        .collect();
+    heatmaps(&out.join(name), &maps, "sigma [MPa]", (420, 420))
+}
