@@ -49,7 +49,7 @@ pub fn fig3(fc: &[FrequencySeries], out: &OutDir) -> Result<()> {
         );
         p.log_x = true;
         p.log_y = true;
-        for k in 0..4 {
+        for (k, color) in PALETTE.iter().enumerate().take(4) {
             let pts: Vec<(f64, f64)> = s
                 .elements
                 .iter()
@@ -62,7 +62,7 @@ pub fn fig3(fc: &[FrequencySeries], out: &OutDir) -> Result<()> {
             p.series.push(Series::line(
                 format!("mode {} (order {:.2})", k + 1, s.observed_order[k]),
                 pts,
-                PALETTE[k],
+                *color,
             ));
         }
         ps.push(p);
