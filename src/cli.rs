@@ -150,6 +150,9 @@ pub enum Command {
     Run {
         /// Scene file (TOML; see docs/scenes.md).
         scene: PathBuf,
+        /// Also write a self-contained HTML viewer (into --out, or <scene>-view.html here).
+        #[arg(long)]
+        view: bool,
         #[command(flatten)]
         output: OutputArgs,
     },
@@ -159,7 +162,12 @@ pub enum Command {
         /// Print one JSON object to stdout instead of tables.
         #[arg(long)]
         json: bool,
+        /// Write compare.json and the force histories' figure into this directory.
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
     },
+    /// Write the HTML viewer of a run directory made by `run --out` (RUN_DIR/view.html).
+    View { run_dir: PathBuf },
     /// The main job: every study, and the reproduction table against the paper.
     Paper {
         #[command(flatten)]
@@ -363,11 +371,29 @@ pub fn run(cli: Cli) -> Result<()> {
                 print!("{}", r.table());
             }
         }
-        Command::Run { scene, output: o } => {
+        Command::Run {
+            scene,
+            view,
+            output: o,
+        } => {
             let sc = Scene::from_file(&scene)?;
             let (sb, summary) = run_with_progress(sc)?;
+            let vd = sandbox::view::ViewData::from_run(&sb, &summary);
             if let Some(dir) = open_out(&o.out)? {
                 sandbox::output::write_run(&sb, &summary, &dir)?;
+                sandbox::figures::run_figure(&sb, &summary, &dir)?;
+                dir.write_text(
+                    "view_data.json",
+                    &serde_json::to_string(&vd).map_err(|e| Error::Other(e.to_string()))?,
+                )?;
+                if view {
+                    crate::report::viewer::write(&dir.join("view.html"), &vd)?;
+                }
+            } else if view {
+                crate::report::viewer::write(
+                    std::path::Path::new(&format!("{}-view.html", summary.scene)),
+                    &vd,
+                )?;
             }
             if o.json {
                 print_json(&summary)?;
@@ -375,7 +401,24 @@ pub fn run(cli: Cli) -> Result<()> {
                 print!("{}", sandbox::output::run_table(&summary));
             }
         }
-        Command::Compare { scene, json } => {
+        Command::View { run_dir } => {
+            let p = run_dir.join("view_data.json");
+            let text = std::fs::read_to_string(&p).map_err(|e| {
+                Error::file(
+                    &p,
+                    format!(
+                        "cannot read (make it with `wingstrike run SCENE --out {}`): {e}",
+                        run_dir.display()
+                    ),
+                )
+            })?;
+            let vd: sandbox::view::ViewData = serde_json::from_str(&text)
+                .map_err(|e| Error::file(&p, format!("not viewer data: {e}")))?;
+            let out = run_dir.join("view.html");
+            crate::report::viewer::write(&out, &vd)?;
+            println!("viewer written to {}", out.display());
+        }
+        Command::Compare { scene, json, out } => {
             let sc = Scene::from_file(&scene)?;
             let inertia = (sc.body.kind == sandbox::scene::BodyKind::Free)
                 .then(|| sc.body.inertia_kg_m2.unwrap());
@@ -398,6 +441,19 @@ pub fn run(cli: Cli) -> Result<()> {
                 inertia,
                 &fsb.moment_history,
             )?;
+            if let Some(dir) = open_out(&out)? {
+                dir.write_json(
+                    "compare.json",
+                    &serde_json::json!({ "scene": summary.scene, "collisions": cmp }),
+                )?;
+                let histories: Vec<Vec<(f64, f64)>> = summary
+                    .collisions
+                    .iter()
+                    .filter(|c| c.duration > 0.0 && c.impulse != 0.0)
+                    .map(|c| c.force_history.clone())
+                    .collect();
+                sandbox::figures::compare_figure(&cmp, &histories, &dir)?;
+            }
             if json {
                 print_json(&serde_json::json!({ "scene": summary.scene, "collisions": cmp }))?;
             } else {

@@ -3,6 +3,7 @@
 //! half-written file behind.
 
 pub mod figures;
+pub mod viewer;
 
 use crate::error::{Error, Result};
 use std::path::{Path, PathBuf};

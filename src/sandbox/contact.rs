@@ -60,7 +60,7 @@ pub fn candidates(world: &ObstacleWorld, aabb: Aabb, out: &mut Vec<ColliderHandl
     out.extend(qp.intersect_aabb_conservative(aabb).map(|(h, _)| h));
 }
 
-/// The deepest contact of the wing with each candidate collider.
+/// The deepest contact of the wing with each obstacle (over its candidate colliders).
 pub fn detect(
     world: &ObstacleWorld,
     wing: &WingPose,
@@ -144,8 +144,14 @@ pub fn detect(
                 }
             }
         }
+        // one contact per obstacle: a stem's link capsules overlap at its joints, and a wing
+        // crossing there must not be pushed twice
         if let Some(b) = best {
-            out.push(b);
+            match out.iter_mut().find(|c| c.obstacle == b.obstacle) {
+                Some(c) if c.depth < b.depth => *c = b,
+                Some(_) => {}
+                None => out.push(b),
+            }
         }
     }
 }

@@ -4,8 +4,10 @@
 
 pub mod compare;
 pub mod contact;
+pub mod figures;
 pub mod output;
 pub mod run;
 pub mod scene;
 pub mod units;
+pub mod view;
 pub mod world;

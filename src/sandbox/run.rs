@@ -112,8 +112,17 @@ pub struct Sample {
     /// Per obstacle: bending-component force on the wing [N], contact x [m] (NaN without contact).
     pub obstacle_force: Vec<f64>,
     pub obstacle_x: Vec<f64>,
-    /// Per obstacle: position of its first body (stems: the top link) [m].
+    /// Per obstacle: position of its last body (stems: the top link) [m].
     pub obstacle_pos: Vec<[f64; 3]>,
+    /// For the viewer: transverse deflection w at every FE node [m]; per obstacle the outline
+    /// (stems: link centres; leaves: the blade's four corners; shapes: their position) [m];
+    /// contacts (obstacle, point [m], force on the obstacle [N]).
+    #[serde(skip)]
+    pub wing_w: Vec<f64>,
+    #[serde(skip)]
+    pub outlines: Vec<Vec<[f64; 3]>>,
+    #[serde(skip)]
+    pub contacts: Vec<(usize, [f64; 3], [f64; 3])>,
 }
 
 /// Energy accounting of the coupling (rotating frame of the root), all in J.
@@ -643,7 +652,50 @@ impl Sandbox {
             .iter()
             .map(|o| point_mm_to_m(self.world.bodies[*o.bodies.last().unwrap()].translation()))
             .collect();
+        let wing_w = (0..m.nodes_x.len())
+            .map(|j| {
+                if j == 0 {
+                    0.0
+                } else {
+                    self.state.q[m.elements[j - 1].dofs[2]]
+                }
+            })
+            .collect();
+        let outlines = self
+            .world
+            .obstacles
+            .iter()
+            .map(|o| match o.kind {
+                super::world::ObstacleKind::Leaf => {
+                    let b = &self.world.bodies[o.bodies[0]];
+                    let co = &self.world.colliders[o.colliders[0]];
+                    let he = co
+                        .shape()
+                        .as_cuboid()
+                        .map_or(Vector::ZERO, |c| c.half_extents);
+                    [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+                        .iter()
+                        .map(|(a, c)| {
+                            point_mm_to_m(*b.position() * Vector::new(a * he.x, 0.0, c * he.z))
+                        })
+                        .collect()
+                }
+                _ => o
+                    .bodies
+                    .iter()
+                    .map(|h| point_mm_to_m(self.world.bodies[*h].translation()))
+                    .collect(),
+            })
+            .collect();
+        let contacts = self
+            .forces
+            .iter()
+            .map(|(c, f, _)| (c.obstacle, point_mm_to_m(c.point_obstacle), arr(-f.on_wing)))
+            .collect();
         self.samples.push(Sample {
+            wing_w,
+            outlines,
+            contacts,
             t: self.t,
             stroke_angle: self.total_angle(self.t),
             base_moment: m.base_moment(&self.state.q),

@@ -1,0 +1,154 @@
+//! The data of the run viewer (a self-contained HTML file, `report::viewer`): a top view of the
+//! stroke plane (the plane normal to the stroke axis) per recorded frame.
+
+use super::run::{RunSummary, Sandbox};
+use super::world::ObstacleKind;
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ViewObstacle {
+    pub name: String,
+    pub kind: String,
+    /// Stem and shape radius [m] (0 for leaves).
+    pub radius_m: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ViewFrame {
+    pub t: f64,
+    /// Root angle about the stroke axis [rad].
+    pub angle: f64,
+    /// Nodal deflection w [m].
+    pub w: Vec<f32>,
+    pub buckled: u8,
+    pub hinge_angle: f64,
+    pub base_moment: f64,
+    /// Per obstacle, its outline in the top view [m].
+    pub outlines: Vec<Vec<[f32; 2]>>,
+    /// (obstacle, point [m], force on the obstacle [N]) in the top view.
+    pub contacts: Vec<(usize, [f32; 2], [f32; 2])>,
+    /// Per obstacle, the bending-component contact force on the wing [N].
+    pub forces: Vec<f32>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ViewData {
+    pub scene: String,
+    pub duration_s: f64,
+    pub x_nodes_m: Vec<f64>,
+    pub hinge_node: Option<usize>,
+    pub vein_radius_m: f64,
+    pub obstacles: Vec<ViewObstacle>,
+    /// (start, end, obstacle index).
+    pub collisions: Vec<(f64, f64, usize)>,
+    pub frames: Vec<ViewFrame>,
+}
+
+/// At most this many frames go into a viewer.
+pub const MAX_FRAMES: usize = 1500;
+
+impl ViewData {
+    pub fn from_run(sb: &Sandbox, summary: &RunSummary) -> Self {
+        let a = sb.scene.kinematics.stroke_axis;
+        let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+        let axis = [a[0] / n, a[1] / n, a[2] / n];
+        let s = sb.scene.wing.span_direction_at_zero;
+        let ns = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt();
+        let u = [s[0] / ns, s[1] / ns, s[2] / ns];
+        let v = [
+            axis[1] * u[2] - axis[2] * u[1],
+            axis[2] * u[0] - axis[0] * u[2],
+            axis[0] * u[1] - axis[1] * u[0],
+        ];
+        let root = sb.scene.body.root_position_m;
+        let top = |p: [f64; 3]| -> [f32; 2] {
+            let d = [p[0] - root[0], p[1] - root[1], p[2] - root[2]];
+            [
+                (d[0] * u[0] + d[1] * u[1] + d[2] * u[2]) as f32,
+                (d[0] * v[0] + d[1] * v[1] + d[2] * v[2]) as f32,
+            ]
+        };
+        let dir = |f: [f64; 3]| -> [f32; 2] {
+            [
+                (f[0] * u[0] + f[1] * u[1] + f[2] * u[2]) as f32,
+                (f[0] * v[0] + f[1] * v[1] + f[2] * v[2]) as f32,
+            ]
+        };
+        let stride = sb.samples.len().div_ceil(MAX_FRAMES).max(1);
+        let frames = sb
+            .samples
+            .iter()
+            .step_by(stride)
+            .map(|smp| ViewFrame {
+                t: smp.t,
+                angle: smp.stroke_angle,
+                w: smp.wing_w.iter().map(|x| *x as f32).collect(),
+                buckled: smp.hinge_buckled,
+                hinge_angle: smp.hinge_angle,
+                base_moment: smp.base_moment,
+                outlines: smp
+                    .outlines
+                    .iter()
+                    .map(|o| o.iter().map(|p| top(*p)).collect())
+                    .collect(),
+                contacts: smp
+                    .contacts
+                    .iter()
+                    .map(|(o, p, f)| (*o, top(*p), dir(*f)))
+                    .collect(),
+                forces: smp.obstacle_force.iter().map(|f| *f as f32).collect(),
+            })
+            .collect();
+        let model = sb.integ.model();
+        let obstacles = sb
+            .world
+            .obstacles
+            .iter()
+            .map(|o| {
+                let radius_m = match o.kind {
+                    ObstacleKind::Leaf => 0.0,
+                    _ => {
+                        sb.world.colliders[o.colliders[0]]
+                            .shape()
+                            .as_capsule()
+                            .map(|c| c.radius)
+                            .or_else(|| {
+                                sb.world.colliders[o.colliders[0]]
+                                    .shape()
+                                    .as_cylinder()
+                                    .map(|c| c.radius)
+                            })
+                            .unwrap_or(0.1)
+                            / 1e3
+                    }
+                };
+                ViewObstacle {
+                    name: o.name.clone(),
+                    kind: format!("{:?}", o.kind).to_lowercase(),
+                    radius_m,
+                }
+            })
+            .collect();
+        let names: Vec<&str> = sb.world.obstacles.iter().map(|o| o.name.as_str()).collect();
+        ViewData {
+            scene: summary.scene.clone(),
+            duration_s: summary.duration,
+            x_nodes_m: model.nodes_x.clone(),
+            hinge_node: model.hinge.map(|h| h.node),
+            vein_radius_m: sb.wing.beam1.diameter_m / 2.0,
+            obstacles,
+            collisions: summary
+                .collisions
+                .iter()
+                .map(|c| {
+                    (
+                        c.start,
+                        c.end,
+                        names.iter().position(|n| *n == c.obstacle).unwrap_or(0),
+                    )
+                })
+                .collect(),
+            frames,
+        }
+    }
+}
