@@ -8,24 +8,6 @@ use crate::fe::{HalfSinePulse, WingCase, WingParams};
 use crate::study::pulse::{run_half_sine, PulseSpec};
 use serde::Serialize;
 
-/// The keys of a collision, for either side.
-#[derive(Debug, Clone, Serialize)]
-pub struct Side {
-    pub obstacle: String,
-    pub start: f64,
-    pub end: f64,
-    pub duration: f64,
-    pub impulse: f64,
-    pub peak_force: f64,
-    pub angular_impulse: f64,
-    pub peak_moment: f64,
-    pub peak_stress: f64,
-    pub peak_stress_x: f64,
-    pub max_hinge_angle: f64,
-    pub buckled: bool,
-    pub body_delta_omega: f64,
-}
-
 /// The contact run minus the same flapping without obstacles: what the collision itself adds.
 #[derive(Debug, Clone, Serialize)]
 pub struct ContactMinusFreeFlight {
@@ -35,30 +17,13 @@ pub struct ContactMinusFreeFlight {
 
 #[derive(Debug, Clone, Serialize)]
 pub struct Comparison {
-    pub contact: Side,
-    pub half_sine: Side,
+    /// Both sides carry the keys of a collision (`run --json`).
+    pub contact: Collision,
+    pub half_sine: Collision,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub contact_minus_free_flight: Option<ContactMinusFreeFlight>,
     /// Where the two differ by more than 10 % (or in buckling).
     pub differences: Vec<String>,
-}
-
-fn side_of(c: &Collision) -> Side {
-    Side {
-        obstacle: c.obstacle.clone(),
-        start: c.start,
-        end: c.end,
-        duration: c.duration,
-        impulse: c.impulse,
-        peak_force: c.peak_force,
-        angular_impulse: c.angular_impulse,
-        peak_moment: c.peak_moment,
-        peak_stress: c.peak_stress,
-        peak_stress_x: c.peak_stress_x,
-        max_hinge_angle: c.max_hinge_angle,
-        buckled: c.buckled,
-        body_delta_omega: c.body_delta_omega,
-    }
 }
 
 /// M_base(t) of free flight at the collision's substeps (the histories share the substep grid).
@@ -116,7 +81,7 @@ pub fn compare(
             let mut spec = PulseSpec::paper(case, c.duration * crate::fe::loads::PAPER_WINGBEAT_HZ);
             spec.steps = 500;
             let r = run_half_sine(wing, &spec, pulse)?;
-            let hs = Side {
+            let hs = Collision {
                 obstacle: c.obstacle.clone(),
                 start: 0.0,
                 end: c.duration,
@@ -131,8 +96,12 @@ pub fn compare(
                 buckled: r.buckled_at_frac.is_some(),
                 // the body turns by the clamp's angular impulse: Δω = −∫M_clamp dt / I
                 body_delta_omega: body_inertia.map_or(0.0, |i| -r.clamp_angular_impulse / i),
+                normal_impulse: c.impulse.abs(),
+                mean_x: x,
+                force_history: vec![],
+                moment_history: vec![],
             };
-            let contact = side_of(c);
+            let contact = c.clone();
             let mut differences = vec![];
             let mut rel = |name: &str, a: f64, b: f64| {
                 let d = (a - b) / b.abs().max(1e-300);

@@ -22,6 +22,20 @@ pub struct ContactGeom {
     pub depth: f64,
 }
 
+impl ContactGeom {
+    /// From a parry contact between a wing proxy (shape 1) and collider `ch` (shape 2).
+    fn from_parry(world: &ObstacleWorld, ch: ColliderHandle, c: &query::Contact) -> Self {
+        ContactGeom {
+            obstacle: world.obstacle_of(ch),
+            collider: ch,
+            point_wing: c.point1,
+            point_obstacle: c.point2,
+            normal: c.normal1,
+            depth: -c.dist,
+        }
+    }
+}
+
 /// The wing's proxies at one instant [mm]: node positions, vein radius, membrane chord and the
 /// direction the membrane hangs in (−stroke axis), and the transverse direction e_w.
 pub struct WingPose<'a> {
@@ -108,14 +122,7 @@ pub fn detect(
                     let cap = Capsule::new(a, b, r);
                     if let Ok(Some(c)) = query::contact(&Pose::IDENTITY, &cap, pos, co.shape(), 0.0)
                     {
-                        keep(ContactGeom {
-                            obstacle: world.obstacle_of(ch),
-                            collider: ch,
-                            point_wing: c.point1,
-                            point_obstacle: c.point2,
-                            normal: c.normal1,
-                            depth: -c.dist,
-                        });
+                        keep(ContactGeom::from_parry(world, ch, &c));
                     }
                 }
                 _ => {}
@@ -132,14 +139,7 @@ pub fn detect(
                     query::contact(&Pose::from_parts(mid, rot), &plate, pos, co.shape(), 0.0)
                 {
                     if c.dist < 0.0 {
-                        keep(ContactGeom {
-                            obstacle: world.obstacle_of(ch),
-                            collider: ch,
-                            point_wing: c.point1,
-                            point_obstacle: c.point2,
-                            normal: c.normal1,
-                            depth: -c.dist,
-                        });
+                        keep(ContactGeom::from_parry(world, ch, &c));
                     }
                 }
             }
