@@ -468,11 +468,8 @@ impl Sandbox {
                         let v_obst_rel =
                             v_obst - omega.cross(c.point_obstacle / MM_PER_M - self.root_m);
                         self.energy.contact_work_on_obstacles += h * (-f.on_wing).dot(v_obst_rel);
-                        self.energy.damping_dissipation += h
-                            * self.law.damping_ns_per_m
-                            * f.depth_rate_m_s
-                            * f.depth_rate_m_s
-                            * (f.normal_force > 0.0) as u8 as f64;
+                        self.energy.damping_dissipation +=
+                            h * self.law.damping_ns_per_m * f.depth_rate_m_s * f.depth_rate_m_s;
                         self.energy.friction_dissipation += h * f.friction_power;
                         self.obstacle_loads.push((
                             body,
