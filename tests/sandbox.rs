@@ -99,58 +99,42 @@ radius_m = 0.25e-3
     assert!((mm - 0.01).abs() < 1e-9, "mm: {mm}");
     let si = depth(1e-3);
     eprintln!("segment-capsule closest points, 10 um contact: mm {mm}, SI metres {si:?}");
-    // RAPIER-NOTES §8: capsule–capsule `query::contact`, 0.2 mm capsules crossing with 25 µm overlap
-    let overlap = |scale: f64| {
+    // RAPIER-NOTES §8: capsule–capsule `query::contact` of 0.2 mm capsules overlapping by 25 µm,
+    // along x against a second one at z = 0.375 mm from (b0) to (b1), in mm (scale 1) or m (1e-3)
+    let overlap = |b0: Vector, b1: Vector, scale: f64| {
         let a = Capsule::new(
             Vector::new(-1.0, 0.0, 0.0) * scale,
             Vector::new(1.0, 0.0, 0.0) * scale,
             0.2 * scale,
         );
-        let b = Capsule::new(
-            Vector::new(0.0, -1.0, 0.375) * scale,
-            Vector::new(0.0, 1.0, 0.375) * scale,
-            0.2 * scale,
-        );
+        let b = Capsule::new(b0 * scale, b1 * scale, 0.2 * scale);
         query::contact(&Pose::IDENTITY, &a, &Pose::IDENTITY, &b, 0.0)
             .ok()
             .flatten()
             .map(|c| c.dist / scale)
     };
-    let mm = overlap(1.0).expect("found in mm");
-    assert!(
-        (mm + 0.025).abs() < 1e-9,
-        "capsule-capsule in mm: dist {mm}"
-    );
-    eprintln!(
-        "capsule-capsule contact, 25 um overlap, crossing: mm dist {mm}, SI metres dist {:?}",
-        overlap(1e-3)
-    );
-    // nearly parallel segments: the case where an absolute epsilon on a·e − b² (∝ L⁴) bites
-    let parallel = |scale: f64| {
-        let a = Capsule::new(
-            Vector::new(-1.0, 0.0, 0.0) * scale,
-            Vector::new(1.0, 0.0, 0.0) * scale,
-            0.2 * scale,
+    // crossing, and nearly parallel (where an absolute epsilon on a·e − b² ∝ L⁴ would bite)
+    for (name, b0, b1, tol) in [
+        (
+            "crossing",
+            Vector::new(0.0, -1.0, 0.375),
+            Vector::new(0.0, 1.0, 0.375),
+            1e-9,
+        ),
+        (
+            "parallel",
+            Vector::new(-0.5, 0.01, 0.375),
+            Vector::new(1.5, -0.01, 0.375),
+            1e-6,
+        ),
+    ] {
+        let mm = overlap(b0, b1, 1.0).expect("found in mm");
+        assert!((mm + 0.025).abs() < tol, "{name} capsules in mm: dist {mm}");
+        eprintln!(
+            "capsule-capsule contact, 25 um overlap, {name}: mm dist {mm}, SI metres dist {:?}",
+            overlap(b0, b1, 1e-3)
         );
-        let b = Capsule::new(
-            Vector::new(-0.5, 0.01, 0.375) * scale,
-            Vector::new(1.5, -0.01, 0.375) * scale,
-            0.2 * scale,
-        );
-        query::contact(&Pose::IDENTITY, &a, &Pose::IDENTITY, &b, 0.0)
-            .ok()
-            .flatten()
-            .map(|c| c.dist / scale)
-    };
-    let mm = parallel(1.0).expect("found in mm");
-    assert!(
-        (mm + 0.025).abs() < 1e-6,
-        "parallel capsules in mm: dist {mm}"
-    );
-    eprintln!(
-        "capsule-capsule contact, 25 um overlap, parallel: mm dist {mm}, SI metres dist {:?}",
-        parallel(1e-3)
-    );
+    }
 }
 
 #[test]
