@@ -204,6 +204,14 @@ fn bad_cli_values_are_refused() {
     assert_refused(&["modal", "--elements", "0"], "elements");
     assert_refused(&["sweep", "--steps", "0"], "steps");
     assert_refused(&["paper", "--preset", "dragonfly"], "preset");
+    assert_refused(
+        &["view", "/nonexistent/run"],
+        "/nonexistent/run/view_data.json",
+    );
+    assert_refused(
+        &["run", "/nonexistent/scene.toml"],
+        "/nonexistent/scene.toml",
+    );
 }
 
 #[test]
@@ -303,7 +311,18 @@ fn wing_file_is_used_and_bad_wing_files_are_refused() {
 
 #[test]
 fn every_subcommand_has_help() {
-    for sub in ["modal", "convergence", "pulse", "sweep", "paper"] {
+    for sub in [
+        "modal",
+        "convergence",
+        "pulse",
+        "sweep",
+        "static",
+        "fit",
+        "run",
+        "compare",
+        "view",
+        "paper",
+    ] {
         let o = run(&[sub, "--help"]);
         assert!(o.status.success(), "{sub} --help");
         assert!(String::from_utf8_lossy(&o.stdout).contains("Usage"));
