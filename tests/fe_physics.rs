@@ -351,3 +351,26 @@ fn buckled_wing_follows_cb_until_it_buckles() {
     );
     assert_ne!(sb.base_moment[k + 1], sc.base_moment[k + 1]);
 }
+
+#[test]
+fn reported_energy_terms_add_up() {
+    let mut spec = PulseSpec::paper(WingCase::Buckle, 0.02);
+    spec.theta_c_rad = Some(3f64.to_radians());
+    let r = run_pulse(&wing(), &spec).unwrap();
+    let sum = r.kinetic_energy
+        + r.strain_energy_beams
+        + r.strain_energy_spring
+        + r.damping_dissipation
+        + r.hinge_dissipation;
+    assert!(
+        (r.work_of_load - sum).abs() < 1e-9 * r.work_of_load.abs(),
+        "W = {} vs T+U+D = {sum}",
+        r.work_of_load
+    );
+    assert!(
+        r.kinetic_energy > 0.0
+            && r.strain_energy_beams > 0.0
+            && r.damping_dissipation > 0.0
+            && r.hinge_dissipation > 0.0
+    );
+}

@@ -125,6 +125,12 @@ pub struct PulseResult {
     /// (∫M_clamp − ΔH − a∫H + ∫rᵀF) / max(|∫M_clamp|, |ΔH|).
     pub momentum_balance_error: f64,
     pub work_of_load: f64,
+    /// At t = T_d: kinetic energy, strain energy of the beams and of the spring, and the energy
+    /// dissipated by damping and by buckling (W = T + U_beams + U_spring + D_damping + D_hinge).
+    pub kinetic_energy: f64,
+    pub strain_energy_beams: f64,
+    pub strain_energy_spring: f64,
+    pub damping_dissipation: f64,
     pub hinge_dissipation: f64,
     pub tip_deflection_end: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -254,6 +260,10 @@ pub fn run_half_sine(
         energy_error: integ.energy_residual(&st) / work.abs().max(1e-300),
         momentum_balance_error: balance / scale,
         work_of_load: work,
+        kinetic_energy: integ.kinetic_energy(&st),
+        strain_energy_beams: integ.strain_energy(&st).0,
+        strain_energy_spring: integ.strain_energy(&st).1,
+        damping_dissipation: st.energy.damping_dissipation,
         hinge_dissipation: st.hinge_dissipation(model),
         tip_deflection_end: model.tip_deflection(&st.q),
         series,
