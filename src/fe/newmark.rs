@@ -636,7 +636,7 @@ impl Integrator {
     /// the spring lost in buckling (spring work − ½kθ²); zero to round-off for average acceleration.
     pub fn energy_residual(&self, st: &WingState) -> f64 {
         let (ub, us) = self.strain_energy(st);
-        let d_hinge = st.energy.spring_work - us;
+        let d_hinge = st.hinge_dissipation(&self.model);
         st.energy.work_of_loads
             - (self.kinetic_energy(st) + ub + us + st.energy.damping_dissipation + d_hinge)
     }

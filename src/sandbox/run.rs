@@ -192,7 +192,6 @@ pub struct Sandbox {
     open: Vec<Option<OpenCollision>>,
     pub collisions: Vec<Collision>,
     pub energy: CouplingEnergy,
-    inertial_work: f64,
     pub peak_stress: (f64, f64),
     /// (t, M_base) at every FE substep, when `keep_moment_history` is set.
     pub moment_history: Vec<(f64, f64)>,
@@ -201,6 +200,8 @@ pub struct Sandbox {
     pub max_tip_deflection: f64,
     pub max_hinge_angle: f64,
     pub samples: Vec<Sample>,
+    /// Per obstacle: touched in this substep (scratch).
+    touched: Vec<bool>,
     /// Per obstacle: last substep's bending force and x.
     last_force: Vec<(f64, f64)>,
     /// Mean contact force on the wing over the last coupled step [N], and the force Rapier's
@@ -324,7 +325,6 @@ impl Sandbox {
             open: vec![None; n_obst],
             collisions: vec![],
             energy: CouplingEnergy::default(),
-            inertial_work: 0.0,
             peak_stress: (0.0, 0.0),
             max_tip_deflection: 0.0,
             max_hinge_angle: 0.0,
@@ -332,6 +332,7 @@ impl Sandbox {
             keep_moment_history: false,
             samples: vec![],
             last_force: vec![(0.0, f64::NAN); n_obst],
+            touched: vec![false; n_obst],
             last_wing_force: Vector::ZERO,
             last_obstacle_force: Vector::ZERO,
             prescribed_force: None,
@@ -491,12 +492,13 @@ impl Sandbox {
             let (_, _, acc0) = stroke(&self.scene, t0);
             let (_, _, acc1) = stroke(&self.scene, t1);
             let (acc0, acc1) = (acc0 + body_alpha, acc1 + body_alpha);
-            let g_q0: f64 = self
-                .inertial_load
-                .iter()
-                .zip(&self.state.q)
-                .map(|(a, b)| a * b)
-                .sum();
+            // the inertial load's work, to separate the contact's share of the ledger
+            let track = self.scene.record.energy;
+            let g_q0 = if track {
+                dot(&self.inertial_load, &self.state.q)
+            } else {
+                0.0
+            };
             let inertial = &self.inertial_load;
             let cl = &self.contact_load;
             let mut load = |_t: f64, f: &mut [f64]| {
@@ -509,15 +511,9 @@ impl Sandbox {
             };
             let w_before = self.state.energy.work_of_loads;
             self.integ.step(&mut self.state, &mut load);
-            let g_q1: f64 = self
-                .inertial_load
-                .iter()
-                .zip(&self.state.q)
-                .map(|(a, b)| a * b)
-                .sum();
-            let w_inertial = 0.5 * (acc0 + acc1) * (g_q1 - g_q0);
-            self.inertial_work += w_inertial;
-            if self.scene.record.energy {
+            if track {
+                let w_inertial =
+                    0.5 * (acc0 + acc1) * (dot(&self.inertial_load, &self.state.q) - g_q0);
                 self.energy.contact_work_on_wing +=
                     self.state.energy.work_of_loads - w_before - w_inertial;
             }
@@ -582,7 +578,9 @@ impl Sandbox {
             *v = (0.0, f64::NAN);
         }
         let h = self.h_fe;
-        let mut touched = vec![false; self.open.len()];
+        let mut touched = std::mem::take(&mut self.touched);
+        touched.clear();
+        touched.resize(self.open.len(), false);
         for (c, f, x) in &self.forces {
             let fe = f.on_wing.dot(self.e_w(self.total_angle(t)));
             let o = c.obstacle;
@@ -639,6 +637,7 @@ impl Sandbox {
                 }
             }
         }
+        self.touched = touched;
     }
 
     fn record(&mut self) {
@@ -739,6 +738,10 @@ pub fn stable_step(m: f64, k: f64, c: f64) -> f64 {
     let w = (k / m).sqrt();
     let z = c / (2.0 * (k * m).sqrt());
     0.5 * 2.0 * ((1.0 + z * z).sqrt() - z) / w
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 fn arr(v: Vector) -> [f64; 3] {
