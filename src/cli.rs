@@ -181,6 +181,16 @@ pub enum Command {
     },
 }
 
+/// Prints one JSON object when `json`, else the readable table.
+fn emit(json: bool, v: &impl serde::Serialize, table: impl FnOnce() -> String) -> Result<()> {
+    if json {
+        print_json(v)
+    } else {
+        print!("{}", table());
+        Ok(())
+    }
+}
+
 fn print_json(v: &impl serde::Serialize) -> Result<()> {
     println!(
         "{}",
@@ -219,11 +229,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 output::write_modal(&m, &dir)?;
                 figures::fig7(&m, &dir)?;
             }
-            if o.json {
-                print_json(&m)?;
-            } else {
-                print!("{}", output::modal_table(&m));
-            }
+            emit(o.json, &m, || output::modal_table(&m))?;
         }
         Command::Convergence { wing, output: o } => {
             let w = wing.load()?;
@@ -238,12 +244,17 @@ pub fn run(cli: Cli) -> Result<()> {
                 output::write_dynamic_convergence(&dc, &dir)?;
                 figures::fig3(&fc, &dir)?;
             }
-            if o.json {
-                print_json(&serde_json::json!({ "frequencies": fc, "dynamics": dc }))?;
-            } else {
-                println!("{}", output::frequency_convergence_table(&fc));
-                print!("{}", output::dynamic_convergence_table(&dc));
-            }
+            emit(
+                o.json,
+                &serde_json::json!({ "frequencies": fc, "dynamics": dc }),
+                || {
+                    format!(
+                        "{}\n{}",
+                        output::frequency_convergence_table(&fc),
+                        output::dynamic_convergence_table(&dc)
+                    )
+                },
+            )?;
         }
         Command::Pulse {
             case,
@@ -267,21 +278,18 @@ pub fn run(cli: Cli) -> Result<()> {
             };
             spec.record = o.out.is_some();
             let r = pulse::run_pulse(&w, &spec)?;
+            // the summary: the run without its time series
+            let summary = pulse::PulseResult {
+                series: None,
+                ..r.clone()
+            };
             if let Some(dir) = open_out(&o.out)? {
                 output::write_pulse_series(&r, &dir, "")?;
                 figures::fig9(&[&r], &dir, "base_moment")?;
                 figures::fig10(&[&r], &dir, "stress_map")?;
-                let mut summary = r.clone();
-                summary.series = None;
                 dir.write_json("summary.json", &summary)?;
             }
-            if o.json {
-                let mut summary = r.clone();
-                summary.series = None;
-                print_json(&summary)?;
-            } else {
-                print!("{}", output::pulse_table(&r));
-            }
+            emit(o.json, &summary, || output::pulse_table(&r))?;
         }
         Command::Sweep {
             steps,
@@ -310,11 +318,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 output::write_sweep(&s, &dir)?;
                 figures::fig8(&s, &dir)?;
             }
-            if o.json {
-                print_json(&s)?;
-            } else {
-                print!("{}", output::sweep_table(&s));
-            }
+            emit(o.json, &s, || output::sweep_table(&s))?;
         }
         Command::Static {
             test,
@@ -336,11 +340,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 r.write_csv(&dir, "static.csv")?;
                 figures::fig6(&[&r], &dir, "force_vs_base_angle")?;
             }
-            if o.json {
-                print_json(&r)?;
-            } else {
-                print!("{}", r.table());
-            }
+            emit(o.json, &r, || r.table())?;
         }
         Command::Fit {
             trimmed,
@@ -365,11 +365,7 @@ pub fn run(cli: Cli) -> Result<()> {
             if let Some(dir) = open_out(&o.out)? {
                 dir.write_json("fit.json", &r)?;
             }
-            if o.json {
-                print_json(&r)?;
-            } else {
-                print!("{}", r.table());
-            }
+            emit(o.json, &r, || r.table())?;
         }
         Command::Run {
             scene,
@@ -395,11 +391,7 @@ pub fn run(cli: Cli) -> Result<()> {
                     &vd,
                 )?;
             }
-            if o.json {
-                print_json(&summary)?;
-            } else {
-                print!("{}", sandbox::output::run_table(&summary));
-            }
+            emit(o.json, &summary, || sandbox::output::run_table(&summary))?;
         }
         Command::View { run_dir } => {
             let p = run_dir.join("view_data.json");
@@ -454,11 +446,11 @@ pub fn run(cli: Cli) -> Result<()> {
                     .collect();
                 sandbox::figures::compare_figure(&cmp, &histories, &dir)?;
             }
-            if json {
-                print_json(&serde_json::json!({ "scene": summary.scene, "collisions": cmp }))?;
-            } else {
-                print!("{}", sandbox::output::compare_table(&cmp));
-            }
+            emit(
+                json,
+                &serde_json::json!({ "scene": summary.scene, "collisions": cmp }),
+                || sandbox::output::compare_table(&cmp),
+            )?;
         }
         Command::Paper { wing, json, out } => {
             let w = wing.load()?;

@@ -1,7 +1,7 @@
 //! Tables and CSV of a sandbox run.
 
 use super::compare::Comparison;
-use super::run::{RunSummary, Sandbox};
+use super::run::{Collision, RunSummary, Sandbox};
 use crate::error::Result;
 use crate::report::{OutDir, Table};
 
@@ -131,77 +131,52 @@ pub fn run_table(summary: &RunSummary) -> String {
 }
 
 pub fn compare_table(cmp: &[Comparison]) -> String {
+    // (row, decimals, value in the table's unit) for both sides; the last one follows the
+    // free-flight difference and the buckling row
+    type Field = (&'static str, usize, fn(&Collision) -> f64);
+    const FIELDS: [Field; 9] = [
+        ("duration [us]", 2, |c| c.duration * 1e6),
+        ("impulse [mN us]", 4, |c| c.impulse * 1e9),
+        ("peak force [mN]", 4, |c| c.peak_force * 1e3),
+        ("dL [mm mN us]", 4, |c| c.angular_impulse * 1e12),
+        ("M_peak [mN mm]", 5, |c| c.peak_moment * 1e6),
+        ("sigma_peak [MPa]", 3, |c| c.peak_stress * 1e-6),
+        ("  at x [mm]", 3, |c| c.peak_stress_x * 1e3),
+        ("theta_max [deg]", 3, |c| c.max_hinge_angle.to_degrees()),
+        ("body d omega [rad/s]", 4, |c| c.body_delta_omega),
+    ];
     let mut out = String::new();
     for (i, c) in cmp.iter().enumerate() {
         let mut t = Table::new(&["", "contact", "half-sine"]);
         let (a, b) = (&c.contact, &c.half_sine);
-        let row = |t: &mut Table, name: &str, x: String, y: String| t.row(vec![name.into(), x, y]);
-        row(
-            &mut t,
-            "duration [us]",
-            format!("{:.2}", a.duration * 1e6),
-            format!("{:.2}", b.duration * 1e6),
-        );
-        row(
-            &mut t,
-            "impulse [mN us]",
-            format!("{:.4}", a.impulse * 1e9),
-            format!("{:.4}", b.impulse * 1e9),
-        );
-        row(
-            &mut t,
-            "peak force [mN]",
-            format!("{:.4}", a.peak_force * 1e3),
-            format!("{:.4}", b.peak_force * 1e3),
-        );
-        row(
-            &mut t,
-            "dL [mm mN us]",
-            format!("{:.4}", a.angular_impulse * 1e12),
-            format!("{:.4}", b.angular_impulse * 1e12),
-        );
-        row(
-            &mut t,
-            "M_peak [mN mm]",
-            format!("{:.5}", a.peak_moment * 1e6),
-            format!("{:.5}", b.peak_moment * 1e6),
-        );
-        row(
-            &mut t,
-            "sigma_peak [MPa]",
-            format!("{:.3}", a.peak_stress * 1e-6),
-            format!("{:.3}", b.peak_stress * 1e-6),
-        );
-        row(
-            &mut t,
-            "  at x [mm]",
-            format!("{:.3}", a.peak_stress_x * 1e3),
-            format!("{:.3}", b.peak_stress_x * 1e3),
-        );
-        row(
-            &mut t,
-            "theta_max [deg]",
-            format!("{:.3}", a.max_hinge_angle.to_degrees()),
-            format!("{:.3}", b.max_hinge_angle.to_degrees()),
-        );
-        if let Some(d) = &c.contact_minus_free_flight {
-            let dl = format!("{:.4}", d.angular_impulse * 1e12);
-            row(&mut t, "dL minus free flight", dl, String::new());
-            let mp = format!("{:.5}", d.peak_moment * 1e6);
-            row(&mut t, "M_peak minus free flight", mp, String::new());
+        let numeric = |t: &mut Table, (name, p, get): Field| {
+            t.row(vec![
+                name.into(),
+                format!("{:.p$}", get(a)),
+                format!("{:.p$}", get(b)),
+            ])
+        };
+        for f in &FIELDS[..8] {
+            numeric(&mut t, *f);
         }
-        row(
-            &mut t,
-            "buckled",
+        if let Some(d) = &c.contact_minus_free_flight {
+            t.row(vec![
+                "dL minus free flight".into(),
+                format!("{:.4}", d.angular_impulse * 1e12),
+                String::new(),
+            ]);
+            t.row(vec![
+                "M_peak minus free flight".into(),
+                format!("{:.5}", d.peak_moment * 1e6),
+                String::new(),
+            ]);
+        }
+        t.row(vec![
+            "buckled".into(),
             a.buckled.to_string(),
             b.buckled.to_string(),
-        );
-        row(
-            &mut t,
-            "body d omega [rad/s]",
-            format!("{:.4}", a.body_delta_omega),
-            format!("{:.4}", b.body_delta_omega),
-        );
+        ]);
+        numeric(&mut t, FIELDS[8]);
         out.push_str(&format!(
             "Collision {} with {} at {:.4} ms\n{}",
             i + 1,
