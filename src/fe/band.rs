@@ -1,12 +1,17 @@
-//! Symmetric banded matrices (half-bandwidth `BW` = 4) and their LDLᵀ factorisation.
+//! Symmetric banded matrices of half-bandwidth `W` and their LDLᵀ factorisation
+//! (`W` = 4 for the Hermite wing, 5 for the co-rotational wing).
 //!
 //! Storage is by diagonals, `diag[k][i] = A[i][i−k]`, so mat-vecs run one diagonal at a time
 //! over contiguous slices. The factorisation keeps L by rows (forward sweep) and by columns
 //! (back sweep) and 1/d, and the sweeps carry the last solved values in registers
 //! (see PERFORMANCE-NOTES: the sweeps are a chain of dependent rows).
 
-/// Half-bandwidth: 3 for a plain Hermite beam, 4 with the hinge's extra rotation.
+/// Half-bandwidth of the Hermite wing: 3 for a plain beam, 4 with the hinge's extra rotation.
 pub const BW: usize = 4;
+
+/// The Hermite wing's band matrix and factorisation.
+pub type SymBand = SymBandW<BW>;
+pub type BandLdlt = BandLdltW<BW>;
 
 /// a·b + c, fused where the target has FMA (without it `mul_add` is a slow library call).
 #[inline(always)]
@@ -21,19 +26,30 @@ pub fn fma(a: f64, b: f64, c: f64) -> f64 {
     }
 }
 
-/// Symmetric band matrix of order n, half-bandwidth `BW`.
+/// Symmetric band matrix of order n, half-bandwidth `W`: `diag[k][i] = A[i][i−k]`, k = 0..=W.
 #[derive(Debug, Clone, PartialEq)]
-pub struct SymBand {
+pub struct SymBandW<const W: usize> {
     n: usize,
-    diag: [Vec<f64>; BW + 1],
+    diag: Vec<Vec<f64>>,
 }
 
-impl SymBand {
+impl<const W: usize> SymBandW<W> {
     pub fn zeros(n: usize) -> Self {
-        SymBand {
+        SymBandW {
             n,
-            diag: std::array::from_fn(|_| vec![0.0; n]),
+            diag: (0..=W).map(|_| vec![0.0; n]).collect(),
         }
+    }
+
+    /// Sets every entry to zero (keeps the storage).
+    pub fn clear(&mut self) {
+        self.diag.iter_mut().for_each(|d| d.fill(0.0));
+    }
+
+    /// Diagonal k (entries A[i][i−k] at index i).
+    #[inline]
+    pub fn diagonal_mut(&mut self, k: usize) -> &mut [f64] {
+        &mut self.diag[k]
     }
 
     pub fn order(&self) -> usize {
@@ -44,7 +60,7 @@ impl SymBand {
     pub fn get(&self, i: usize, j: usize) -> f64 {
         let (i, j) = if i >= j { (i, j) } else { (j, i) };
         let k = i - j;
-        if k > BW {
+        if k > W {
             0.0
         } else {
             self.diag[k][i]
@@ -55,35 +71,39 @@ impl SymBand {
     pub fn add(&mut self, i: usize, j: usize, v: f64) {
         let (i, j) = if i >= j { (i, j) } else { (j, i) };
         let k = i - j;
-        assert!(k <= BW, "entry ({i},{j}) is outside the band");
+        assert!(k <= W, "entry ({i},{j}) is outside the band");
         self.diag[k][i] += v;
     }
 
     /// α·A + β·B.
-    pub fn lin_comb(alpha: f64, a: &SymBand, beta: f64, b: &SymBand) -> SymBand {
+    pub fn lin_comb(alpha: f64, a: &Self, beta: f64, b: &Self) -> Self {
         assert_eq!(a.n, b.n);
-        SymBand {
+        SymBandW {
             n: a.n,
-            diag: std::array::from_fn(|k| {
-                a.diag[k]
-                    .iter()
-                    .zip(&b.diag[k])
-                    .map(|(x, y)| alpha * x + beta * y)
-                    .collect()
-            }),
+            diag: (0..=W)
+                .map(|k| {
+                    a.diag[k]
+                        .iter()
+                        .zip(&b.diag[k])
+                        .map(|(x, y)| alpha * x + beta * y)
+                        .collect()
+                })
+                .collect(),
         }
     }
 
     /// The trailing block A[off.., off..] (drops constrained leading DOFs).
-    pub fn trailing(&self, off: usize) -> SymBand {
-        SymBand {
+    pub fn trailing(&self, off: usize) -> Self {
+        SymBandW {
             n: self.n - off,
-            diag: std::array::from_fn(|k| {
-                let mut d: Vec<f64> = self.diag[k][off..].to_vec();
-                // the first k entries of diagonal k couple to the removed rows
-                d.iter_mut().take(k).for_each(|v| *v = 0.0);
-                d
-            }),
+            diag: (0..=W)
+                .map(|k| {
+                    let mut d: Vec<f64> = self.diag[k][off..].to_vec();
+                    // the first k entries of diagonal k couple to the removed rows
+                    d.iter_mut().take(k).for_each(|v| *v = 0.0);
+                    d
+                })
+                .collect(),
         }
     }
 
@@ -94,7 +114,7 @@ impl SymBand {
         for ((yi, a), xi) in y.iter_mut().zip(&self.diag[0]).zip(x) {
             *yi = fma(*a, *xi, *yi);
         }
-        for k in 1..=BW.min(n.saturating_sub(1)) {
+        for k in 1..=W.min(n.saturating_sub(1)) {
             let d = &self.diag[k][k..];
             for ((yi, a), xi) in y[k..].iter_mut().zip(d).zip(&x[..n - k]) {
                 *yi = fma(*a, *xi, *yi);
@@ -106,7 +126,7 @@ impl SymBand {
     }
 
     /// y += A·x + B·z in one pass per diagonal (the Newmark right-hand side).
-    pub fn mul2_acc(a: &SymBand, x: &[f64], b: &SymBand, z: &[f64], y: &mut [f64]) {
+    pub fn mul2_acc(a: &Self, x: &[f64], b: &Self, z: &[f64], y: &mut [f64]) {
         let n = a.n;
         assert!(b.n == n && x.len() == n && z.len() == n && y.len() == n);
         for (((yi, (ai, bi)), xi), zi) in y
@@ -117,7 +137,7 @@ impl SymBand {
         {
             *yi = fma(*ai, *xi, fma(*bi, *zi, *yi));
         }
-        for k in 1..=BW.min(n.saturating_sub(1)) {
+        for k in 1..=W.min(n.saturating_sub(1)) {
             let da = &a.diag[k][k..];
             let db = &b.diag[k][k..];
             for (((yi, (ai, bi)), xi), zi) in y[k..]
@@ -160,29 +180,29 @@ pub struct SingularPivot {
 
 /// A = L·D·Lᵀ of a symmetric band matrix (no pivoting).
 #[derive(Debug, Clone)]
-pub struct BandLdlt {
+pub struct BandLdltW<const W: usize> {
     n: usize,
     /// `l_row[i][k-1] = L[i][i−k]`, zero where i−k < 0.
-    l_row: Vec<[f64; BW]>,
+    l_row: Vec<[f64; W]>,
     /// `l_col[i][k-1] = L[i+k][i]`, zero where i+k ≥ n.
-    l_col: Vec<[f64; BW]>,
+    l_col: Vec<[f64; W]>,
     d_inv: Vec<f64>,
     negative_pivots: usize,
 }
 
-impl BandLdlt {
+impl<const W: usize> BandLdltW<W> {
     /// Factorises A. For a definite A every pivot is positive; for A − σB the count of
     /// negative pivots is the number of eigenvalues below σ (Sylvester's law of inertia).
-    pub fn factor(a: &SymBand) -> Result<Self, SingularPivot> {
+    pub fn factor(a: &SymBandW<W>) -> Result<Self, SingularPivot> {
         let n = a.n;
-        let mut l_row = vec![[0.0; BW]; n];
+        let mut l_row = vec![[0.0; W]; n];
         let mut d = vec![0.0; n];
         for i in 0..n {
-            let j0 = i.saturating_sub(BW);
+            let j0 = i.saturating_sub(W);
             for j in j0..i {
                 // L[i][j] = (A[i][j] − Σ_{m<j} L[i][m] d[m] L[j][m]) / d[j]
                 let mut s = a.diag[i - j][i];
-                for m in j0.max(j.saturating_sub(BW))..j {
+                for m in j0.max(j.saturating_sub(W))..j {
                     s -= l_row[i][i - m - 1] * d[m] * l_row[j][j - m - 1];
                 }
                 l_row[i][i - j - 1] = s / d[j];
@@ -197,16 +217,16 @@ impl BandLdlt {
             }
             d[i] = s;
         }
-        let mut l_col = vec![[0.0; BW]; n];
+        let mut l_col = vec![[0.0; W]; n];
         for i in 0..n {
-            for k in 1..=BW {
+            for k in 1..=W {
                 if i + k < n {
                     l_col[i][k - 1] = l_row[i + k][k - 1];
                 }
             }
         }
         let negative_pivots = d.iter().filter(|x| **x < 0.0).count();
-        Ok(BandLdlt {
+        Ok(BandLdltW {
             n,
             l_row,
             l_col,
@@ -228,27 +248,34 @@ impl BandLdlt {
     #[inline]
     pub fn solve_in_place(&self, b: &mut [f64]) {
         assert_eq!(b.len(), self.n);
-        // forward: y_i = b_i − Σ_k L[i][i−k] y_{i−k}; farthest term first, y_{i−1} last
-        let (mut y1, mut y2, mut y3, mut y4) = (0.0, 0.0, 0.0, 0.0);
+        // forward: y_i = b_i − Σ_k L[i][i−k] y_{i−k}; farthest term first, y_{i−1} last; the
+        // last W solved values ride in `y` (registers once W is a constant)
+        let mut y = [0.0; W];
         for (bi, l) in b.iter_mut().zip(&self.l_row) {
-            let t = fma(-l[3], y4, fma(-l[2], y3, fma(-l[1], y2, *bi)));
-            let yi = fma(-l[0], y1, t);
+            let mut t = *bi;
+            for k in (1..W).rev() {
+                t = fma(-l[k], y[k], t);
+            }
+            let yi = fma(-l[0], y[0], t);
             *bi = yi;
-            y4 = y3;
-            y3 = y2;
-            y2 = y1;
-            y1 = yi;
+            for k in (1..W).rev() {
+                y[k] = y[k - 1];
+            }
+            y[0] = yi;
         }
         // backward: x_i = y_i/d_i − Σ_k L[i+k][i] x_{i+k}
-        let (mut x1, mut x2, mut x3, mut x4) = (0.0, 0.0, 0.0, 0.0);
+        let mut x = [0.0; W];
         for ((bi, l), di) in b.iter_mut().zip(&self.l_col).zip(&self.d_inv).rev() {
-            let t = fma(-l[3], x4, fma(-l[2], x3, fma(-l[1], x2, *bi * di)));
-            let xi = fma(-l[0], x1, t);
+            let mut t = *bi * di;
+            for k in (1..W).rev() {
+                t = fma(-l[k], x[k], t);
+            }
+            let xi = fma(-l[0], x[0], t);
             *bi = xi;
-            x4 = x3;
-            x3 = x2;
-            x2 = x1;
-            x1 = xi;
+            for k in (1..W).rev() {
+                x[k] = x[k - 1];
+            }
+            x[0] = xi;
         }
     }
 }
@@ -267,10 +294,10 @@ mod tests {
         };
         let mut a = SymBand::zeros(n);
         for i in 0..n {
-            for k in 1..=BW.min(i) {
+            for k in 1..=W.min(i) {
                 a.add(i, i - k, rnd());
             }
-            a.add(i, i, 3.0 * BW as f64);
+            a.add(i, i, 3.0 * W as f64);
         }
         a
     }

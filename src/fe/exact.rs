@@ -3,7 +3,8 @@
 //! - natural frequencies and mode shapes of the two-segment beam from its 8×8 characteristic
 //!   determinant (any k_T; k_T → ∞ gives the homogeneous wing);
 //! - static point-load deflection and hinge angle in closed form (unit-load method);
-//! - the linear half-sine pulse response by modal superposition with exact Duhamel integrals.
+//! - the linear half-sine pulse response by modal superposition with exact Duhamel integrals;
+//! - the elastica under a dead tip load (large deflection, hinge spring included) by shooting.
 
 use super::hinge::WingCase;
 use super::params::{BeamSection, WingParams};
@@ -478,5 +479,116 @@ impl ExactPulseResponse {
             s += w * m;
         }
         (s * h / 3.0, peak)
+    }
+}
+
+/// The inextensible elastica of the two-beam wing under a dead tip load P along −Y (across the
+/// undeformed span), with a hinge spring of stiffness `k_hinge` at L₁ (None: no hinge).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Elastica {
+    /// Tip displacement across the span (−Y is positive here: the load's direction) [m].
+    pub tip_deflection_m: f64,
+    /// Tip shortening along the span, L − X_tip [m].
+    pub tip_shortening_m: f64,
+    /// Tip section rotation (negative: turned toward the load) [rad].
+    pub tip_rotation_rad: f64,
+    /// Hinge angle θ⁻ − θ⁺ [rad].
+    pub hinge_angle_rad: f64,
+    /// Base moment E₁I₁·θ'(0) [N m].
+    pub base_moment_nm: f64,
+}
+
+/// Solves EI·θ'' = P(1 + ε) cos θ (θ the section angle along the undeformed arclength s),
+/// θ(0) = 0, θ'(L) = 0, with the moment EI·θ' continuous at L₁ and θ jumping there by
+/// θ⁻ − θ⁺ = −EI·θ'(L₁)/k; X' = (1 + ε) cos θ, Y' = (1 + ε) sin θ with the axial strain
+/// ε = −P sin θ/EA when `extensible`, else ε = 0 (the classical elastica).
+/// Shooting on the tip rotation θ_L ∈ (−π/2, 0], integrated from the tip with RK4 (`n` steps
+/// per beam), the root found by Illinois regula falsi to 1e-15 rad.
+pub fn elastica_tip_load(
+    p: &WingParams,
+    k_hinge: Option<f64>,
+    load_n: f64,
+    extensible: bool,
+    n: usize,
+) -> Elastica {
+    let (l1, l2) = (p.beam1.length_m, p.beam2.length_m);
+    let (ei1, ei2) = (p.beam1.ei(), p.beam2.ei());
+    let ea = |b: &BeamSection| {
+        if extensible {
+            b.youngs_modulus_pa * b.area_m2()
+        } else {
+            f64::INFINITY
+        }
+    };
+    let (ea1, ea2) = (ea(&p.beam1), ea(&p.beam2));
+    // state (θ, θ', X − X_tip, Y − Y_tip), integrated from s = L down to 0
+    let rhs = |(ei, ea): (f64, f64), y: [f64; 4]| -> [f64; 4] {
+        let stretch = 1.0 - load_n * y[0].sin() / ea;
+        [
+            y[1],
+            load_n * stretch * y[0].cos() / ei,
+            stretch * y[0].cos(),
+            stretch * y[0].sin(),
+        ]
+    };
+    let segment = |ei: (f64, f64), len: f64, mut y: [f64; 4]| -> [f64; 4] {
+        let h = -len / n as f64;
+        for _ in 0..n {
+            let k1 = rhs(ei, y);
+            let k2 = rhs(ei, std::array::from_fn(|i| y[i] + 0.5 * h * k1[i]));
+            let k3 = rhs(ei, std::array::from_fn(|i| y[i] + 0.5 * h * k2[i]));
+            let k4 = rhs(ei, std::array::from_fn(|i| y[i] + h * k3[i]));
+            for i in 0..4 {
+                y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            }
+        }
+        y
+    };
+    let shoot = |theta_l: f64| -> ([f64; 4], f64) {
+        let y = segment((ei2, ea2), l2, [theta_l, 0.0, 0.0, 0.0]);
+        // across the hinge: moment continuous, angle jumps
+        let m = ei2 * y[1];
+        let jump = k_hinge.map_or(0.0, |k| -m / k);
+        let y = segment((ei1, ea1), l1, [y[0] + jump, m / ei1, y[2], y[3]]);
+        (y, jump)
+    };
+    let (mut lo, mut hi) = (-std::f64::consts::FRAC_PI_2 + 1e-12, 0.0);
+    let (mut glo, mut ghi) = (shoot(lo).0[0], shoot(hi).0[0]);
+    let mut side = 0;
+    let mut th = hi;
+    for _ in 0..200 {
+        th = if ghi != glo { (lo * ghi - hi * glo) / (ghi - glo) } else { 0.5 * (lo + hi) };
+        if !(th > lo && th < hi) {
+            th = 0.5 * (lo + hi);
+        }
+        let g = shoot(th).0[0];
+        if g.abs() < 1e-15 || hi - lo < 1e-16 {
+            break;
+        }
+        if g > 0.0 {
+            hi = th;
+            ghi = g;
+            if side == 1 {
+                glo *= 0.5;
+            }
+            side = 1;
+        } else {
+            lo = th;
+            glo = g;
+            if side == -1 {
+                ghi *= 0.5;
+            }
+            side = -1;
+        }
+    }
+    let (y0, jump) = shoot(th);
+    // at s = 0: X(0) − X_tip = −X_tip, Y(0) − Y_tip = −Y_tip
+    let (x_tip, y_tip) = (-y0[2], -y0[3]);
+    Elastica {
+        tip_deflection_m: -y_tip,
+        tip_shortening_m: l1 + l2 - x_tip,
+        tip_rotation_rad: th,
+        hinge_angle_rad: jump,
+        base_moment_nm: ei1 * y0[1],
     }
 }

@@ -113,6 +113,59 @@ impl HingeLaw {
     }
 }
 
+/// Event location on the sub-step length τ ∈ (0, remaining] (Illinois regula falsi): g0 is the
+/// crossing function at τ = 0 (≤ 0), g1 at τ = remaining (> 0), and `g_at(τ)` takes a trial
+/// step of length τ and returns its crossing function. On return the last trial taken is the one
+/// at the returned τ, on the crossed side (g ≥ 0) unless the bracket closed first.
+pub fn locate_crossing(
+    remaining: f64,
+    g0: f64,
+    g1: f64,
+    tol: f64,
+    mut g_at: impl FnMut(f64) -> f64,
+) -> f64 {
+    let (mut lo, mut hi, mut glo, mut ghi) = (0.0, remaining, g0.min(0.0), g1);
+    let mut side = 0i32;
+    let mut tau = remaining;
+    let mut g_last = g1;
+    for _ in 0..100 {
+        tau = if ghi != glo {
+            (lo * ghi - hi * glo) / (ghi - glo)
+        } else {
+            0.5 * (lo + hi)
+        };
+        if !(tau > lo && tau < hi) {
+            tau = 0.5 * (lo + hi);
+        }
+        let g = g_at(tau);
+        g_last = g;
+        if g.abs() <= tol || hi - lo <= 1e-14 * remaining {
+            break;
+        }
+        if g > 0.0 {
+            hi = tau;
+            ghi = g;
+            if side == 1 {
+                glo *= 0.5;
+            }
+            side = 1;
+        } else {
+            lo = tau;
+            glo = g;
+            if side == -1 {
+                ghi *= 0.5;
+            }
+            side = -1;
+        }
+    }
+    // the committed sub-step must reach the crossing
+    if g_last < 0.0 && tau < hi {
+        g_at(hi);
+        tau = hi;
+    }
+    tau
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

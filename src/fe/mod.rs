@@ -2,8 +2,10 @@
 //! No Rapier in here: the sandbox couples this core to a scene through the load interface.
 
 pub mod band;
+pub mod corot;
 pub mod exact;
 pub mod hinge;
+pub mod large;
 pub mod loads;
 pub mod modal;
 pub mod model;

@@ -12,7 +12,7 @@
 //! from equilibrium with the new stiffness, and the rest of the step taken from there.
 
 use super::band::{fma, BandLdlt, SymBand};
-use super::hinge::HingeState;
+use super::hinge::{locate_crossing, HingeState};
 use super::model::{WingModel, FIXED, ROOT_ROTATION};
 use crate::error::{Error, Result};
 
@@ -405,46 +405,9 @@ impl Integrator {
                 self.commit(st, s, remaining);
                 return;
             }
-            // Illinois regula falsi on the sub-step length τ: g(τ) = crossing(θ(τ))
             let g0 = law.crossing(s, self.model.hinge_angle(&st.q));
-            let (mut lo, mut hi, mut glo, mut ghi) = (0.0, remaining, g0.min(0.0), g1);
-            let mut side = 0i32;
             let tol = 1e-13 * law.theta_c.max(1e-12);
-            let mut tau = remaining;
-            for _ in 0..100 {
-                tau = if ghi != glo {
-                    (lo * ghi - hi * glo) / (ghi - glo)
-                } else {
-                    0.5 * (lo + hi)
-                };
-                if !(tau > lo && tau < hi) {
-                    tau = 0.5 * (lo + hi);
-                }
-                let g = try_step(st, tau, load);
-                if g.abs() <= tol || hi - lo <= 1e-14 * remaining {
-                    break;
-                }
-                if g > 0.0 {
-                    hi = tau;
-                    ghi = g;
-                    if side == 1 {
-                        glo *= 0.5;
-                    }
-                    side = 1;
-                } else {
-                    lo = tau;
-                    glo = g;
-                    if side == -1 {
-                        ghi *= 0.5;
-                    }
-                    side = -1;
-                }
-            }
-            // ensure the committed sub-step reaches the crossing (g ≥ 0 side)
-            if law.crossing(s, self.model.hinge_angle(&st.q1)) < 0.0 && tau < hi {
-                try_step(st, hi, load);
-                tau = hi;
-            }
+            let tau = locate_crossing(remaining, g0, g1, tol, |tau| try_step(st, tau, load));
             self.commit(st, s, tau);
             let next = match s {
                 HingeState::Intact => HingeState::Buckled {

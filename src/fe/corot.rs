@@ -1,0 +1,606 @@
+//! The large-deflection wing: planar co-rotational Euler–Bernoulli elements (Crisfield; Battini)
+//! in the inertial plane of the root (SPEC §10).
+//!
+//! DOFs: node j carries (u_j, w_j, θ_j), the displacements of its material point x_j along the
+//! undeformed span (X) and across it (Y), and the absolute section rotation. The hinge node h
+//! carries (θ⁻, u_h, w_h, θ⁺) in that order, which keeps the half-bandwidth at 5. Node 0 is the
+//! clamp: u₀ = w₀ = 0 and θ₀ = ψ(t), the prescribed root rotation; its three DOFs stay in the
+//! vectors (numbered first) and their rows give the clamp's reactions.
+//!
+//! Per element, with chord d = x_b − x_a (current positions), l = |d|, rigid rotation β:
+//!   local strains  u_l = l − l₀,  θ̄_a = θ_a − β,  θ̄_b = θ_b − β,
+//!   local forces   N = EA·u_l/l₀,  [M_a, M_b] = EI/l₀·[4 2; 2 4]·[θ̄_a, θ̄_b],
+//!   global force   f = Bᵀ[N, M_a, M_b],  B = [r; e₃ − z/l; e₆ − z/l],
+//!   tangent        K = BᵀDB + (N/l)·z zᵀ + ((M_a + M_b)/l²)·(r zᵀ + z rᵀ),
+//! with r = (−c, −s, 0, c, s, 0), z = (s, −c, 0, −s, c, 0), (c, s) = d/l. The mass is the
+//! element's consistent mass in its current frame (linear axial, Hermite transverse), exact for
+//! rigid motions; its configuration derivative is left out (it vanishes with the element size).
+//! Damping acts on deformation rates only: b·BᵀD·(B q̇) on the strain rates and a·M(q̇ − q̇_rig)
+//! on the velocity relative to the root's rigid rotation, so a rigidly turning wing feels none;
+//! in the small-deflection limit this is the paper's C = a·M + b·K.
+
+use super::band::{BandLdltW, SymBandW};
+use super::hinge::{HingeLaw, HingeState, WingCase};
+use super::model::{DampingSpec, HingeDofs, Rayleigh, WingModel};
+use super::params::WingParams;
+use crate::error::{Error, Result};
+
+/// Half-bandwidth of the co-rotational wing.
+pub const BW_LARGE: usize = 5;
+pub type Band5 = SymBandW<BW_LARGE>;
+pub type Band5Ldlt = BandLdltW<BW_LARGE>;
+
+/// Clamped DOFs (u₀, w₀, θ₀), numbered first.
+pub const FIXED_LARGE: usize = 3;
+/// Index of the root rotation θ₀ (prescribed ψ): its row gives the clamp moment.
+pub const ROOT_ROTATION_LARGE: usize = 2;
+
+/// One co-rotational element.
+#[derive(Debug, Clone, Copy)]
+pub struct CorotElement {
+    pub x0: f64,
+    pub l0: f64,
+    pub ea: f64,
+    pub ei: f64,
+    pub rho_a: f64,
+    /// Outer-fibre stress per bending moment, (d/2)/I.
+    pub stress_per_moment: f64,
+    pub beam: usize,
+    /// Global DOFs (u_a, w_a, θ_a, u_b, w_b, θ_b).
+    pub dofs: [usize; 6],
+}
+
+/// The rigid rotation of every element, carried from step to step so that element angles stay
+/// continuous through any number of turns: β and (cos β, sin β).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frames {
+    pub beta: Vec<f64>,
+    pub dir: Vec<(f64, f64)>,
+}
+
+/// An element's current frame and local strains.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Local {
+    pub c: f64,
+    pub s: f64,
+    pub l: f64,
+    pub beta: f64,
+    pub u_l: f64,
+    pub th_a: f64,
+    pub th_b: f64,
+}
+
+/// Immutable co-rotational model of one wing case.
+#[derive(Debug, Clone)]
+pub struct CorotModel {
+    pub params: WingParams,
+    pub case: WingCase,
+    pub law: HingeLaw,
+    pub nodes_x: Vec<f64>,
+    pub elements: Vec<CorotElement>,
+    pub hinge: Option<HingeDofs>,
+    /// (u, w) DOFs of every node.
+    pub node_uw: Vec<[usize; 2]>,
+    n_dofs: usize,
+    /// Rayleigh coefficients per hinge state [intact, buckled] (from the unbuckled wing's
+    /// first two modes, as in the small model), and the hinge stiffness inside each state's K_C.
+    pub damping: [Rayleigh; 2],
+    pub spring_in_damping: [f64; 2],
+}
+
+/// atan(t) for the small per-step increments of element angles (series below 0.05, exact above).
+#[inline]
+fn atan_small(y: f64, x: f64) -> f64 {
+    let t = y / x;
+    if x > 0.0 && t.abs() < 0.05 {
+        let t2 = t * t;
+        // t − t³/3 + t⁵/5 − … to t¹³ (error < 0.05¹⁵/15 ≈ 2e-21)
+        t * (1.0
+            - t2 * (1.0 / 3.0
+                - t2 * (1.0 / 5.0
+                    - t2 * (1.0 / 7.0
+                        - t2 * (1.0 / 9.0 - t2 * (1.0 / 11.0 - t2 * (1.0 / 13.0)))))))
+    } else {
+        y.atan2(x)
+    }
+}
+
+impl CorotModel {
+    /// The paper's damping (ζ = 10 % on modes 1–2 of the unbuckled wing).
+    pub fn new(params: &WingParams, case: WingCase) -> Result<Self> {
+        Self::with_damping(params, case, DampingSpec::default())
+    }
+
+    /// Same mesh, element split and Rayleigh coefficients as [`WingModel::with_damping`].
+    pub fn with_damping(params: &WingParams, case: WingCase, damping: DampingSpec) -> Result<Self> {
+        let small = WingModel::with_damping(params, case, damping)?;
+        let hinged = small.hinge.is_some();
+        let hinge_node = small.hinge.map(|h| h.node);
+        let nn = small.nodes_x.len();
+        // DOF numbering: (u, w, θ) per node; (θ⁻, u, w, θ⁺) at the hinge
+        let mut node_uw = Vec::with_capacity(nn);
+        let mut theta_end = Vec::with_capacity(nn);
+        let mut theta_start = Vec::with_capacity(nn);
+        let mut next = 0usize;
+        for j in 0..nn {
+            if Some(j) == hinge_node {
+                theta_end.push(next);
+                node_uw.push([next + 1, next + 2]);
+                theta_start.push(next + 3);
+                next += 4;
+            } else {
+                node_uw.push([next, next + 1]);
+                theta_end.push(next + 2);
+                theta_start.push(next + 2);
+                next += 3;
+            }
+        }
+        let elements = small
+            .elements
+            .iter()
+            .enumerate()
+            .map(|(e, el)| {
+                let sec = params.beam(el.beam);
+                CorotElement {
+                    x0: el.x0,
+                    l0: el.length,
+                    ea: sec.youngs_modulus_pa * sec.area_m2(),
+                    ei: el.ei,
+                    rho_a: el.rho_a,
+                    stress_per_moment: el.stress_per_moment,
+                    beam: el.beam,
+                    dofs: [
+                        node_uw[e][0],
+                        node_uw[e][1],
+                        theta_start[e],
+                        node_uw[e + 1][0],
+                        node_uw[e + 1][1],
+                        theta_end[e + 1],
+                    ],
+                }
+            })
+            .collect();
+        let hinge = hinge_node.map(|h| HingeDofs {
+            node: h,
+            theta_minus: theta_end[h],
+            theta_plus: theta_start[h],
+        });
+        let kc_buckled = small.damping_stiffness[1] != small.damping_stiffness[0];
+        let ks = |s: HingeState| if hinged { small.law.stiffness(s) } else { 0.0 };
+        Ok(CorotModel {
+            params: small.params.clone(),
+            case,
+            law: small.law,
+            nodes_x: small.nodes_x.clone(),
+            elements,
+            hinge,
+            node_uw,
+            n_dofs: next,
+            damping: small.damping,
+            spring_in_damping: [
+                ks(HingeState::Intact),
+                if kc_buckled {
+                    ks(HingeState::Buckled { positive: true })
+                } else {
+                    ks(HingeState::Intact)
+                },
+            ],
+        })
+    }
+
+    pub fn n_dofs(&self) -> usize {
+        self.n_dofs
+    }
+
+    /// The undeformed wing's frames (β = 0).
+    pub fn initial_frames(&self) -> Frames {
+        Frames {
+            beta: vec![0.0; self.elements.len()],
+            dir: vec![(1.0, 0.0); self.elements.len()],
+        }
+    }
+
+    /// Current position (X, Y) of node j.
+    #[inline]
+    pub fn node_position(&self, j: usize, q: &[f64]) -> (f64, f64) {
+        let [u, w] = self.node_uw[j];
+        (self.nodes_x[j] + q[u], q[w])
+    }
+
+    /// Frame and local strains of element e, its rotation found as an increment from `frames`.
+    #[inline]
+    pub fn local(&self, e: usize, q: &[f64], frames: &Frames) -> Local {
+        let el = &self.elements[e];
+        let d = &el.dofs;
+        let du = q[d[3]] - q[d[0]];
+        let dw = q[d[4]] - q[d[1]];
+        let dx = el.l0 + du;
+        let l = (dx * dx + dw * dw).sqrt();
+        let (c, s) = (dx / l, dw / l);
+        let (cr, sr) = frames.dir[e];
+        let beta = frames.beta[e] + atan_small(cr * s - sr * c, cr * c + sr * s);
+        Local {
+            c,
+            s,
+            l,
+            beta,
+            // l − l₀ without cancellation
+            u_l: (2.0 * el.l0 * du + du * du + dw * dw) / (l + el.l0),
+            th_a: q[d[2]] - beta,
+            th_b: q[d[5]] - beta,
+        }
+    }
+
+    /// Frames of configuration q, found from `frames` (a nearby configuration).
+    pub fn frames_of(&self, q: &[f64], frames: &Frames, out: &mut Frames) {
+        for e in 0..self.elements.len() {
+            let loc = self.local(e, q, frames);
+            out.beta[e] = loc.beta;
+            out.dir[e] = (loc.c, loc.s);
+        }
+    }
+
+    /// Local forces [N, M_a, M_b] of element e.
+    #[inline]
+    pub fn local_forces(&self, e: usize, loc: &Local) -> [f64; 3] {
+        let el = &self.elements[e];
+        let k = el.ei / el.l0;
+        [
+            el.ea * loc.u_l / el.l0,
+            k * (4.0 * loc.th_a + 2.0 * loc.th_b),
+            k * (2.0 * loc.th_a + 4.0 * loc.th_b),
+        ]
+    }
+
+    /// Hinge angle θ = θ⁻ − θ⁺ (exact at any rotation in the plane); 0 without a hinge.
+    #[inline]
+    pub fn hinge_angle(&self, q: &[f64]) -> f64 {
+        match self.hinge {
+            Some(h) => q[h.theta_minus] - q[h.theta_plus],
+            None => 0.0,
+        }
+    }
+
+    /// Internal force f_int(q) (beams and hinge spring of stiffness `k_hinge`) added into `f`,
+    /// and, when `tangent` is given, `scale`·K_t(q) added into it. Returns the strain energy of
+    /// the beams.
+    pub fn internal_force(
+        &self,
+        q: &[f64],
+        frames: &Frames,
+        k_hinge: f64,
+        f: &mut [f64],
+        mut tangent: Option<(&mut Band5, f64)>,
+    ) -> f64 {
+        let mut energy = 0.0;
+        for (e, el) in self.elements.iter().enumerate() {
+            let loc = self.local(e, q, frames);
+            let [n, ma, mb] = self.local_forces(e, &loc);
+            energy += 0.5 * n * loc.u_l + 0.5 * (ma * loc.th_a + mb * loc.th_b);
+            let (c, s, l) = (loc.c, loc.s, loc.l);
+            let r = [-c, -s, 0.0, c, s, 0.0];
+            let z = [s, -c, 0.0, -s, c, 0.0];
+            let il = 1.0 / l;
+            let d = &el.dofs;
+            for i in 0..6 {
+                let ba = if i == 2 { 1.0 } else { 0.0 } - z[i] * il;
+                let bb = if i == 5 { 1.0 } else { 0.0 } - z[i] * il;
+                f[d[i]] += n * r[i] + ma * ba + mb * bb;
+            }
+            if let Some((kt, scale)) = tangent.as_mut() {
+                let k = el.ei / el.l0;
+                let ka = el.ea / el.l0;
+                let g1 = n * il;
+                let g2 = (ma + mb) * il * il;
+                let b = |i: usize| -> (f64, f64, f64) {
+                    (
+                        r[i],
+                        if i == 2 { 1.0 } else { 0.0 } - z[i] * il,
+                        if i == 5 { 1.0 } else { 0.0 } - z[i] * il,
+                    )
+                };
+                for i in 0..6 {
+                    let (ri, ai, bi) = b(i);
+                    for j in 0..=i {
+                        let (rj, aj, bj) = b(j);
+                        let material = ka * ri * rj
+                            + k * (4.0 * ai * aj + 2.0 * (ai * bj + bi * aj) + 4.0 * bi * bj);
+                        let geometric = g1 * z[i] * z[j] + g2 * (r[i] * z[j] + z[i] * r[j]);
+                        kt.add(d[i], d[j], *scale * (material + geometric));
+                    }
+                }
+            }
+        }
+        if let Some(h) = self.hinge {
+            let th = q[h.theta_minus] - q[h.theta_plus];
+            let m = k_hinge * th;
+            f[h.theta_minus] += m;
+            f[h.theta_plus] -= m;
+            if let Some((kt, scale)) = tangent.as_mut() {
+                let ks = *scale * k_hinge;
+                kt.add(h.theta_minus, h.theta_minus, ks);
+                kt.add(h.theta_plus, h.theta_plus, ks);
+                kt.add(h.theta_minus, h.theta_plus, -ks);
+            }
+        }
+        energy
+    }
+
+    /// The element's consistent mass coefficients: axial ρAl/6·[2 1; 1 2] and Hermite
+    /// transverse ρAl/420·[156 22l 54 −13l; …] in the local (u, w, θ) order.
+    #[inline]
+    fn local_mass(el: &CorotElement) -> ([f64; 2], [[f64; 4]; 4]) {
+        let l = el.l0;
+        let cu = el.rho_a * l / 6.0;
+        let cw = el.rho_a * l / 420.0;
+        (
+            [2.0 * cu, cu],
+            [
+                [156.0 * cw, 22.0 * l * cw, 54.0 * cw, -13.0 * l * cw],
+                [22.0 * l * cw, 4.0 * l * l * cw, 13.0 * l * cw, -3.0 * l * l * cw],
+                [54.0 * cw, 13.0 * l * cw, 156.0 * cw, -22.0 * l * cw],
+                [-13.0 * l * cw, -3.0 * l * l * cw, -22.0 * l * cw, 4.0 * l * l * cw],
+            ],
+        )
+    }
+
+    /// y += M(q)·x, the mass of every element in its current frame.
+    pub fn mass_mul_acc(&self, q: &[f64], frames: &Frames, x: &[f64], y: &mut [f64]) {
+        for (e, el) in self.elements.iter().enumerate() {
+            let loc = self.local(e, q, frames);
+            let (c, s) = (loc.c, loc.s);
+            let d = &el.dofs;
+            // to the element frame: axial and transverse components of the translations
+            let ua = c * x[d[0]] + s * x[d[1]];
+            let wa = -s * x[d[0]] + c * x[d[1]];
+            let ub = c * x[d[3]] + s * x[d[4]];
+            let wb = -s * x[d[3]] + c * x[d[4]];
+            let (mu, mw) = Self::local_mass(el);
+            let fu_a = mu[0] * ua + mu[1] * ub;
+            let fu_b = mu[1] * ua + mu[0] * ub;
+            let v = [wa, x[d[2]], wb, x[d[5]]];
+            let fw: [f64; 4] = std::array::from_fn(|i| (0..4).map(|j| mw[i][j] * v[j]).sum());
+            y[d[0]] += c * fu_a - s * fw[0];
+            y[d[1]] += s * fu_a + c * fw[0];
+            y[d[2]] += fw[1];
+            y[d[3]] += c * fu_b - s * fw[2];
+            y[d[4]] += s * fu_b + c * fw[2];
+            y[d[5]] += fw[3];
+        }
+    }
+
+    /// out += scale·M(q) (assembled in the band).
+    pub fn add_mass(&self, q: &[f64], frames: &Frames, scale: f64, out: &mut Band5) {
+        for (e, el) in self.elements.iter().enumerate() {
+            let loc = self.local(e, q, frames);
+            let m = Self::element_mass_global(el, loc.c, loc.s);
+            let d = &el.dofs;
+            for i in 0..6 {
+                for j in 0..=i {
+                    out.add(d[i], d[j], scale * m[i][j]);
+                }
+            }
+        }
+    }
+
+    /// Tᵀ M_local T for an element with direction (c, s).
+    fn element_mass_global(el: &CorotElement, c: f64, s: f64) -> [[f64; 6]; 6] {
+        let (mu, mw) = Self::local_mass(el);
+        // local rows: (u_a, w_a, θ_a, u_b, w_b, θ_b); T maps global (x, y, θ) to local
+        let t = |i: usize| -> [(usize, f64); 2] {
+            match i % 3 {
+                0 => [(i, c), (i + 1, s)],    // local u from global x, y
+                1 => [(i - 1, -s), (i, c)],   // local w
+                _ => [(i, 1.0), (i, 0.0)],    // θ
+            }
+        };
+        let ml = |i: usize, j: usize| -> f64 {
+            let (ni, nj) = (i / 3, j / 3);
+            match (i % 3, j % 3) {
+                (0, 0) => {
+                    if ni == nj {
+                        mu[0]
+                    } else {
+                        mu[1]
+                    }
+                }
+                (0, _) | (_, 0) => 0.0,
+                (a, b) => mw[2 * ni + a - 1][2 * nj + b - 1],
+            }
+        };
+        let mut g = [[0.0; 6]; 6];
+        for i in 0..6 {
+            for j in 0..6 {
+                let v = ml(i, j);
+                if v == 0.0 {
+                    continue;
+                }
+                for (gi, ti) in t(i) {
+                    for (gj, tj) in t(j) {
+                        g[gi][gj] += ti * v * tj;
+                    }
+                }
+            }
+        }
+        g
+    }
+
+    /// The velocity of the root's rigid rotation at rate ψ̇ (about the root at the origin).
+    pub fn rigid_velocity(&self, q: &[f64], psi_dot: f64, out: &mut [f64]) {
+        out.iter_mut().for_each(|x| *x = 0.0);
+        for (j, uw) in self.node_uw.iter().enumerate() {
+            let (x, y) = self.node_position(j, q);
+            out[uw[0]] = -psi_dot * y;
+            out[uw[1]] = psi_dot * x;
+        }
+        for el in &self.elements {
+            out[el.dofs[2]] = psi_dot;
+            out[el.dofs[5]] = psi_dot;
+        }
+    }
+
+    /// Deformation-rate damping f_d = a·M(q)(v − v_rig) + b·Bᵀ D B v + b·k_C·θ̇ (state index i)
+    /// added into `f`; `rel` is scratch. With `tangent`, `scale`·(a·M + b·BᵀDB + b·k_C) is added.
+    #[allow(clippy::too_many_arguments)]
+    pub fn damping_force(
+        &self,
+        i: usize,
+        q: &[f64],
+        frames: &Frames,
+        v: &[f64],
+        psi_dot: f64,
+        rel: &mut [f64],
+        f: &mut [f64],
+        mut tangent: Option<(&mut Band5, f64)>,
+    ) {
+        let Rayleigh {
+            mass_coeff: a,
+            stiffness_coeff: b,
+        } = self.damping[i];
+        if a != 0.0 {
+            self.rigid_velocity(q, psi_dot, rel);
+            for (r, vi) in rel.iter_mut().zip(v) {
+                *r = a * (vi - *r);
+            }
+            self.mass_mul_acc(q, frames, rel, f);
+            if let Some((t, scale)) = tangent.as_mut() {
+                self.add_mass(q, frames, *scale * a, t);
+            }
+        }
+        if b == 0.0 {
+            return;
+        }
+        for (e, el) in self.elements.iter().enumerate() {
+            let loc = self.local(e, q, frames);
+            let (c, s) = (loc.c, loc.s);
+            let il = 1.0 / loc.l;
+            let r = [-c, -s, 0.0, c, s, 0.0];
+            let z = [s, -c, 0.0, -s, c, 0.0];
+            let d = &el.dofs;
+            let (mut ud, mut zd) = (0.0, 0.0);
+            for k in 0..6 {
+                ud += r[k] * v[d[k]];
+                zd += z[k] * v[d[k]];
+            }
+            let tha = v[d[2]] - zd * il;
+            let thb = v[d[5]] - zd * il;
+            let kk = el.ei / el.l0;
+            let ka = el.ea / el.l0;
+            let (n, ma, mb) = (
+                b * ka * ud,
+                b * kk * (4.0 * tha + 2.0 * thb),
+                b * kk * (2.0 * tha + 4.0 * thb),
+            );
+            for k in 0..6 {
+                let ba = if k == 2 { 1.0 } else { 0.0 } - z[k] * il;
+                let bb = if k == 5 { 1.0 } else { 0.0 } - z[k] * il;
+                f[d[k]] += n * r[k] + ma * ba + mb * bb;
+            }
+            if let Some((t, scale)) = tangent.as_mut() {
+                let sc = *scale * b;
+                let bv = |k: usize| -> (f64, f64, f64) {
+                    (
+                        r[k],
+                        if k == 2 { 1.0 } else { 0.0 } - z[k] * il,
+                        if k == 5 { 1.0 } else { 0.0 } - z[k] * il,
+                    )
+                };
+                for p in 0..6 {
+                    let (rp, ap, bp) = bv(p);
+                    for qq in 0..=p {
+                        let (rq, aq, bq) = bv(qq);
+                        let m = ka * rp * rq
+                            + kk * (4.0 * ap * aq + 2.0 * (ap * bq + bp * aq) + 4.0 * bp * bq);
+                        t.add(d[p], d[qq], sc * m);
+                    }
+                }
+            }
+        }
+        if let Some(h) = self.hinge {
+            let kc = self.spring_in_damping[i];
+            let m = b * kc * (v[h.theta_minus] - v[h.theta_plus]);
+            f[h.theta_minus] += m;
+            f[h.theta_plus] -= m;
+            if let Some((t, scale)) = tangent.as_mut() {
+                let ks = *scale * b * kc;
+                t.add(h.theta_minus, h.theta_minus, ks);
+                t.add(h.theta_plus, h.theta_plus, ks);
+                t.add(h.theta_minus, h.theta_plus, -ks);
+            }
+        }
+    }
+
+    /// Base reaction moment M_base = E₁I₁·κ(0⁺) = −M_a of the first element (SPEC §10); equal to
+    /// the Hermite E₁I₁·w''(0⁺) in the small-deflection limit.
+    pub fn base_moment(&self, q: &[f64], frames: &Frames) -> f64 {
+        let loc = self.local(0, q, frames);
+        -self.local_forces(0, &loc)[1]
+    }
+
+    /// Bending moment at both ends of every element (−M_a, M_b): out[2e], out[2e+1].
+    pub fn element_end_moments(&self, q: &[f64], frames: &Frames, out: &mut [f64]) {
+        for e in 0..self.elements.len() {
+            let loc = self.local(e, q, frames);
+            let [_, ma, mb] = self.local_forces(e, &loc);
+            out[2 * e] = -ma;
+            out[2 * e + 1] = mb;
+        }
+    }
+
+    /// Largest outer-fibre bending |σ| = |M|·(d/2)/I over all element ends: (|σ|, x).
+    pub fn peak_stress(&self, q: &[f64], frames: &Frames) -> (f64, f64) {
+        let mut best = (0.0f64, 0.0f64);
+        for (e, el) in self.elements.iter().enumerate() {
+            let loc = self.local(e, q, frames);
+            let [_, ma, mb] = self.local_forces(e, &loc);
+            let sa = (ma * el.stress_per_moment).abs();
+            let sb = (mb * el.stress_per_moment).abs();
+            if sa > best.0 {
+                best = (sa, el.x0);
+            }
+            if sb > best.0 {
+                best = (sb, el.x0 + el.l0);
+            }
+        }
+        best
+    }
+
+    /// Largest axial stress |N|/A over the elements [Pa].
+    pub fn peak_axial_stress(&self, q: &[f64], frames: &Frames) -> f64 {
+        self.elements
+            .iter()
+            .enumerate()
+            .map(|(e, el)| {
+                let loc = self.local(e, q, frames);
+                let area = el.ea / self.params.beam(el.beam).youngs_modulus_pa;
+                (self.local_forces(e, &loc)[0] / area).abs()
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// The tip node's (u, w, θ) DOFs.
+    pub fn tip_dofs(&self) -> [usize; 3] {
+        let el = self.elements.last().unwrap();
+        [el.dofs[3], el.dofs[4], el.dofs[5]]
+    }
+
+    /// Element containing material coordinate x and the local ξ.
+    pub fn locate(&self, x: f64) -> Option<(usize, f64)> {
+        let l = self.params.total_length_m();
+        if !(x.is_finite() && (0.0..=l * (1.0 + 1e-12)).contains(&x)) {
+            return None;
+        }
+        let e = match self.nodes_x.binary_search_by(|p| p.total_cmp(&x)) {
+            Ok(j) => j.saturating_sub(1).min(self.elements.len() - 1),
+            Err(j) => (j - 1).min(self.elements.len() - 1),
+        };
+        let el = &self.elements[e];
+        Some((e, ((x - el.x0) / el.l0).clamp(0.0, 1.0)))
+    }
+
+    /// Factorises the free block of a band matrix.
+    pub fn factor_free(m: &Band5) -> Result<Band5Ldlt> {
+        Band5Ldlt::factor(&m.trailing(FIXED_LARGE))
+            .map_err(|p| Error::Other(format!("large-deflection Jacobian singular at free row {}", p.row)))
+    }
+}

@@ -1,0 +1,711 @@
+//! Implicit time integration of the co-rotational wing (SPEC §10) with Newton iterations, the
+//! hinge law and the energy ledger.
+//!
+//! HHT-α in acceleration form (α = 0 is Newmark average acceleration, the paper's scheme):
+//!   q₁ = q* + βh² a₁,  v₁ = v* + γh a₁,  q* = q + h v + h²(½ − β) a,  v* = v + h(1 − γ) a,
+//!   R(a₁) = M(q₁) a₁ + (1 − α)·g(q₁, v₁, t₁) + α·g(q, v, t) = 0,  g = f_int + f_damp − F,
+//!   β = (1 + α)²/4, γ = ½ + α.
+//! Newton on a₁ from the constant-acceleration predictor a₁ = a, with the Jacobian
+//! J = M + (1 − α)(γh C_t + βh² K_t − ∂F/∂q·βh² − ∂F/∂v·γh) factorised once per step (the
+//! symmetric part of the damping tangent). The root is a clamp with prescribed rotation ψ(t):
+//! its inertial, centrifugal and Coriolis effects come from the kinematics through M(q₁) a₁.
+
+use super::band::fma;
+use super::corot::{Band5, CorotModel, Frames, FIXED_LARGE, ROOT_ROTATION_LARGE};
+use super::hinge::{locate_crossing, HingeState};
+use super::model::WingModel;
+use super::newmark::{HingeEvent, StepReport, SwitchMode};
+use crate::error::{Error, Result};
+
+/// Root rotation ψ, ψ̇, ψ̈ at t [rad, rad/s, rad/s²].
+pub type RootMotion<'a> = &'a dyn Fn(f64) -> [f64; 3];
+
+/// The clamp at rest (ψ = 0).
+pub fn root_at_rest(_t: f64) -> [f64; 3] {
+    [0.0, 0.0, 0.0]
+}
+
+/// External loads on the co-rotational wing.
+pub trait LargeLoad {
+    /// Adds the load at time t in configuration (q, v) into the zeroed `f`. When `jac` is given
+    /// as (J, c_q, c_v), a state-dependent load also adds −(c_q·∂F/∂q + c_v·∂F/∂v) into J.
+    fn add(
+        &mut self,
+        t: f64,
+        model: &CorotModel,
+        q: &[f64],
+        v: &[f64],
+        f: &mut [f64],
+        jac: Option<(&mut Band5, f64, f64)>,
+    );
+}
+
+/// Any closure `(t, f)` is a dead load (independent of the configuration).
+impl<F: FnMut(f64, &mut [f64])> LargeLoad for F {
+    fn add(
+        &mut self,
+        t: f64,
+        _: &CorotModel,
+        _: &[f64],
+        _: &[f64],
+        f: &mut [f64],
+        _: Option<(&mut Band5, f64, f64)>,
+    ) {
+        self(t, f)
+    }
+}
+
+/// HHT-α parameters; α = 0 is average acceleration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HhtAlpha {
+    pub alpha: f64,
+}
+
+impl HhtAlpha {
+    pub const AVERAGE_ACCELERATION: HhtAlpha = HhtAlpha { alpha: 0.0 };
+    pub fn beta(&self) -> f64 {
+        0.25 * (1.0 + self.alpha).powi(2)
+    }
+    pub fn gamma(&self) -> f64 {
+        0.5 + self.alpha
+    }
+}
+
+/// The ledger: W_loads + W_root = T + U_beams + U_spring + D_damping + D_hinge (trapezoidal
+/// sums; for the nonlinear wing this closes to O(h²), not to round-off).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct LargeLedger {
+    pub work_of_loads: f64,
+    /// Work the clamp does on the wing through the prescribed root rotation.
+    pub work_of_root: f64,
+    pub damping_dissipation: f64,
+    pub spring_work: f64,
+}
+
+/// Evolving state of the large-deflection wing.
+#[derive(Debug, Clone)]
+pub struct LargeState {
+    pub t: f64,
+    pub q: Vec<f64>,
+    pub v: Vec<f64>,
+    pub a: Vec<f64>,
+    /// External load at t.
+    pub f: Vec<f64>,
+    /// Root ψ, ψ̇, ψ̈ at t.
+    pub root: [f64; 3],
+    pub frames: Frames,
+    pub hinge: HingeState,
+    pub equilibrium_state: HingeState,
+    pub spring_moment: f64,
+    /// Reactions of the clamp on the wing (u₀, w₀, θ₀ rows of M a + f_int + f_d − F).
+    pub clamp_reaction: [f64; 3],
+    pub energy: LargeLedger,
+    /// Newton iterations (linear solves) taken so far, and steps.
+    pub newton_iterations: usize,
+    pub steps: usize,
+    /// g = f_int + f_d − F at t, and f_d at t.
+    g: Vec<f64>,
+    fd: Vec<f64>,
+    s: Scratch,
+}
+
+#[derive(Debug, Clone)]
+struct Scratch {
+    q1: Vec<f64>,
+    v1: Vec<f64>,
+    a1: Vec<f64>,
+    f1: Vec<f64>,
+    fd1: Vec<f64>,
+    g1: Vec<f64>,
+    ma: Vec<f64>,
+    res: Vec<f64>,
+    rel: Vec<f64>,
+    frames1: Frames,
+    jac: Band5,
+}
+
+/// The immutable integrator of the co-rotational wing.
+#[derive(Debug, Clone)]
+pub struct LargeIntegrator {
+    model: CorotModel,
+    scheme: HhtAlpha,
+    switch: SwitchMode,
+    h: f64,
+    /// Newton tolerance on ‖R‖∞ relative to the largest force term.
+    pub tolerance: f64,
+    pub max_iterations: usize,
+    /// Newton also stops when a correction is below this fraction of the span.
+    pub correction_tolerance: f64,
+    length_scale: f64,
+    track_energy: bool,
+}
+
+impl LargeIntegrator {
+    pub fn new(model: CorotModel, h: f64, scheme: HhtAlpha, switch: SwitchMode) -> Result<Self> {
+        if !(h.is_finite() && h > 0.0) {
+            return Err(Error::invalid(
+                "integrator",
+                "time_step",
+                format!("must be positive and finite, got {h}"),
+            ));
+        }
+        if !(scheme.alpha.is_finite() && (0.0..=1.0 / 3.0).contains(&scheme.alpha)) {
+            return Err(Error::invalid(
+                "integrator",
+                "hht_alpha",
+                format!("must lie in [0, 1/3], got {}", scheme.alpha),
+            ));
+        }
+        Ok(LargeIntegrator {
+            length_scale: model.params.total_length_m(),
+            correction_tolerance: 1e-13,
+            model,
+            scheme,
+            switch,
+            h,
+            tolerance: 1e-10,
+            max_iterations: 25,
+            track_energy: false,
+        })
+    }
+
+    pub fn with_energy_tracking(mut self, on: bool) -> Self {
+        self.track_energy = on;
+        self
+    }
+
+    pub fn model(&self) -> &CorotModel {
+        &self.model
+    }
+    pub fn time_step(&self) -> f64 {
+        self.h
+    }
+
+    /// The state at rest at t = 0 (root at `root(0)`, which must be at rest or the wing is
+    /// taken as turning rigidly with it), q̈ from equilibrium.
+    pub fn rest_state(&self, root: RootMotion, load: &mut dyn LargeLoad) -> Result<LargeState> {
+        let n = self.model.n_dofs();
+        let r0 = root(0.0);
+        let mut q = vec![0.0; n];
+        let frames = self.model.initial_frames();
+        // a rigidly rotated wing at ψ₀: node positions R(ψ₀)·(x, 0), rotations ψ₀
+        let (c, s) = (r0[0].cos(), r0[0].sin());
+        for (j, uw) in self.model.node_uw.iter().enumerate() {
+            let x = self.model.nodes_x[j];
+            q[uw[0]] = x * c - x;
+            q[uw[1]] = x * s;
+        }
+        for el in &self.model.elements {
+            q[el.dofs[2]] = r0[0];
+            q[el.dofs[5]] = r0[0];
+        }
+        let mut v = vec![0.0; n];
+        self.model.rigid_velocity(&q, r0[1], &mut v);
+        let mut fr = frames.clone();
+        self.model.frames_of(&q, &frames, &mut fr);
+        self.state_from(0.0, q, v, fr, HingeState::Intact, root, load)
+    }
+
+    /// A state with given t, q, q̇, frames and hinge state; q̈ from M q̈ = F − f_int − f_d.
+    #[allow(clippy::too_many_arguments)]
+    pub fn state_from(
+        &self,
+        t: f64,
+        q: Vec<f64>,
+        v: Vec<f64>,
+        frames: Frames,
+        hinge: HingeState,
+        root: RootMotion,
+        load: &mut dyn LargeLoad,
+    ) -> Result<LargeState> {
+        let n = self.model.n_dofs();
+        let z = vec![0.0; n];
+        let mut st = LargeState {
+            t,
+            root: root(t),
+            a: z.clone(),
+            f: z.clone(),
+            hinge,
+            equilibrium_state: hinge,
+            spring_moment: 0.0,
+            clamp_reaction: [0.0; 3],
+            energy: LargeLedger::default(),
+            newton_iterations: 0,
+            steps: 0,
+            g: z.clone(),
+            fd: z.clone(),
+            s: Scratch {
+                q1: z.clone(),
+                v1: z.clone(),
+                a1: z.clone(),
+                f1: z.clone(),
+                fd1: z.clone(),
+                g1: z.clone(),
+                ma: z.clone(),
+                res: z.clone(),
+                rel: z.clone(),
+                frames1: frames.clone(),
+                jac: Band5::zeros(n),
+            },
+            frames,
+            q,
+            v,
+        };
+        self.restart(&mut st, load)?;
+        Ok(st)
+    }
+
+    /// q̈ consistent with the state: M(q) q̈ = F − f_int − f_d (free DOFs; root prescribed).
+    fn restart(&self, st: &mut LargeState, load: &mut dyn LargeLoad) -> Result<()> {
+        let m = &self.model;
+        let i = WingModel::state_index(st.hinge);
+        let k_h = m.law.stiffness(st.hinge);
+        st.f.iter_mut().for_each(|x| *x = 0.0);
+        load.add(st.t, m, &st.q, &st.v, &mut st.f, None);
+        let s = &mut st.s;
+        s.g1.iter_mut().for_each(|x| *x = 0.0);
+        m.internal_force(&st.q, &st.frames, k_h, &mut s.g1, None);
+        st.fd.iter_mut().for_each(|x| *x = 0.0);
+        m.damping_force(i, &st.q, &st.frames, &st.v, st.root[1], &mut s.rel, &mut st.fd, None);
+        for j in 0..st.q.len() {
+            st.g[j] = s.g1[j] + st.fd[j] - st.f[j];
+        }
+        // prescribed root acceleration, then the free part
+        st.a.iter_mut().for_each(|x| *x = 0.0);
+        st.a[ROOT_ROTATION_LARGE] = st.root[2];
+        s.ma.iter_mut().for_each(|x| *x = 0.0);
+        m.mass_mul_acc(&st.q, &st.frames, &st.a, &mut s.ma);
+        for j in 0..st.q.len() {
+            s.res[j] = -st.g[j] - s.ma[j];
+        }
+        s.jac.clear();
+        m.add_mass(&st.q, &st.frames, 1.0, &mut s.jac);
+        let f = CorotModel::factor_free(&s.jac)?;
+        f.solve_in_place(&mut s.res[FIXED_LARGE..]);
+        st.a[FIXED_LARGE..].copy_from_slice(&s.res[FIXED_LARGE..]);
+        // reactions
+        s.ma.iter_mut().for_each(|x| *x = 0.0);
+        m.mass_mul_acc(&st.q, &st.frames, &st.a, &mut s.ma);
+        for k in 0..FIXED_LARGE {
+            st.clamp_reaction[k] = s.ma[k] + st.g[k];
+        }
+        st.spring_moment = k_h * m.hinge_angle(&st.q);
+        st.equilibrium_state = st.hinge;
+        Ok(())
+    }
+
+    /// One step t → t + h with the hinge law (end of step or event location).
+    pub fn step(
+        &self,
+        st: &mut LargeState,
+        root: RootMotion,
+        load: &mut dyn LargeLoad,
+    ) -> Result<StepReport> {
+        let mut report = StepReport::default();
+        let s = st.hinge;
+        let t1 = st.t + self.h;
+        self.trial(st, self.h, s, root, load)?;
+        let next = self.model.law.next_state(s, self.model.hinge_angle(&st.s.q1));
+        if next == s {
+            self.commit(st, s, self.h);
+            return Ok(report);
+        }
+        match self.switch {
+            SwitchMode::EndOfStep => {
+                self.commit(st, s, self.h);
+                st.hinge = next;
+                report.events.push(self.event_at(st, s, next));
+            }
+            SwitchMode::EventLocation => {
+                for _ in 0..8 {
+                    let remaining = t1 - st.t;
+                    if remaining <= 1e-15 * t1.abs().max(1e-300) {
+                        break;
+                    }
+                    let s = st.hinge;
+                    let law = self.model.law;
+                    self.trial(st, remaining, s, root, load)?;
+                    let g1 = law.crossing(s, self.model.hinge_angle(&st.s.q1));
+                    if law.next_state(s, self.model.hinge_angle(&st.s.q1)) == s {
+                        self.commit(st, s, remaining);
+                        break;
+                    }
+                    let g0 = law.crossing(s, self.model.hinge_angle(&st.q));
+                    let tol = 1e-13 * law.theta_c.max(1e-12);
+                    let mut failure = None;
+                    let tau = locate_crossing(remaining, g0, g1, tol, |tau| {
+                        if let Err(e) = self.trial(st, tau, s, root, load) {
+                            failure.get_or_insert(e);
+                        }
+                        law.crossing(s, self.model.hinge_angle(&st.s.q1))
+                    });
+                    if let Some(e) = failure {
+                        return Err(e);
+                    }
+                    self.commit(st, s, tau);
+                    let next = match s {
+                        HingeState::Intact => HingeState::Buckled {
+                            positive: self.model.hinge_angle(&st.q) > 0.0,
+                        },
+                        HingeState::Buckled { .. } => HingeState::Intact,
+                    };
+                    st.hinge = next;
+                    let before = st.clamp_reaction[ROOT_ROTATION_LARGE];
+                    self.restart(st, load)?;
+                    let mut ev = self.event_at(st, s, next);
+                    ev.clamp_moment_before = before;
+                    report.events.push(ev);
+                }
+            }
+        }
+        Ok(report)
+    }
+
+    fn event_at(&self, st: &LargeState, from: HingeState, to: HingeState) -> HingeEvent {
+        let m = &self.model;
+        HingeEvent {
+            t: st.t,
+            from,
+            to,
+            hinge_angle: m.hinge_angle(&st.q),
+            base_moment: m.base_moment(&st.q, &st.frames),
+            clamp_moment: st.clamp_reaction[ROOT_ROTATION_LARGE],
+            clamp_moment_before: st.clamp_reaction[ROOT_ROTATION_LARGE],
+            peak_stress: m.peak_stress(&st.q, &st.frames),
+            angular_momentum: self.angular_momentum(st),
+            load_moment: self.load_moment(st),
+        }
+    }
+
+    /// g = f_int + f_d − F and M a at the trial point (into g1, fd1, f1, ma); with `jac`,
+    /// also the Jacobian (unfactored) into s.jac. Returns the force scale for convergence.
+    #[allow(clippy::too_many_arguments)]
+    fn forces(
+        &self,
+        s: &mut Scratch,
+        t1: f64,
+        i: usize,
+        k_h: f64,
+        psi_dot: f64,
+        load: &mut dyn LargeLoad,
+        coeffs: Option<(f64, f64, f64)>,
+    ) -> f64 {
+        let m = &self.model;
+        s.f1.iter_mut().for_each(|x| *x = 0.0);
+        s.g1.iter_mut().for_each(|x| *x = 0.0);
+        s.fd1.iter_mut().for_each(|x| *x = 0.0);
+        s.ma.iter_mut().for_each(|x| *x = 0.0);
+        let one_minus_alpha = 1.0 - self.scheme.alpha;
+        if let Some((bh2, gh, _)) = coeffs {
+            s.jac.clear();
+            m.add_mass(&s.q1, &s.frames1, 1.0, &mut s.jac);
+            m.internal_force(&s.q1, &s.frames1, k_h, &mut s.g1, Some((&mut s.jac, one_minus_alpha * bh2)));
+            m.damping_force(i, &s.q1, &s.frames1, &s.v1, psi_dot, &mut s.rel, &mut s.fd1, Some((&mut s.jac, one_minus_alpha * gh)));
+            load.add(t1, m, &s.q1, &s.v1, &mut s.f1, Some((&mut s.jac, one_minus_alpha * bh2, one_minus_alpha * gh)));
+        } else {
+            m.internal_force(&s.q1, &s.frames1, k_h, &mut s.g1, None);
+            m.damping_force(i, &s.q1, &s.frames1, &s.v1, psi_dot, &mut s.rel, &mut s.fd1, None);
+            load.add(t1, m, &s.q1, &s.v1, &mut s.f1, None);
+        }
+        m.mass_mul_acc(&s.q1, &s.frames1, &s.a1, &mut s.ma);
+        let mut scale = 0.0f64;
+        for j in FIXED_LARGE..s.g1.len() {
+            scale = scale
+                .max(s.g1[j].abs())
+                .max(s.ma[j].abs())
+                .max(s.f1[j].abs())
+                .max(s.fd1[j].abs());
+        }
+        for j in 0..s.g1.len() {
+            s.g1[j] += s.fd1[j] - s.f1[j];
+        }
+        scale
+    }
+
+    /// A trial step of length h in hinge state `hs`: Newton on a₁ into the scratch.
+    fn trial(
+        &self,
+        st: &mut LargeState,
+        h: f64,
+        hs: HingeState,
+        root: RootMotion,
+        load: &mut dyn LargeLoad,
+    ) -> Result<()> {
+        let m = &self.model;
+        let (beta, gamma, alpha) = (self.scheme.beta(), self.scheme.gamma(), self.scheme.alpha);
+        let (qa, va, bh2, gh) = (h * h * (0.5 - beta), h * (1.0 - gamma), beta * h * h, gamma * h);
+        let i = WingModel::state_index(hs);
+        let k_h = m.law.stiffness(hs);
+        let t1 = st.t + h;
+        let r1 = root(t1);
+        let n = st.q.len();
+        let LargeState { q, v, a, g, frames, s, .. } = st;
+        // predictors; prescribed root; constant-acceleration start a₁ = a
+        for j in 0..n {
+            let qs = fma(qa, a[j], fma(h, v[j], q[j]));
+            let vs = fma(va, a[j], v[j]);
+            s.q1[j] = fma(bh2, a[j], qs);
+            s.v1[j] = fma(gh, a[j], vs);
+            s.a1[j] = a[j];
+        }
+        for k in 0..FIXED_LARGE {
+            s.q1[k] = 0.0;
+            s.v1[k] = 0.0;
+            s.a1[k] = 0.0;
+        }
+        s.q1[ROOT_ROTATION_LARGE] = r1[0];
+        s.v1[ROOT_ROTATION_LARGE] = r1[1];
+        s.a1[ROOT_ROTATION_LARGE] = r1[2];
+        let mut fact = None;
+        let mut iterations = 0;
+        let mut prev = f64::INFINITY;
+        loop {
+            m.frames_of(&s.q1, frames, &mut s.frames1);
+            let first = fact.is_none();
+            let scale = self.forces(s, t1, i, k_h, r1[1], load, first.then_some((bh2, gh, 0.0)));
+            let mut worst = 0.0f64;
+            for j in FIXED_LARGE..n {
+                let r = s.ma[j] + (1.0 - alpha) * s.g1[j] + alpha * g[j];
+                s.res[j] = -r;
+                worst = worst.max(r.abs());
+            }
+            if !worst.is_finite() {
+                return Err(Error::Other(format!(
+                    "large-deflection step at t = {t1:.6e} s diverged (non-finite residual)"
+                )));
+            }
+            if converged(worst, prev, scale, self.tolerance) {
+                break;
+            }
+            prev = worst;
+            if iterations >= self.max_iterations {
+                return Err(Error::Other(format!(
+                    "large-deflection Newton did not converge at t = {t1:.6e} s: residual {:.3e} of {:.3e} after {iterations} iterations; reduce the time step",
+                    worst, scale
+                )));
+            }
+            if first {
+                fact = Some(CorotModel::factor_free(&s.jac)?);
+            }
+            let f = fact.as_ref().unwrap();
+            f.solve_in_place(&mut s.res[FIXED_LARGE..]);
+            let mut dq = 0.0f64;
+            for j in FIXED_LARGE..n {
+                let da = s.res[j];
+                s.a1[j] += da;
+                s.q1[j] = fma(bh2, da, s.q1[j]);
+                s.v1[j] = fma(gh, da, s.v1[j]);
+                dq = dq.max((bh2 * da).abs());
+            }
+            iterations += 1;
+            // a correction at the round-off level of the positions: converged (the residual
+            // has a floor of about EA·ε·|q|/l₀ that a relative force tolerance cannot see under)
+            if dq <= self.correction_tolerance * self.length_scale {
+                m.frames_of(&s.q1, frames, &mut s.frames1);
+                self.forces(s, t1, i, k_h, r1[1], load, None);
+                break;
+            }
+        }
+        st.newton_iterations += iterations;
+        Ok(())
+    }
+
+    /// Accepts the trial (taken in hinge state `hs` over `h`).
+    fn commit(&self, st: &mut LargeState, hs: HingeState, h: f64) {
+        let m = &self.model;
+        let theta0 = m.hinge_angle(&st.q);
+        let theta1 = m.hinge_angle(&st.s.q1);
+        let m1 = m.law.stiffness(hs) * theta1;
+        let mut reaction = [0.0; 3];
+        for (k, r) in reaction.iter_mut().enumerate() {
+            *r = st.s.ma[k] + st.s.g1[k];
+        }
+        let psi1 = st.s.q1[ROOT_ROTATION_LARGE];
+        if self.track_energy {
+            let s = &st.s;
+            let mut work = 0.0;
+            let mut diss = 0.0;
+            for j in 0..st.q.len() {
+                if j >= FIXED_LARGE {
+                    work += (s.q1[j] - st.q[j]) * 0.5 * (st.f[j] + s.f1[j]);
+                }
+                diss += 0.25 * h * (st.v[j] + s.v1[j]) * (st.fd[j] + s.fd1[j]);
+            }
+            st.energy.work_of_loads += work;
+            st.energy.damping_dissipation += diss;
+            st.energy.work_of_root += (psi1 - st.q[ROOT_ROTATION_LARGE])
+                * 0.5
+                * (st.clamp_reaction[ROOT_ROTATION_LARGE] + reaction[ROOT_ROTATION_LARGE]);
+            st.energy.spring_work += (theta1 - theta0) * 0.5 * (st.spring_moment + m1);
+        }
+        let s = &mut st.s;
+        std::mem::swap(&mut st.q, &mut s.q1);
+        std::mem::swap(&mut st.v, &mut s.v1);
+        std::mem::swap(&mut st.a, &mut s.a1);
+        std::mem::swap(&mut st.f, &mut s.f1);
+        std::mem::swap(&mut st.g, &mut s.g1);
+        std::mem::swap(&mut st.fd, &mut s.fd1);
+        std::mem::swap(&mut st.frames, &mut s.frames1);
+        st.root = [psi1, st.v[ROOT_ROTATION_LARGE], st.a[ROOT_ROTATION_LARGE]];
+        st.clamp_reaction = reaction;
+        st.spring_moment = m1;
+        st.equilibrium_state = hs;
+        st.t += h;
+        st.steps += 1;
+    }
+
+    /// Clamp moment M_clamp: the θ₀ row of M q̈ + f_int + f_d − F (SPEC §6).
+    pub fn clamp_moment(&self, st: &LargeState) -> f64 {
+        st.clamp_reaction[ROOT_ROTATION_LARGE]
+    }
+
+    /// Angular momentum about the root (at the origin): Σ over the mass of r × ṙ, from the
+    /// consistent mass, H = Σ_j (X_j p_y,j − Y_j p_x,j) + p_θ,j with p = M(q) q̇.
+    pub fn angular_momentum(&self, st: &LargeState) -> f64 {
+        let m = &self.model;
+        let mut p = vec![0.0; st.q.len()];
+        m.mass_mul_acc(&st.q, &st.frames, &st.v, &mut p);
+        let mut h = 0.0;
+        for (j, uw) in m.node_uw.iter().enumerate() {
+            let (x, y) = m.node_position(j, &st.q);
+            h += x * p[uw[1]] - y * p[uw[0]];
+        }
+        h + Self::sum_rotations(m, &p)
+    }
+
+    /// Σ of `x` over the rotation DOFs (each once; the hinge's two included).
+    fn sum_rotations(m: &CorotModel, x: &[f64]) -> f64 {
+        let mut sum = x[m.elements[0].dofs[2]];
+        for el in &m.elements {
+            if let Some(h) = m.hinge {
+                if el.dofs[2] == h.theta_plus {
+                    sum += x[h.theta_plus];
+                }
+            }
+            sum += x[el.dofs[5]];
+        }
+        sum
+    }
+
+    /// Moment of the current load about the root: Σ_j (X_j F_y,j − Y_j F_x,j) + F_θ,j.
+    pub fn load_moment(&self, st: &LargeState) -> f64 {
+        let m = &self.model;
+        let mut mo = 0.0;
+        for (j, uw) in m.node_uw.iter().enumerate() {
+            let (x, y) = m.node_position(j, &st.q);
+            mo += x * st.f[uw[1]] - y * st.f[uw[0]];
+        }
+        mo += Self::sum_rotations(m, &st.f);
+        mo
+    }
+
+    /// Kinetic energy ½ q̇ᵀ M(q) q̇.
+    pub fn kinetic_energy(&self, st: &LargeState) -> f64 {
+        let mut p = vec![0.0; st.q.len()];
+        self.model.mass_mul_acc(&st.q, &st.frames, &st.v, &mut p);
+        0.5 * p.iter().zip(&st.v).map(|(a, b)| a * b).sum::<f64>()
+    }
+
+    /// Strain energy of the beams and of the spring.
+    pub fn strain_energy(&self, st: &LargeState) -> (f64, f64) {
+        let m = &self.model;
+        let mut scratch = vec![0.0; st.q.len()];
+        let ub = m.internal_force(&st.q, &st.frames, 0.0, &mut scratch, None);
+        let th = m.hinge_angle(&st.q);
+        (ub, 0.5 * m.law.stiffness(st.hinge) * th * th)
+    }
+
+    /// Energy lost by buckling so far: spring work − ½ k θ².
+    pub fn hinge_dissipation(&self, st: &LargeState) -> f64 {
+        let th = self.model.hinge_angle(&st.q);
+        st.energy.spring_work - 0.5 * self.model.law.stiffness(st.hinge) * th * th
+    }
+
+    /// W_loads + W_root − (T + U + D_damping + D_hinge).
+    pub fn energy_residual(&self, st: &LargeState) -> f64 {
+        let (ub, us) = self.strain_energy(st);
+        st.energy.work_of_loads + st.energy.work_of_root
+            - (self.kinetic_energy(st) + ub + us + st.energy.damping_dissipation + self.hinge_dissipation(st))
+    }
+}
+
+/// Static equilibrium f_int(q) = λ·F of the co-rotational wing by Newton with `increments`
+/// load steps (λ = 1/n … 1), root at angle `psi`, hinge spring `k_hinge`. `load(λ, q, f)` adds
+/// the load at λ. Returns q and the frames.
+pub fn static_equilibrium(
+    model: &CorotModel,
+    psi: f64,
+    k_hinge: f64,
+    increments: usize,
+    load: &mut dyn FnMut(f64, &[f64], &mut [f64]),
+) -> Result<(Vec<f64>, Frames)> {
+    let n = model.n_dofs();
+    let mut q = vec![0.0; n];
+    let (c, s) = (psi.cos(), psi.sin());
+    for (j, uw) in model.node_uw.iter().enumerate() {
+        let x = model.nodes_x[j];
+        q[uw[0]] = x * c - x;
+        q[uw[1]] = x * s;
+    }
+    for el in &model.elements {
+        q[el.dofs[2]] = psi;
+        q[el.dofs[5]] = psi;
+    }
+    let mut frames = model.initial_frames();
+    let mut fr1 = frames.clone();
+    model.frames_of(&q, &frames, &mut fr1);
+    std::mem::swap(&mut frames, &mut fr1);
+    let mut f = vec![0.0; n];
+    let mut fe = vec![0.0; n];
+    let mut kt = Band5::zeros(n);
+    let increments = increments.max(1);
+    for inc in 1..=increments {
+        let lam = inc as f64 / increments as f64;
+        let mut prev = f64::INFINITY;
+        for it in 0.. {
+            f.iter_mut().for_each(|x| *x = 0.0);
+            fe.iter_mut().for_each(|x| *x = 0.0);
+            kt.clear();
+            model.internal_force(&q, &frames, k_hinge, &mut f, Some((&mut kt, 1.0)));
+            load(lam, &q, &mut fe);
+            let mut worst = 0.0f64;
+            let mut scale = 0.0f64;
+            for j in FIXED_LARGE..n {
+                scale = scale.max(f[j].abs()).max(fe[j].abs());
+                f[j] = fe[j] - f[j];
+                worst = worst.max(f[j].abs());
+            }
+            if !worst.is_finite() {
+                return Err(Error::Other("static large-deflection solve diverged".into()));
+            }
+            if converged(worst, prev, scale, 1e-12) {
+                break;
+            }
+            prev = worst;
+            if it >= 50 {
+                return Err(Error::Other(format!(
+                    "static large-deflection Newton did not converge at load fraction {lam}: residual {worst:.3e} of {scale:.3e}; use more increments"
+                )));
+            }
+            let fact = CorotModel::factor_free(&kt)?;
+            fact.solve_in_place(&mut f[FIXED_LARGE..]);
+            let mut dq = 0.0f64;
+            for j in FIXED_LARGE..n {
+                q[j] += f[j];
+                dq = dq.max(f[j].abs());
+            }
+            model.frames_of(&q, &frames, &mut fr1);
+            std::mem::swap(&mut frames, &mut fr1);
+            if dq <= 1e-14 * model.params.total_length_m() {
+                break;
+            }
+        }
+    }
+    Ok((q, frames))
+}
+
+/// Newton's stop: ‖R‖∞ below `tol` of the force scale, or stagnant (no longer falling by 4×)
+/// within 1e-7 of it, the round-off floor of the axial forces, EA/l₀·ε·|u|.
+fn converged(worst: f64, prev: f64, scale: f64, tol: f64) -> bool {
+    worst == 0.0 || worst <= tol * scale || (worst <= 1e-7 * scale && worst > 0.25 * prev)
+}
