@@ -62,3 +62,116 @@ fn corotational_cantilever_matches_the_elastica() {
         }
     }
 }
+
+#[test]
+fn two_beam_wing_with_hinge_matches_the_elastica_to_forty_percent() {
+    let w = wing();
+    let l = w.total_length_m();
+    let ei = w.beam1.ei();
+    let h = w.hinge;
+    for (case, k, label) in [
+        (WingCase::Cb, h.k_t_nm_per_rad, "intact"),
+        (WingCase::Cb, h.alpha * h.k_t_nm_per_rad, "buckled"),
+        (WingCase::Homog, 0.0, "homog"),
+    ] {
+        let kh = (case != WingCase::Homog).then_some(k);
+        // loads up to a tip deflection of 40 % of the span
+        let mut c = 0.05;
+        loop {
+            let p = c * ei / (l * l);
+            let e = elastica_tip_load(&w, kh, p, true, 4000);
+            if e.tip_deflection_m > 0.4 * l {
+                break;
+            }
+            let (v, u, phi, th, mb) = tip_load_static(&w, case, k, p);
+            let err = [
+                (v - e.tip_deflection_m).abs() / l,
+                (u - e.tip_shortening_m).abs() / l,
+                (phi - e.tip_rotation_rad).abs(),
+                (th - e.hinge_angle_rad).abs(),
+                (mb - e.base_moment_nm).abs() / (p * l),
+            ];
+            println!("{label} v/L = {:.3}: {err:?}", e.tip_deflection_m / l);
+            for x in err {
+                assert!(x < 1e-4, "{label} at PL²/EI = {c}: {err:?}");
+            }
+            c *= 1.6;
+        }
+    }
+}
+
+#[test]
+fn cantilever_error_falls_at_second_order_in_elements() {
+    let mut errs = vec![];
+    for n in [25, 50, 100] {
+        let w = uniform(n);
+        let l = w.total_length_m();
+        let p = 5.0 * w.beam1.ei() / (l * l);
+        let e = elastica_tip_load(&w, None, p, true, 8000);
+        let (v, ..) = tip_load_static(&w, WingCase::Homog, 0.0, p);
+        errs.push((v - e.tip_deflection_m).abs() / l);
+    }
+    let orders: Vec<f64> = errs.windows(2).map(|p| (p[0] / p[1]).log2()).collect();
+    println!("errors {errs:?} orders {orders:?}");
+    for o in orders {
+        assert!((o - 2.0).abs() < 0.2, "order {o}");
+    }
+}
+
+#[test]
+fn tangent_is_the_derivative_of_the_internal_force() {
+    let mut w = wing();
+    w.elements = 6;
+    let m = CorotModel::new(&w, WingCase::Buckle).unwrap();
+    let n = m.n_dofs();
+    // a strongly deformed, turned configuration
+    let mut q = vec![0.0; n];
+    for (j, uw) in m.node_uw.iter().enumerate().skip(1) {
+        let x = m.nodes_x[j];
+        q[uw[0]] = -0.2 * x * x / w.total_length_m();
+        q[uw[1]] = 0.5 * x + 0.3 * x * x / w.total_length_m();
+    }
+    for (e, el) in m.elements.iter().enumerate() {
+        q[el.dofs[2]] = 0.4 + 0.1 * e as f64;
+        q[el.dofs[5]] = 0.45 + 0.1 * e as f64;
+    }
+    let fr0 = m.initial_frames();
+    let mut fr = fr0.clone();
+    m.frames_of(&q, &fr0, &mut fr);
+    let k = 3e-6;
+    let mut kt = Band5::zeros(n);
+    let mut f0 = vec![0.0; n];
+    m.internal_force(&q, &fr, k, &mut f0, Some((&mut kt, 1.0)));
+    for j in FIXED_LARGE..n {
+        let step = 1e-7 * if j % 3 == 2 { 1.0 } else { w.total_length_m() };
+        let mut qp = q.clone();
+        let mut qm = q.clone();
+        qp[j] += step;
+        qm[j] -= step;
+        let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
+        m.internal_force(&qp, &fr, k, &mut fp, None);
+        m.internal_force(&qm, &fr, k, &mut fm, None);
+        for i in FIXED_LARGE..n {
+            let fd = (fp[i] - fm[i]) / (2.0 * step);
+            let kij = kt.get(i, j);
+            let scale = kt.get(i, i).abs().max(kt.get(j, j).abs()).max(1e-300);
+            assert!((fd - kij).abs() < 1e-6 * scale, "K[{i}][{j}] = {kij}, finite difference {fd}");
+        }
+    }
+}
+
+#[test]
+fn small_vibration_frequencies_equal_the_hermite_wing() {
+    let w = wing();
+    for (case, s) in [
+        (WingCase::Homog, HingeState::Intact),
+        (WingCase::Buckle, HingeState::Intact),
+        (WingCase::Buckle, HingeState::Buckled { positive: true }),
+    ] {
+        let small = WingModel::new(&w, case).unwrap().natural_frequencies_hz(s, 4).unwrap();
+        let large = CorotModel::new(&w, case).unwrap().natural_frequencies_hz(s, 4).unwrap();
+        for (a, b) in small.iter().zip(&large) {
+            assert!((a - b).abs() < 1e-8 * a, "{case:?} {s:?}: {small:?} vs {large:?}");
+        }
+    }
+}

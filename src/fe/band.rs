@@ -284,7 +284,7 @@ impl<const W: usize> BandLdltW<W> {
 mod tests {
     use super::*;
 
-    fn random_spd(n: usize, seed: u64) -> SymBand {
+    fn random_spd<const W: usize>(n: usize, seed: u64) -> SymBandW<W> {
         let mut s = seed;
         let mut rnd = || {
             s = s
@@ -292,7 +292,7 @@ mod tests {
                 .wrapping_add(1442695040888963407);
             ((s >> 11) as f64) / ((1u64 << 53) as f64) - 0.5
         };
-        let mut a = SymBand::zeros(n);
+        let mut a = SymBandW::<W>::zeros(n);
         for i in 0..n {
             for k in 1..=W.min(i) {
                 a.add(i, i - k, rnd());
@@ -305,8 +305,15 @@ mod tests {
     #[test]
     fn ldlt_solves_against_dense() {
         for n in [1, 2, 5, 9, 40] {
-            let a = random_spd(n, n as u64);
-            let f = BandLdlt::factor(&a).unwrap();
+            check_solve(random_spd::<4>(n, n as u64));
+            check_solve(random_spd::<5>(n, n as u64));
+        }
+    }
+
+    fn check_solve<const W: usize>(a: SymBandW<W>) {
+        let n = a.order();
+        {
+            let f = BandLdltW::factor(&a).unwrap();
             let x_true: Vec<f64> = (0..n).map(|i| (i as f64 * 0.7).sin() + 0.1).collect();
             let mut b = vec![0.0; n];
             a.mul_acc(&x_true, &mut b);
@@ -324,8 +331,8 @@ mod tests {
     #[test]
     fn mul2_matches_two_products() {
         let n = 23;
-        let a = random_spd(n, 1);
-        let b = random_spd(n, 2);
+        let a = random_spd::<4>(n, 1);
+        let b = random_spd::<4>(n, 2);
         let x: Vec<f64> = (0..n).map(|i| i as f64).collect();
         let z: Vec<f64> = (0..n).map(|i| (i as f64).cos()).collect();
         let mut y1 = vec![1.0; n];
@@ -340,7 +347,7 @@ mod tests {
     #[test]
     fn inertia_counts_eigenvalues_below_shift() {
         let n = 30;
-        let a = random_spd(n, 7);
+        let a = random_spd::<4>(n, 7);
         let eig = a.to_dense().symmetric_eigenvalues();
         for sigma in [5.0, 10.0, 11.7, 12.3, 14.0, 20.0] {
             let mut shifted = a.clone();

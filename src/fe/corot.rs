@@ -598,6 +598,30 @@ impl CorotModel {
         Some((e, ((x - el.x0) / el.l0).clamp(0.0, 1.0)))
     }
 
+    /// Tangent stiffness and mass at the undeformed configuration (hinge state `s`), free block.
+    pub fn linearized(&self, s: HingeState) -> (Band5, Band5) {
+        let n = self.n_dofs;
+        let q = vec![0.0; n];
+        let fr = self.initial_frames();
+        let mut k = Band5::zeros(n);
+        let mut m = Band5::zeros(n);
+        let mut f = vec![0.0; n];
+        let kh = if self.hinge.is_some() { self.law.stiffness(s) } else { 0.0 };
+        self.internal_force(&q, &fr, kh, &mut f, Some((&mut k, 1.0)));
+        self.add_mass(&q, &fr, 1.0, &mut m);
+        (k.trailing(FIXED_LARGE), m.trailing(FIXED_LARGE))
+    }
+
+    /// The lowest natural frequencies [Hz] of small vibration about the undeformed wing
+    /// (bending and axial modes together, ascending).
+    pub fn natural_frequencies_hz(&self, s: HingeState, count: usize) -> Result<Vec<f64>> {
+        let (k, m) = self.linearized(s);
+        Ok(super::modal::lowest_eigenvalues(&k, &m, count)?
+            .iter()
+            .map(|l| l.sqrt() / (2.0 * std::f64::consts::PI))
+            .collect())
+    }
+
     /// Factorises the free block of a band matrix.
     pub fn factor_free(m: &Band5) -> Result<Band5Ldlt> {
         Band5Ldlt::factor(&m.trailing(FIXED_LARGE))

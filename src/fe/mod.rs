@@ -11,9 +11,11 @@ pub mod modal;
 pub mod model;
 pub mod newmark;
 pub mod params;
+pub mod wing;
 
 pub use hinge::{HingeLaw, HingeState, WingCase};
 pub use loads::{HalfSinePulse, PointStencil};
 pub use model::{DampingSpec, Rayleigh, WingModel};
 pub use newmark::{Integrator, NewmarkScheme, SwitchMode, WingState};
 pub use params::{BeamSection, HingeParams, WingParams};
+pub use wing::{Deflection, LoadDirection, WingSim, WingSimSpec};

@@ -4,7 +4,7 @@
 //! eigenvalues below σ. Bisection isolates each eigenvalue; shifted inverse iteration then
 //! gives its vector, and the Rayleigh quotient its value to round-off.
 
-use super::band::{BandLdlt, SymBand};
+use super::band::{BandLdltW, SymBandW};
 use crate::error::{Error, Result};
 
 /// One eigenpair, λ = ω², φ normalised to φᵀMφ = 1.
@@ -23,10 +23,10 @@ impl Mode {
     }
 }
 
-fn shifted(k: &SymBand, m: &SymBand, sigma: f64) -> Result<BandLdlt> {
+fn shifted<const W: usize>(k: &SymBandW<W>, m: &SymBandW<W>, sigma: f64) -> Result<BandLdltW<W>> {
     let mut s = sigma;
     for _ in 0..8 {
-        if let Ok(f) = BandLdlt::factor(&SymBand::lin_comb(1.0, k, -s, m)) {
+        if let Ok(f) = BandLdltW::factor(&SymBandW::lin_comb(1.0, k, -s, m)) {
             return Ok(f);
         }
         s *= 1.0 + 1e-13; // landed exactly on an eigenvalue: step off it
@@ -36,12 +36,12 @@ fn shifted(k: &SymBand, m: &SymBand, sigma: f64) -> Result<BandLdlt> {
     )))
 }
 
-fn count_below(k: &SymBand, m: &SymBand, sigma: f64) -> Result<usize> {
+fn count_below<const W: usize>(k: &SymBandW<W>, m: &SymBandW<W>, sigma: f64) -> Result<usize> {
     Ok(shifted(k, m, sigma)?.negative_pivots())
 }
 
 /// The `count` lowest eigenvalues, ascending.
-pub fn lowest_eigenvalues(k: &SymBand, m: &SymBand, count: usize) -> Result<Vec<f64>> {
+pub fn lowest_eigenvalues<const W: usize>(k: &SymBandW<W>, m: &SymBandW<W>, count: usize) -> Result<Vec<f64>> {
     Ok(lowest_modes(k, m, count)?
         .into_iter()
         .map(|md| md.lambda)
@@ -49,7 +49,7 @@ pub fn lowest_eigenvalues(k: &SymBand, m: &SymBand, count: usize) -> Result<Vec<
 }
 
 /// The `count` lowest eigenpairs of K φ = λ M φ (K, M symmetric positive definite).
-pub fn lowest_modes(k: &SymBand, m: &SymBand, count: usize) -> Result<Vec<Mode>> {
+pub fn lowest_modes<const W: usize>(k: &SymBandW<W>, m: &SymBandW<W>, count: usize) -> Result<Vec<Mode>> {
     let n = k.order();
     let count = count.min(n);
     if count == 0 {
@@ -131,7 +131,7 @@ pub fn lowest_modes(k: &SymBand, m: &SymBand, count: usize) -> Result<Vec<Mode>>
 }
 
 /// Shifted inverse iteration x ← (K − σM)⁻¹ M x, then λ = xᵀKx / xᵀMx.
-fn inverse_iteration(k: &SymBand, m: &SymBand, sigma: f64) -> Result<Mode> {
+fn inverse_iteration<const W: usize>(k: &SymBandW<W>, m: &SymBandW<W>, sigma: f64) -> Result<Mode> {
     let n = k.order();
     let f = shifted(k, m, sigma)?;
     let mut x: Vec<f64> = (0..n)
@@ -164,6 +164,7 @@ fn inverse_iteration(k: &SymBand, m: &SymBand, sigma: f64) -> Result<Mode> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fe::band::SymBand;
 
     #[test]
     fn matches_dense_generalized_eigenvalues() {

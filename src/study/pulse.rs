@@ -4,7 +4,8 @@
 use crate::error::{Error, Result};
 use crate::fe::newmark::{HingeEvent, NewmarkScheme, SwitchMode};
 use crate::fe::{
-    DampingSpec, HalfSinePulse, Integrator, PointStencil, WingCase, WingModel, WingParams,
+    DampingSpec, Deflection, HalfSinePulse, LoadDirection, WingCase, WingParams, WingSim,
+    WingSimSpec,
 };
 use serde::Serialize;
 
@@ -23,6 +24,12 @@ pub struct PulseSpec {
     pub scheme: NewmarkScheme,
     pub damping: DampingSpec,
     pub wingbeat_hz: f64,
+    /// Beam theory (the paper's: small).
+    pub deflection: Deflection,
+    /// HHT-α of the large wing (0: average acceleration, as the small wing).
+    pub hht_alpha: f64,
+    /// Dead (the paper's) or follower tip load, for the large wing.
+    pub direction: LoadDirection,
     /// Keep time series and the σ(x,t) map.
     pub record: bool,
 }
@@ -39,6 +46,9 @@ impl PulseSpec {
             scheme: NewmarkScheme::default(),
             damping: DampingSpec::default(),
             wingbeat_hz: crate::fe::loads::PAPER_WINGBEAT_HZ,
+            deflection: Deflection::Small,
+            hht_alpha: 0.0,
+            direction: LoadDirection::Dead,
             record: false,
         }
     }
@@ -103,6 +113,7 @@ pub struct PulseSeries {
 #[derive(Debug, Clone, Serialize)]
 pub struct PulseResult {
     pub case: WingCase,
+    pub deflection: Deflection,
     pub td_frac: f64,
     pub theta_c_deg: f64,
     pub steps: usize,
@@ -133,6 +144,10 @@ pub struct PulseResult {
     pub damping_dissipation: f64,
     pub hinge_dissipation: f64,
     pub tip_deflection_end: f64,
+    /// Tip shortening along the span at T_d (0 for the small wing).
+    pub tip_shortening_end: f64,
+    /// Newton iterations per step (1 for the small wing's single solve).
+    pub newton_iterations_per_step: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub series: Option<PulseSeries>,
     #[serde(skip)]
@@ -147,45 +162,55 @@ pub fn run_pulse(base: &WingParams, spec: &PulseSpec) -> Result<PulseResult> {
 }
 
 /// Runs a given half-sine pulse (any amplitude, duration and position) on `wing` as it is;
-/// `spec` gives the case, steps, switch mode and damping (its overrides are not applied).
+/// `spec` gives the case, steps, switch mode, damping and formulation (its overrides are not
+/// applied).
 pub fn run_half_sine(
     wing: &WingParams,
     spec: &PulseSpec,
     pulse: HalfSinePulse,
 ) -> Result<PulseResult> {
-    let wing = wing.clone();
-    let model = WingModel::with_damping(&wing, spec.case, spec.damping)?;
     let h = pulse.duration_s / spec.steps as f64;
-    let integ = Integrator::new(model, h, spec.scheme, spec.switch)?.with_energy_tracking(true);
-    let model = integ.model();
-    let tip = PointStencil::at(model, pulse.x_m)?;
-    let mut load = |t: f64, f: &mut [f64]| tip.add(f, pulse.force(t));
-    let mut st = integ.rest_state(&mut load);
-    let a_r = model.damping[0].mass_coeff;
-
+    let force = |t: f64| pulse.force(t);
+    let mut sim = WingSim::new(
+        wing,
+        &WingSimSpec {
+            deflection: spec.deflection,
+            case: spec.case,
+            damping: spec.damping,
+            time_step_s: h,
+            switch: spec.switch,
+            scheme: spec.scheme,
+            hht_alpha: spec.hht_alpha,
+            direction: spec.direction,
+            track_energy: true,
+        },
+        pulse.x_m,
+        &force,
+    )?;
+    let a_r = sim.mass_damping();
+    let (x_nodes, stress_per_moment) = sim.mesh();
+    let n_el = stress_per_moment.len();
     let mut series = spec.record.then(|| PulseSeries {
-        x_nodes: model.nodes_x.clone(),
+        x_nodes: x_nodes.clone(),
         ..Default::default()
     });
-    let mut end_moments = vec![0.0; 2 * model.elements.len()];
-    let mut record = |st: &crate::fe::WingState, series: &mut Option<PulseSeries>| {
+    let mut end_moments = vec![0.0; 2 * n_el];
+    let mut record = |sim: &WingSim, series: &mut Option<PulseSeries>| {
         if let Some(s) = series {
-            s.t.push(st.t);
-            s.force.push(pulse.force(st.t));
-            s.base_moment.push(model.base_moment(&st.q));
-            s.clamp_moment.push(integ.clamp_moment(st));
-            s.hinge_angle.push(model.hinge_angle(&st.q));
-            s.hinge_buckled.push(st.hinge.code());
-            s.tip_deflection.push(model.tip_deflection(&st.q));
-            model.element_end_moments(&st.q, &mut end_moments);
-            let nn = model.nodes_x.len();
+            s.t.push(sim.t());
+            s.force.push(pulse.force(sim.t()));
+            s.base_moment.push(sim.base_moment());
+            s.clamp_moment.push(sim.clamp_moment());
+            s.hinge_angle.push(sim.hinge_angle());
+            s.hinge_buckled.push(sim.hinge_state().code());
+            s.tip_deflection.push(sim.tip_deflection());
+            sim.element_end_moments(&mut end_moments);
+            let nn = x_nodes.len();
             let row = (0..nn)
                 .map(|j| {
-                    let left = (j > 0).then(|| {
-                        end_moments[2 * (j - 1) + 1] * model.elements[j - 1].stress_per_moment
-                    });
-                    let right = (j + 1 < nn)
-                        .then(|| end_moments[2 * j] * model.elements[j].stress_per_moment);
+                    let left =
+                        (j > 0).then(|| end_moments[2 * (j - 1) + 1] * stress_per_moment[j - 1]);
+                    let right = (j + 1 < nn).then(|| end_moments[2 * j] * stress_per_moment[j]);
                     match (left, right) {
                         (Some(a), Some(b)) => 0.5 * (a + b),
                         (Some(a), None) | (None, Some(a)) => a,
@@ -196,15 +221,15 @@ pub fn run_half_sine(
             s.stress_map.push(row);
         }
     };
-    record(&st, &mut series);
+    record(&sim, &mut series);
 
     // running quantities, integrated by the trapezoidal rule over every node (grid and events)
-    let mut acc = Accum::new(&st, &integ);
+    let mut acc = Accum::new(&sim);
     let mut events = vec![];
     for _ in 0..spec.steps {
-        let report = integ.step(&mut st, &mut load);
-        for ev in &report.events {
-            if ev.t < st.t {
+        let step_events = sim.step(&force)?;
+        for ev in &step_events {
+            if ev.t < sim.t() {
                 // an event strictly inside the step is a node of its own
                 acc.node(
                     ev.t,
@@ -220,33 +245,33 @@ pub fn run_half_sine(
                 acc.peak_clamp = acc.peak_clamp.max(ev.clamp_moment.abs());
             }
         }
-        events.extend(report.events);
-        let ps = model.peak_stress(&st.q);
+        events.extend(step_events);
         acc.node(
-            st.t,
-            model.base_moment(&st.q),
-            integ.clamp_moment(&st),
-            integ.angular_momentum(&st),
-            integ.load_moment(&st),
-            model.hinge_angle(&st.q),
-            ps,
+            sim.t(),
+            sim.base_moment(),
+            sim.clamp_moment(),
+            sim.angular_momentum(),
+            sim.load_moment(),
+            sim.hinge_angle(),
+            sim.peak_stress(),
         );
-        record(&st, &mut series);
+        record(&sim, &mut series);
     }
-    let h_end = integ.angular_momentum(&st);
+    let h_end = sim.angular_momentum();
     let balance = acc.clamp_impulse - (h_end - acc.h0) - a_r * acc.int_h + acc.int_rf;
     let scale = acc.clamp_impulse.abs().max(h_end.abs()).max(1e-300);
-    let work = st.energy.work_of_loads;
+    let en = sim.energies();
     let buckled_at = events
         .iter()
         .find(|e| e.to.is_buckled())
         .map(|e| e.t / pulse.duration_s);
     Ok(PulseResult {
         case: spec.case,
+        deflection: spec.deflection,
         td_frac: spec.td_frac,
         theta_c_deg: wing.hinge.theta_c_rad.to_degrees(),
         steps: spec.steps,
-        elements: model.elements.len(),
+        elements: n_el,
         f_max: pulse.f_max_n,
         angular_impulse: acc.impulse,
         peak_moment: acc.peak_moment,
@@ -257,15 +282,17 @@ pub fn run_half_sine(
         peak_stress_t: acc.peak_stress.2,
         max_hinge_angle: acc.max_theta,
         buckled_at_frac: buckled_at,
-        energy_error: integ.energy_residual(&st) / work.abs().max(1e-300),
+        energy_error: en.relative_residual(),
         momentum_balance_error: balance / scale,
-        work_of_load: work,
-        kinetic_energy: integ.kinetic_energy(&st),
-        strain_energy_beams: integ.strain_energy(&st).0,
-        strain_energy_spring: integ.strain_energy(&st).1,
-        damping_dissipation: st.energy.damping_dissipation,
-        hinge_dissipation: st.hinge_dissipation(model),
-        tip_deflection_end: model.tip_deflection(&st.q),
+        work_of_load: en.work_of_loads,
+        kinetic_energy: en.kinetic,
+        strain_energy_beams: en.strain_beams,
+        strain_energy_spring: en.strain_spring,
+        damping_dissipation: en.damping_dissipation,
+        hinge_dissipation: en.hinge_dissipation,
+        tip_deflection_end: sim.tip_deflection(),
+        tip_shortening_end: sim.tip_shortening(),
+        newton_iterations_per_step: sim.newton_iterations_per_step(),
         series,
         events,
     })
@@ -290,18 +317,17 @@ struct Accum {
 }
 
 impl Accum {
-    fn new(st: &crate::fe::WingState, integ: &Integrator) -> Self {
-        let m = integ.model();
-        let mb = m.base_moment(&st.q);
-        let mc = integ.clamp_moment(st);
-        let ps = m.peak_stress(&st.q);
-        let h = integ.angular_momentum(st);
+    fn new(sim: &WingSim) -> Self {
+        let mb = sim.base_moment();
+        let mc = sim.clamp_moment();
+        let ps = sim.peak_stress();
+        let h = sim.angular_momentum();
         Accum {
-            t: st.t,
+            t: sim.t(),
             m: mb,
             mc,
             h,
-            rf: integ.load_moment(st),
+            rf: sim.load_moment(),
             h0: h,
             impulse: 0.0,
             clamp_impulse: 0.0,
@@ -309,8 +335,8 @@ impl Accum {
             int_rf: 0.0,
             peak_moment: mb.abs(),
             peak_clamp: mc.abs(),
-            peak_stress: (ps.0, ps.1, st.t),
-            max_theta: m.hinge_angle(&st.q).abs(),
+            peak_stress: (ps.0, ps.1, sim.t()),
+            max_theta: sim.hinge_angle().abs(),
         }
     }
 
