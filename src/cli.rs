@@ -1,7 +1,7 @@
 //! The command line: a thin layer over the library's studies.
 
 use crate::error::{Error, Result};
-use crate::fe::{SwitchMode, WingCase, WingParams};
+use crate::fe::{Deflection, LoadDirection, SwitchMode, WingCase, WingParams};
 use crate::report::OutDir;
 use crate::sandbox::{self, scene::Scene};
 use crate::study::{convergence, figures, fit, modal, output, paper, pulse, static_test, sweep};
@@ -49,6 +49,37 @@ impl WingArgs {
     }
 }
 
+/// The beam theory of a study.
+#[derive(Args, Debug, Clone)]
+pub struct TheoryArgs {
+    /// small (the paper's Euler-Bernoulli wing) or large (co-rotational); default: the wing file's, else small.
+    #[arg(long, value_parser = deflection_parser())]
+    pub deflection: Option<Deflection>,
+}
+
+impl TheoryArgs {
+    pub fn resolve(&self, w: &WingParams) -> Deflection {
+        self.deflection.or(w.deflection).unwrap_or(Deflection::Small)
+    }
+}
+
+fn case_parser() -> impl clap::builder::TypedValueParser<Value = WingCase> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(["homog", "cb", "buckle"]).map(|s| match s.as_str() {
+        "homog" => WingCase::Homog,
+        "cb" => WingCase::Cb,
+        _ => WingCase::Buckle,
+    })
+}
+
+fn deflection_parser() -> impl clap::builder::TypedValueParser<Value = Deflection> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(["small", "large"]).map(|s| match s.as_str() {
+        "small" => Deflection::Small,
+        _ => Deflection::Large,
+    })
+}
+
 #[derive(Args, Debug, Clone)]
 pub struct OutputArgs {
     /// Print one JSON object to stdout instead of tables.
@@ -82,7 +113,8 @@ pub enum Command {
     },
     /// One half-sine tip pulse run (paper §4.2).
     Pulse {
-        #[arg(long, value_enum)]
+        /// homog (no costal break), cb (never buckles) or buckle.
+        #[arg(long, value_parser = case_parser())]
         case: WingCase,
         /// Pulse duration T_d as a fraction of the wingbeat period T_wb (0.02 = 2 %).
         #[arg(long)]
@@ -99,6 +131,14 @@ pub enum Command {
         #[arg(long)]
         event_location: bool,
         #[command(flatten)]
+        theory: TheoryArgs,
+        /// Large deflection: the tip load turns with the tip section (default: dead, along -w of the undeformed wing).
+        #[arg(long)]
+        follower: bool,
+        /// Large deflection: HHT-alpha numerical dissipation in [0, 1/3] (0: average acceleration).
+        #[arg(long, default_value_t = 0.0)]
+        hht_alpha: f64,
+        #[command(flatten)]
         wing: WingArgs,
         #[command(flatten)]
         output: OutputArgs,
@@ -108,17 +148,29 @@ pub enum Command {
         #[arg(long, default_value_t = 500)]
         steps: usize,
         #[command(flatten)]
+        theory: TheoryArgs,
+        #[command(flatten)]
         wing: WingArgs,
         #[command(flatten)]
         output: OutputArgs,
     },
-    /// Fig. 6: quasi-static test, the base turned in steps into a load cell, loading then unloading.
+    /// Static tests: Fig. 6 (trimmed, intact: the base turned in steps into a load cell, loading
+    /// then unloading) and tip-load (a dead tip force, beside the exact solution).
     Static {
-        #[arg(long, value_enum)]
-        test: static_test::StaticTest,
-        /// Load-cell position X [m] along the wing (trimmed: 0 < X <= L1; intact: L1 < X <= L).
+        /// trimmed, intact (Fig. 6) or tip-load.
+        #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(["trimmed", "intact", "tip-load"]))]
+        test: String,
+        /// Fig. 6: load-cell position X [m] along the wing (trimmed: 0 < X <= L1; intact: L1 < X <= L).
         #[arg(long, allow_negative_numbers = true)]
-        load_cell_x: f64,
+        load_cell_x: Option<f64>,
+        /// tip-load: the force [N] across the undeformed span (positive along -w).
+        #[arg(long, allow_negative_numbers = true)]
+        tip_force_n: Option<f64>,
+        /// tip-load: homog, cb (intact hinge) or buckled (hinge at alpha k_T).
+        #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(["homog", "cb", "buckled"]))]
+        case: Option<String>,
+        #[command(flatten)]
+        theory: TheoryArgs,
         /// Largest base angle [deg] if the hinge does not buckle first.
         #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
         max_angle_deg: f64,
@@ -263,11 +315,26 @@ pub fn run(cli: Cli) -> Result<()> {
             steps,
             elements,
             event_location,
+            theory,
+            follower,
+            hht_alpha,
             wing,
             output: o,
         } => {
             let w = wing.load()?;
             let mut spec = pulse::PulseSpec::paper(case, td_frac);
+            spec.deflection = theory.resolve(&w);
+            spec.hht_alpha = hht_alpha;
+            if follower {
+                if spec.deflection == Deflection::Small {
+                    return Err(Error::invalid(
+                        "--follower",
+                        "follower",
+                        "a follower load needs --deflection large (the small wing's load never turns)",
+                    ));
+                }
+                spec.direction = LoadDirection::Follower;
+            }
             spec.theta_c_rad = theta_c_deg.map(f64::to_radians);
             spec.steps = steps;
             spec.elements = elements;
@@ -293,6 +360,7 @@ pub fn run(cli: Cli) -> Result<()> {
         }
         Command::Sweep {
             steps,
+            theory,
             wing,
             output: o,
         } => {
@@ -310,7 +378,7 @@ pub fn run(cli: Cli) -> Result<()> {
                     b.inc(1)
                 }
             };
-            let s = sweep::run_sweep(&w, steps, &tick)?;
+            let s = sweep::run_sweep_with(&w, steps, theory.resolve(&w), &tick)?;
             if let Some(b) = bar {
                 b.finish_and_clear();
             }
@@ -323,14 +391,54 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Static {
             test,
             load_cell_x,
+            tip_force_n,
+            case,
+            theory,
             max_angle_deg,
             step_deg,
             wing,
             output: o,
         } => {
             let w = wing.load()?;
+            let deflection = theory.resolve(&w);
+            if test == "tip-load" {
+                let p = tip_force_n.ok_or_else(|| {
+                    Error::invalid("--tip-force-n", "tip_force_n", "the tip-load test needs --tip-force-n P")
+                })?;
+                let cfg = match case.as_deref() {
+                    Some("homog") => modal::Configuration::Homog,
+                    Some("cb") => modal::Configuration::Intact,
+                    Some("buckled") => modal::Configuration::Buckled,
+                    _ => {
+                        return Err(Error::invalid(
+                            "--case",
+                            "case",
+                            "the tip-load test needs --case homog|cb|buckled",
+                        ))
+                    }
+                };
+                let r = crate::study::tip_load::run_tip_load(&w, cfg, deflection, p)?;
+                if let Some(dir) = open_out(&o.out)? {
+                    dir.write_json("tip_load.json", &r)?;
+                }
+                return emit(o.json, &r, || r.table());
+            }
+            if deflection == Deflection::Large {
+                return Err(Error::invalid(
+                    "--deflection",
+                    "deflection",
+                    "the Fig. 6 load-cell protocol runs on the small-deflection wing only (use --test tip-load for large deflection)",
+                ));
+            }
+            let load_cell_x = load_cell_x.ok_or_else(|| {
+                Error::invalid("--load-cell-x", "load_cell_x", format!("the {test} test needs --load-cell-x X"))
+            })?;
             let spec = static_test::StaticSpec {
-                test,
+                test: if test == "trimmed" {
+                    static_test::StaticTest::Trimmed
+                } else {
+                    static_test::StaticTest::Intact
+                },
                 load_cell_x_m: load_cell_x,
                 max_angle_deg,
                 step_deg,

@@ -175,3 +175,70 @@ fn small_vibration_frequencies_equal_the_hermite_wing() {
         }
     }
 }
+
+use wingstrike::study::pulse::{run_half_sine, run_pulse, PulseSpec};
+
+fn spec(case: WingCase, td: f64, deflection: Deflection) -> PulseSpec {
+    let mut s = PulseSpec::paper(case, td);
+    s.deflection = deflection;
+    s.theta_c_rad = Some(5f64.to_radians());
+    s
+}
+
+#[test]
+fn large_equals_small_in_the_small_load_limit() {
+    let w = wing();
+    for case in [WingCase::Homog, WingCase::Cb] {
+        let s_small = spec(case, 0.02, Deflection::Small);
+        let s_large = spec(case, 0.02, Deflection::Large);
+        let mut p = HalfSinePulse::paper(&w, 0.02, 150.0);
+        p.f_max_n *= 1e-6; // a tip deflection of ~1e-7 of the span
+        let a = run_half_sine(&w, &s_small, p).unwrap();
+        let b = run_half_sine(&w, &s_large, p).unwrap();
+        let rel = |x: f64, y: f64| (x - y).abs() / x.abs().max(y.abs());
+        for (name, x, y) in [
+            ("angular impulse", a.angular_impulse, b.angular_impulse),
+            ("peak moment", a.peak_moment, b.peak_moment),
+            ("peak stress", a.peak_stress, b.peak_stress),
+            ("tip", a.tip_deflection_end, b.tip_deflection_end),
+            ("clamp impulse", a.clamp_angular_impulse, b.clamp_angular_impulse),
+            ("hinge", a.max_hinge_angle + 1e-300, b.max_hinge_angle + 1e-300),
+        ] {
+            if case == WingCase::Homog && name == "hinge" {
+                continue;
+            }
+            assert!(rel(x, y) < 1e-6, "{case:?} {name}: small {x:e}, large {y:e}");
+        }
+    }
+}
+
+#[test]
+fn large_pulse_ledger_and_momentum_close_and_converge_at_second_order() {
+    // the 1 % pulse bends the buckling wing far (tip ~ 30 % of span)
+    let w = wing();
+    let mut prev: Option<f64> = None;
+    let mut diffs = vec![];
+    for steps in [250, 500, 1000, 2000] {
+        let mut s = spec(WingCase::Cb, 0.01, Deflection::Large);
+        s.steps = steps;
+        let r = run_pulse(&w, &s).unwrap();
+        println!(
+            "steps {steps}: tip {:.4} L, energy error {:.2e}, momentum error {:.2e}, Newton {:.2}",
+            r.tip_deflection_end / w.total_length_m(),
+            r.energy_error,
+            r.momentum_balance_error,
+            r.newton_iterations_per_step
+        );
+        assert!(r.energy_error.abs() < 2e-3 * (500.0 / steps as f64).powi(2), "{}", r.energy_error);
+        assert!(r.momentum_balance_error.abs() < 2e-3 * (500.0 / steps as f64).powi(2));
+        if let Some(p) = prev {
+            diffs.push((r.peak_moment - p).abs());
+        }
+        prev = Some(r.peak_moment);
+    }
+    let orders: Vec<f64> = diffs.windows(2).map(|d| (d[0] / d[1]).log2()).collect();
+    println!("orders {orders:?}");
+    for o in orders {
+        assert!((o - 2.0).abs() < 0.3, "order {o}");
+    }
+}

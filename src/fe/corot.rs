@@ -108,7 +108,7 @@ fn atan_small(y: f64, x: f64) -> f64 {
 impl CorotModel {
     /// The paper's damping (ζ = 10 % on modes 1–2 of the unbuckled wing).
     pub fn new(params: &WingParams, case: WingCase) -> Result<Self> {
-        Self::with_damping(params, case, DampingSpec::default())
+        Self::with_damping(params, case, DampingSpec::of_wing(params))
     }
 
     /// Same mesh, element split and Rayleigh coefficients as [`WingModel::with_damping`].

@@ -474,6 +474,7 @@ impl LargeIntegrator {
                     "large-deflection step at t = {t1:.6e} s diverged (non-finite residual)"
                 )));
             }
+            if std::env::var("WS_DEBUG").is_ok() { eprintln!("it {iterations} worst/scale {:.3e} scale {scale:.3e}", worst/scale); }
             if converged(worst, prev, scale, self.tolerance) {
                 break;
             }
@@ -500,6 +501,7 @@ impl LargeIntegrator {
             iterations += 1;
             // a correction at the round-off level of the positions: converged (the residual
             // has a floor of about EA·ε·|q|/l₀ that a relative force tolerance cannot see under)
+            if std::env::var("WS_DEBUG").is_ok() { eprintln!("   dq/L {:.3e}", dq/self.length_scale); }
             if dq <= self.correction_tolerance * self.length_scale {
                 m.frames_of(&s.q1, frames, &mut s.frames1);
                 self.forces(s, t1, i, k_h, r1[1], load, None);

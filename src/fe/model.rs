@@ -133,6 +133,16 @@ pub enum DampingSpec {
     Coefficients(Rayleigh),
 }
 
+impl DampingSpec {
+    /// The wing file's ratio on the first two modes of the unbuckled wing, C fixed on buckling.
+    pub fn of_wing(w: &WingParams) -> Self {
+        DampingSpec::ModalRatio {
+            zeta: w.damping_ratio,
+            recompute_on_buckle: false,
+        }
+    }
+}
+
 impl Default for DampingSpec {
     fn default() -> Self {
         DampingSpec::ModalRatio {
@@ -173,9 +183,10 @@ pub struct WingModel {
 }
 
 impl WingModel {
-    /// Builds the model with the paper's damping (ζ = 10 % on modes 1–2 of the unbuckled wing).
+    /// Builds the model with the wing's damping ratio (the paper's ζ = 10 %) on modes 1–2 of
+    /// the unbuckled wing.
     pub fn new(params: &WingParams, case: WingCase) -> Result<Self> {
-        Self::with_damping(params, case, DampingSpec::default())
+        Self::with_damping(params, case, DampingSpec::of_wing(params))
     }
 
     pub fn with_damping(params: &WingParams, case: WingCase, damping: DampingSpec) -> Result<Self> {

@@ -3,28 +3,35 @@
 //! All values SI. Each beam has its own length, diameter, modulus and density; the preset
 //! `yellowjacket-dried` has equal sections (Table 1).
 
+use super::wing::Deflection;
 use crate::error::{Error, Result};
 use serde::Deserialize;
 use std::f64::consts::PI;
 use std::path::Path;
 
-/// One Euler–Bernoulli beam segment with a solid circular section (paper Eq. 1, 10–11).
+/// One Euler–Bernoulli beam segment (paper Eq. 1, 10–11): outer diameter d (the contact radius
+/// and the outer fibre), a solid circular section unless A and I are given (a hollow vein).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BeamSection {
     pub length_m: f64,
     pub diameter_m: f64,
     pub youngs_modulus_pa: f64,
     pub density_kg_m3: f64,
+    /// Section area and second moment, when not the solid circle's.
+    pub area_override_m2: Option<f64>,
+    pub second_moment_override_m4: Option<f64>,
 }
 
 impl BeamSection {
-    /// A = π d²/4.
+    /// A (π d²/4 for the solid circle).
     pub fn area_m2(&self) -> f64 {
-        PI * self.diameter_m.powi(2) / 4.0
+        self.area_override_m2
+            .unwrap_or(PI * self.diameter_m.powi(2) / 4.0)
     }
-    /// I = π d⁴/64.
+    /// I (π d⁴/64 for the solid circle).
     pub fn second_moment_m4(&self) -> f64 {
-        PI * self.diameter_m.powi(4) / 64.0
+        self.second_moment_override_m4
+            .unwrap_or(PI * self.diameter_m.powi(4) / 64.0)
     }
     /// Flexural rigidity E·I.
     pub fn ei(&self) -> f64 {
@@ -57,6 +64,10 @@ pub struct WingParams {
     pub hinge: HingeParams,
     /// Total element count, split between the beams in proportion to their lengths (SPEC §3).
     pub elements: usize,
+    /// Rayleigh damping ratio on the first two modes of the unbuckled wing (paper: 0.10).
+    pub damping_ratio: f64,
+    /// Beam theory asked for by the wing file (None: the study's or scene's default).
+    pub deflection: Option<Deflection>,
 }
 
 impl WingParams {
@@ -67,6 +78,8 @@ impl WingParams {
             diameter_m: 100e-6,
             youngs_modulus_pa: 1.403e9,
             density_kg_m3: 1000.0,
+            area_override_m2: None,
+            second_moment_override_m4: None,
         };
         WingParams {
             name: "yellowjacket-dried".into(),
@@ -78,6 +91,8 @@ impl WingParams {
                 theta_c_rad: 19.1f64.to_radians(),
             },
             elements: 100,
+            damping_ratio: 0.10,
+            deflection: None,
         }
     }
 
@@ -131,6 +146,38 @@ impl WingParams {
                 sec.youngs_modulus_pa,
             )?;
             positive(source, &format!("{b}.density_kg_m3"), sec.density_kg_m3)?;
+            if let Some(a) = sec.area_override_m2 {
+                positive(source, &format!("{b}.area_m2"), a)?;
+            }
+            if let Some(i) = sec.second_moment_override_m4 {
+                positive(source, &format!("{b}.second_moment_m4"), i)?;
+            }
+            if sec.area_override_m2.is_some() != sec.second_moment_override_m4.is_some() {
+                return Err(Error::invalid(
+                    source,
+                    format!("{b}.area_m2"),
+                    "give area_m2 and second_moment_m4 together (or neither: a solid circle of diameter_m)",
+                ));
+            }
+            // a section inside its outer diameter: A ≤ πd²/4, I ≤ πd⁴/64
+            let d = sec.diameter_m;
+            if sec.area_m2() > PI * d * d / 4.0 * (1.0 + 1e-12)
+                || sec.second_moment_m4() > PI * d.powi(4) / 64.0 * (1.0 + 1e-12)
+            {
+                return Err(Error::invalid(
+                    source,
+                    format!("{b}.second_moment_m4"),
+                    format!("the section (A = {:e} m², I = {:e} m⁴) does not fit inside the outer diameter {d:e} m", sec.area_m2(), sec.second_moment_m4()),
+                ));
+            }
+        }
+        let z = self.damping_ratio;
+        if !(z.is_finite() && (0.0..1.0).contains(&z)) {
+            return Err(Error::invalid(
+                source,
+                "damping_ratio",
+                format!("must satisfy 0 <= damping_ratio < 1, got {z}"),
+            ));
         }
         positive(source, "hinge.k_t_nm_per_rad", self.hinge.k_t_nm_per_rad)?;
         let a = self.hinge.alpha;
@@ -170,6 +217,8 @@ impl WingParams {
             diameter_m: Some(s.diameter_m),
             youngs_modulus_pa: Some(s.youngs_modulus_pa),
             density_kg_m3: Some(s.density_kg_m3),
+            area_m2: s.area_override_m2,
+            second_moment_m4: s.second_moment_override_m4,
         };
         let f = WingFile {
             name: Some(self.name.clone()),
@@ -177,6 +226,8 @@ impl WingParams {
             youngs_modulus_pa: None,
             density_kg_m3: None,
             elements: self.elements,
+            damping_ratio: Some(self.damping_ratio),
+            deflection: self.deflection,
             beam1: b(&self.beam1),
             beam2: b(&self.beam2),
             hinge: HingeFile {
@@ -212,9 +263,13 @@ fn positive(source: &str, field: &str, v: f64) -> Result<()> {
 /// density_kg_m3 = 1000.0
 /// [beam1]
 /// length_m = 2.85e-3
+/// damping_ratio = 0.10      # optional: Rayleigh ζ on modes 1–2 (paper: 0.10)
+/// deflection = "small"      # optional: "small" (paper) or "large" (co-rotational)
 /// [beam2]
 /// length_m = 2.81e-3
 /// diameter_m = 80e-6        # optional per-beam override
+/// area_m2 = 4.0e-9          # optional, with second_moment_m4: a hollow section
+/// second_moment_m4 = 3.0e-18
 /// [hinge]
 /// k_t_nm_per_rad = 7.0e-6
 /// alpha = 0.11
@@ -232,6 +287,12 @@ pub struct WingFile {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub density_kg_m3: Option<f64>,
     pub elements: usize,
+    /// Rayleigh ζ on modes 1–2 of the unbuckled wing; default 0.10 (the paper's).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub damping_ratio: Option<f64>,
+    /// "small" (the paper's beam theory) or "large" (co-rotational).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub deflection: Option<Deflection>,
     pub beam1: BeamFile,
     pub beam2: BeamFile,
     pub hinge: HingeFile,
@@ -247,6 +308,11 @@ pub struct BeamFile {
     pub youngs_modulus_pa: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub density_kg_m3: Option<f64>,
+    /// Section area and second moment (a hollow vein); default the solid circle of diameter_m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub area_m2: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub second_moment_m4: Option<f64>,
 }
 
 #[derive(Debug, Deserialize, serde::Serialize)]
@@ -280,6 +346,8 @@ impl WingFile {
                     self.youngs_modulus_pa,
                 )?,
                 density_kg_m3: pick(name, "density_kg_m3", b.density_kg_m3, self.density_kg_m3)?,
+                area_override_m2: b.area_m2,
+                second_moment_override_m4: b.second_moment_m4,
             })
         };
         if !(self.hinge.theta_c_deg.is_finite() && self.hinge.theta_c_deg > 0.0) {
@@ -302,6 +370,8 @@ impl WingFile {
                 theta_c_rad: self.hinge.theta_c_deg.to_radians(),
             },
             elements: self.elements,
+            damping_ratio: self.damping_ratio.unwrap_or(0.10),
+            deflection: self.deflection,
         })
     }
 }

@@ -9,3 +9,4 @@ pub mod paper;
 pub mod pulse;
 pub mod static_test;
 pub mod sweep;
+pub mod tip_load;

@@ -260,12 +260,20 @@ pub fn pulse_table(r: &PulseResult) -> String {
         String::new(),
     );
     format!(
-        "Pulse: case {}, T_d = {} % T_wb, theta_c = {:.3} deg, {} steps, {} elements\n{}",
+        "Pulse: case {}, T_d = {} % T_wb, theta_c = {:.3} deg, {} steps, {} elements, {} deflection{}\n{}",
         r.case.name(),
         r.td_frac * 100.0,
         r.theta_c_deg,
         r.steps,
         r.elements,
+        r.deflection.name(),
+        match r.deflection {
+            crate::fe::Deflection::Small => String::new(),
+            crate::fe::Deflection::Large => format!(
+                " ({:.2} Newton iterations/step; tip shortening {:.4e} m)",
+                r.newton_iterations_per_step, r.tip_shortening_end
+            ),
+        },
         t.render()
     )
 }

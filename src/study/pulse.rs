@@ -22,7 +22,8 @@ pub struct PulseSpec {
     pub elements: Option<usize>,
     pub switch: SwitchMode,
     pub scheme: NewmarkScheme,
-    pub damping: DampingSpec,
+    /// Damping; None: the wing's ratio on modes 1–2 of the unbuckled wing.
+    pub damping: Option<DampingSpec>,
     pub wingbeat_hz: f64,
     /// Beam theory (the paper's: small).
     pub deflection: Deflection,
@@ -44,7 +45,7 @@ impl PulseSpec {
             elements: None,
             switch: SwitchMode::EndOfStep,
             scheme: NewmarkScheme::default(),
-            damping: DampingSpec::default(),
+            damping: None,
             wingbeat_hz: crate::fe::loads::PAPER_WINGBEAT_HZ,
             deflection: Deflection::Small,
             hht_alpha: 0.0,
@@ -176,7 +177,7 @@ pub fn run_half_sine(
         &WingSimSpec {
             deflection: spec.deflection,
             case: spec.case,
-            damping: spec.damping,
+            damping: spec.damping.unwrap_or(DampingSpec::of_wing(wing)),
             time_step_s: h,
             switch: spec.switch,
             scheme: spec.scheme,

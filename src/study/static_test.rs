@@ -9,7 +9,7 @@ use crate::error::{Error, Result};
 use crate::fe::{HingeState, PointStencil, WingCase, WingModel, WingParams};
 use serde::Serialize;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum StaticTest {
     /// Wing trimmed at the costal break: beam 1 alone.

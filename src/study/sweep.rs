@@ -46,11 +46,22 @@ pub struct Sweep {
 
 /// Runs the sweep; `progress` is called once per finished run.
 pub fn run_sweep(wing: &WingParams, steps: usize, progress: &(dyn Fn() + Sync)) -> Result<Sweep> {
+    run_sweep_with(wing, steps, crate::fe::Deflection::Small, progress)
+}
+
+/// The sweep with a chosen beam theory.
+pub fn run_sweep_with(
+    wing: &WingParams,
+    steps: usize,
+    deflection: crate::fe::Deflection,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Sweep> {
     let series = SWEEP_TD_FRACS
         .par_iter()
         .map(|&td| {
             let spec = |case, tc: Option<f64>| {
                 let mut s = PulseSpec::paper(case, td);
+                s.deflection = deflection;
                 s.steps = steps;
                 s.theta_c_rad = tc.map(f64::to_radians);
                 s
