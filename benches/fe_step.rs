@@ -68,6 +68,55 @@ fn bench_step(c: &mut Criterion) {
     }
 }
 
+/// One step of the co-rotational wing (100 elements, hinge: 301 free DOFs, half-bandwidth 5)
+/// with Newton, taken from the middle of a large pulse (4× the paper's 2 % pulse: the tip
+/// bends to about 40 % of the span), and the whole 500-step pulse.
+fn bench_large(c: &mut Criterion) {
+    use wingstrike::fe::corot::CorotModel;
+    use wingstrike::fe::large::{root_at_rest, HhtAlpha, LargeIntegrator};
+    let mut w = WingParams::yellowjacket_dried();
+    w.hinge.theta_c_rad = 5f64.to_radians();
+    let mut p = HalfSinePulse::paper(&w, 0.02, 150.0);
+    p.f_max_n *= 4.0;
+    let m = CorotModel::new(&w, WingCase::Cb).unwrap();
+    let [_, tw, _] = m.tip_dofs();
+    let integ = LargeIntegrator::new(
+        m,
+        p.duration_s / 500.0,
+        HhtAlpha::AVERAGE_ACCELERATION,
+        SwitchMode::EndOfStep,
+    )
+    .unwrap();
+    let mut load = |t: f64, f: &mut [f64]| f[tw] += p.force(t);
+    let mut st = integ.rest_state(&root_at_rest, &mut load).unwrap();
+    for _ in 0..250 {
+        integ.step(&mut st, &root_at_rest, &mut load).unwrap();
+    }
+    let iters0 = st.newton_iterations;
+    c.bench_function("newmark_step_large_deflection", |b| {
+        b.iter_batched_ref(
+            || st.clone(),
+            |s| black_box(integ.step(s, &root_at_rest, &mut load).unwrap()),
+            BatchSize::SmallInput,
+        )
+    });
+    let mut probe = st.clone();
+    for _ in 0..250 {
+        integ.step(&mut probe, &root_at_rest, &mut load).unwrap();
+    }
+    println!(
+        "large pulse: tip at {:.1} % of the span at T_d/2, {:.3} Newton iterations per step over the second half",
+        100.0 * -st.q[tw] / w.total_length_m(),
+        (probe.newton_iterations - iters0) as f64 / 250.0
+    );
+    let mut spec = pulse::PulseSpec::paper(WingCase::Buckle, 0.02);
+    spec.theta_c_rad = Some(5f64.to_radians());
+    spec.deflection = Deflection::Large;
+    c.bench_function("pulse_500_steps_buckle_large", |b| {
+        b.iter(|| black_box(pulse::run_pulse(&w, &spec).unwrap()))
+    });
+}
+
 fn bench_runs(c: &mut Criterion) {
     let w = WingParams::yellowjacket_dried();
     let mut spec = pulse::PulseSpec::paper(WingCase::Buckle, 0.02);
@@ -86,5 +135,5 @@ fn bench_runs(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_step, bench_runs);
+criterion_group!(benches, bench_step, bench_large, bench_runs);
 criterion_main!(benches);

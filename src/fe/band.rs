@@ -75,6 +75,14 @@ impl<const W: usize> SymBandW<W> {
         self.diag[k][i] += v;
     }
 
+    /// A[i][j] += v for a pair known to lie in the band, either order (the element scatter).
+    #[inline(always)]
+    pub fn add_ordered(&mut self, i: usize, j: usize, v: f64) {
+        let (i, j) = if i >= j { (i, j) } else { (j, i) };
+        debug_assert!(i - j <= W, "entry ({i},{j}) is outside the band");
+        self.diag[i - j][i] += v;
+    }
+
     /// α·A + β·B.
     pub fn lin_comb(alpha: f64, a: &Self, beta: f64, b: &Self) -> Self {
         assert_eq!(a.n, b.n);
@@ -194,20 +202,46 @@ impl<const W: usize> BandLdltW<W> {
     /// Factorises A. For a definite A every pivot is positive; for A − σB the count of
     /// negative pivots is the number of eigenvalues below σ (Sylvester's law of inertia).
     pub fn factor(a: &SymBandW<W>) -> Result<Self, SingularPivot> {
-        let n = a.n;
-        let mut l_row = vec![[0.0; W]; n];
-        let mut d = vec![0.0; n];
+        let mut f = Self::empty();
+        f.refactor(a, 0)?;
+        Ok(f)
+    }
+
+    /// Storage for a later [`refactor`](Self::refactor).
+    pub fn empty() -> Self {
+        BandLdltW {
+            n: 0,
+            l_row: vec![],
+            l_col: vec![],
+            d_inv: vec![],
+            negative_pivots: 0,
+        }
+    }
+
+    /// Factorises the trailing block A[off.., off..] into this storage (no allocation once the
+    /// order is unchanged).
+    pub fn refactor(&mut self, a: &SymBandW<W>, off: usize) -> Result<(), SingularPivot> {
+        let n = a.n - off;
+        self.n = n;
+        self.l_row.clear();
+        self.l_row.resize(n, [0.0; W]);
+        self.l_col.clear();
+        self.l_col.resize(n, [0.0; W]);
+        self.d_inv.clear();
+        self.d_inv.resize(n, 0.0);
+        let (l_row, d) = (&mut self.l_row, &mut self.d_inv);
+        // d holds the pivots until the end
         for i in 0..n {
             let j0 = i.saturating_sub(W);
             for j in j0..i {
                 // L[i][j] = (A[i][j] − Σ_{m<j} L[i][m] d[m] L[j][m]) / d[j]
-                let mut s = a.diag[i - j][i];
+                let mut s = a.diag[i - j][i + off];
                 for m in j0.max(j.saturating_sub(W))..j {
                     s -= l_row[i][i - m - 1] * d[m] * l_row[j][j - m - 1];
                 }
                 l_row[i][i - j - 1] = s / d[j];
             }
-            let mut s = a.diag[0][i];
+            let mut s = a.diag[0][i + off];
             for m in j0..i {
                 let l = l_row[i][i - m - 1];
                 s -= l * l * d[m];
@@ -217,22 +251,16 @@ impl<const W: usize> BandLdltW<W> {
             }
             d[i] = s;
         }
-        let mut l_col = vec![[0.0; W]; n];
         for i in 0..n {
             for k in 1..=W {
                 if i + k < n {
-                    l_col[i][k - 1] = l_row[i + k][k - 1];
+                    self.l_col[i][k - 1] = self.l_row[i + k][k - 1];
                 }
             }
         }
-        let negative_pivots = d.iter().filter(|x| **x < 0.0).count();
-        Ok(BandLdltW {
-            n,
-            l_row,
-            l_col,
-            d_inv: d.iter().map(|x| 1.0 / x).collect(),
-            negative_pivots,
-        })
+        self.negative_pivots = self.d_inv.iter().filter(|x| **x < 0.0).count();
+        self.d_inv.iter_mut().for_each(|x| *x = 1.0 / *x);
+        Ok(())
     }
 
     pub fn order(&self) -> usize {

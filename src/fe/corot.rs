@@ -383,43 +383,31 @@ impl CorotModel {
         }
     }
 
-    /// Tᵀ M_local T for an element with direction (c, s).
+    /// Tᵀ M_local T for an element with direction e = (c, s), normal n = (−s, c): the
+    /// translation blocks m_u·e eᵀ + m_w·n nᵀ, translation–rotation m_wθ·n, rotation m_θθ.
     fn element_mass_global(el: &CorotElement, c: f64, s: f64) -> [[f64; 6]; 6] {
         let (mu, mw) = Self::local_mass(el);
-        // local rows: (u_a, w_a, θ_a, u_b, w_b, θ_b); T maps global (x, y, θ) to local
-        let t = |i: usize| -> [(usize, f64); 2] {
-            match i % 3 {
-                0 => [(i, c), (i + 1, s)],    // local u from global x, y
-                1 => [(i - 1, -s), (i, c)],   // local w
-                _ => [(i, 1.0), (i, 0.0)],    // θ
-            }
-        };
-        let ml = |i: usize, j: usize| -> f64 {
-            let (ni, nj) = (i / 3, j / 3);
-            match (i % 3, j % 3) {
-                (0, 0) => {
-                    if ni == nj {
-                        mu[0]
-                    } else {
-                        mu[1]
-                    }
-                }
-                (0, _) | (_, 0) => 0.0,
-                (a, b) => mw[2 * ni + a - 1][2 * nj + b - 1],
-            }
-        };
+        let (ee, nn) = ([c * c, s * s, c * s], [s * s, c * c, -c * s]);
         let mut g = [[0.0; 6]; 6];
-        for i in 0..6 {
-            for j in 0..6 {
-                let v = ml(i, j);
-                if v == 0.0 {
-                    continue;
-                }
-                for (gi, ti) in t(i) {
-                    for (gj, tj) in t(j) {
-                        g[gi][gj] += ti * v * tj;
-                    }
-                }
+        // node pairs (p, r) ∈ {a, b}²: local transverse indices 0 (w_a), 2 (w_b), rotations 1, 3
+        for p in 0..2 {
+            for r in 0..2 {
+                let m_u = if p == r { mu[0] } else { mu[1] };
+                let m_w = mw[2 * p][2 * r];
+                let (i, j) = (3 * p, 3 * r);
+                g[i][j] = m_u * ee[0] + m_w * nn[0];
+                g[i + 1][j + 1] = m_u * ee[1] + m_w * nn[1];
+                let off = m_u * ee[2] + m_w * nn[2];
+                g[i][j + 1] = off;
+                g[i + 1][j] = off;
+                // translation of node p with rotation of node r: m_wθ·n
+                let m_wt = mw[2 * p][2 * r + 1];
+                g[i][j + 2] = -s * m_wt;
+                g[i + 1][j + 2] = c * m_wt;
+                let m_tw = mw[2 * p + 1][2 * r];
+                g[i + 2][j] = -s * m_tw;
+                g[i + 2][j + 1] = c * m_tw;
+                g[i + 2][j + 2] = mw[2 * p + 1][2 * r + 1];
             }
         }
         g
@@ -528,6 +516,161 @@ impl CorotModel {
                 t.add(h.theta_minus, h.theta_plus, -ks);
             }
         }
+    }
+
+    /// Every element's frame and local strains for configuration q (rotations found as
+    /// increments from `frames`).
+    pub fn locals_of(&self, q: &[f64], frames: &Frames, out: &mut [Local]) {
+        for (e, o) in out.iter_mut().enumerate() {
+            *o = self.local(e, q, frames);
+        }
+    }
+
+    /// Frames from the element locals.
+    pub fn frames_from(locals: &[Local], out: &mut Frames) {
+        for (e, l) in locals.iter().enumerate() {
+            out.beta[e] = l.beta;
+            out.dir[e] = (l.c, l.s);
+        }
+    }
+
+    /// The one element kernel of a Newton iteration, in one pass over the elements:
+    /// f_int(q) into `fint`, the damping force f_d(q, v) (state index i) into `fd`, M(q)·acc
+    /// into `ma` (all added), and, with `jac = (J, [c_m, c_k, c_c])`, the element matrices
+    /// c_m·M + c_k·K_t + c_c·C_t added into J. Returns the beams' strain energy.
+    #[allow(clippy::too_many_arguments)]
+    pub fn evaluate(
+        &self,
+        locals: &[Local],
+        q: &[f64],
+        v: &[f64],
+        acc: &[f64],
+        psi_dot: f64,
+        k_hinge: f64,
+        i: usize,
+        fint: &mut [f64],
+        fd: &mut [f64],
+        ma: &mut [f64],
+        mut jac: Option<(&mut Band5, [f64; 3])>,
+    ) -> f64 {
+        let Rayleigh {
+            mass_coeff: ar,
+            stiffness_coeff: br,
+        } = self.damping[i];
+        let mut energy = 0.0;
+        for (el, loc) in self.elements.iter().zip(locals) {
+            let d = &el.dofs;
+            let (c, s, il) = (loc.c, loc.s, 1.0 / loc.l);
+            let k = el.ei / el.l0;
+            let ka = el.ea / el.l0;
+            // B rows: r (axial), a = e₃ − z/l, b = e₆ − z/l; z/l = (s, −c, 0, −s, c, 0)/l
+            let (zs, zc) = (s * il, c * il);
+            let r = [-c, -s, 0.0, c, s, 0.0];
+            let zl = [zs, -zc, 0.0, -zs, zc, 0.0];
+            let ba = [-zs, zc, 1.0, zs, -zc, 0.0];
+            let bb = [-zs, zc, 0.0, zs, -zc, 1.0];
+            // internal force
+            let n = ka * loc.u_l;
+            let ma_ = k * (4.0 * loc.th_a + 2.0 * loc.th_b);
+            let mb_ = k * (2.0 * loc.th_a + 4.0 * loc.th_b);
+            energy += 0.5 * (n * loc.u_l + ma_ * loc.th_a + mb_ * loc.th_b);
+            // deformation rates (B v) and the velocity relative to the root's rigid rotation
+            let ve = [v[d[0]], v[d[1]], v[d[2]], v[d[3]], v[d[4]], v[d[5]]];
+            let mut ud = 0.0;
+            let mut tha = ve[2];
+            let mut thb = ve[5];
+            for m in 0..6 {
+                ud += r[m] * ve[m];
+                tha -= zl[m] * ve[m];
+                thb -= zl[m] * ve[m];
+            }
+            let nd = br * ka * ud;
+            let mad = br * k * (4.0 * tha + 2.0 * thb);
+            let mbd = br * k * (2.0 * tha + 4.0 * thb);
+            for m in 0..6 {
+                fint[d[m]] += n * r[m] + ma_ * ba[m] + mb_ * bb[m];
+                fd[d[m]] += nd * r[m] + mad * ba[m] + mbd * bb[m];
+            }
+            // mass: the element's consistent mass in its frame, on acc and on a_R (v − v_rig)
+            let (mu, mw) = Self::local_mass(el);
+            let pa = (el.x0 + q[d[0]], q[d[1]]);
+            let pb = (el.x0 + el.l0 + q[d[3]], q[d[4]]);
+            let rel = [
+                ve[0] + psi_dot * pa.1,
+                ve[1] - psi_dot * pa.0,
+                ve[2] - psi_dot,
+                ve[3] + psi_dot * pb.1,
+                ve[4] - psi_dot * pb.0,
+                ve[5] - psi_dot,
+            ];
+            let ae = [acc[d[0]], acc[d[1]], acc[d[2]], acc[d[3]], acc[d[4]], acc[d[5]]];
+            let mass_apply = |x: &[f64; 6]| -> [f64; 6] {
+                let ua = c * x[0] + s * x[1];
+                let wa = -s * x[0] + c * x[1];
+                let ub = c * x[3] + s * x[4];
+                let wb = -s * x[3] + c * x[4];
+                let fu_a = mu[0] * ua + mu[1] * ub;
+                let fu_b = mu[1] * ua + mu[0] * ub;
+                let w4 = [wa, x[2], wb, x[5]];
+                let mut fw = [0.0; 4];
+                for (p, row) in mw.iter().enumerate() {
+                    fw[p] = row[0] * w4[0] + row[1] * w4[1] + row[2] * w4[2] + row[3] * w4[3];
+                }
+                [
+                    c * fu_a - s * fw[0],
+                    s * fu_a + c * fw[0],
+                    fw[1],
+                    c * fu_b - s * fw[2],
+                    s * fu_b + c * fw[2],
+                    fw[3],
+                ]
+            };
+            let fa = mass_apply(&ae);
+            for m in 0..6 {
+                ma[d[m]] += fa[m];
+            }
+            if ar != 0.0 {
+                let fr = mass_apply(&rel);
+                for m in 0..6 {
+                    fd[d[m]] += ar * fr[m];
+                }
+            }
+            if let Some((jm, [cm, ck, cc])) = jac.as_mut() {
+                let c_mass = *cm + *cc * ar;
+                let c_mat = *ck + *cc * br;
+                let g1 = *ck * n * il;
+                let g2 = *ck * (ma_ + mb_) * il * il;
+                let z = [s, -c, 0.0, -s, c, 0.0];
+                let mg = Self::element_mass_global(el, c, s);
+                for p in 0..6 {
+                    for qq in 0..=p {
+                        let material = ka * r[p] * r[qq]
+                            + k * (4.0 * ba[p] * ba[qq]
+                                + 2.0 * (ba[p] * bb[qq] + bb[p] * ba[qq])
+                                + 4.0 * bb[p] * bb[qq]);
+                        let geometric = g1 * z[p] * z[qq] + g2 * (r[p] * z[qq] + z[p] * r[qq]);
+                        jm.add_ordered(d[p], d[qq], c_mass * mg[p][qq] + c_mat * material + geometric);
+                    }
+                }
+            }
+        }
+        if let Some(h) = self.hinge {
+            let (tm, tp) = (h.theta_minus, h.theta_plus);
+            let m = k_hinge * (q[tm] - q[tp]);
+            fint[tm] += m;
+            fint[tp] -= m;
+            let kc = self.spring_in_damping[i];
+            let md = br * kc * (v[tm] - v[tp]);
+            fd[tm] += md;
+            fd[tp] -= md;
+            if let Some((jm, [_, ck, cc])) = jac.as_mut() {
+                let ks = *ck * k_hinge + *cc * br * kc;
+                jm.add(tm, tm, ks);
+                jm.add(tp, tp, ks);
+                jm.add(tm, tp, -ks);
+            }
+        }
+        energy
     }
 
     /// Base reaction moment M_base = E₁I₁·κ(0⁺) = −M_a of the first element (SPEC §10); equal to

@@ -11,7 +11,7 @@
 //! its inertial, centrifugal and Coriolis effects come from the kinematics through M(q₁) a₁.
 
 use super::band::fma;
-use super::corot::{Band5, CorotModel, Frames, FIXED_LARGE, ROOT_ROTATION_LARGE};
+use super::corot::{Band5, Band5Ldlt, CorotModel, Frames, Local, FIXED_LARGE, ROOT_ROTATION_LARGE};
 use super::hinge::{locate_crossing, HingeState};
 use super::model::WingModel;
 use super::newmark::{HingeEvent, StepReport, SwitchMode};
@@ -120,8 +120,12 @@ struct Scratch {
     ma: Vec<f64>,
     res: Vec<f64>,
     rel: Vec<f64>,
+    /// q̈ of the step before, for the predictor (None after a restart).
+    a_prev: Option<(f64, Vec<f64>)>,
     frames1: Frames,
+    locals: Vec<Local>,
     jac: Band5,
+    fact: Option<Band5Ldlt>,
 }
 
 /// The immutable integrator of the co-rotational wing.
@@ -163,7 +167,7 @@ impl LargeIntegrator {
             scheme,
             switch,
             h,
-            tolerance: 1e-10,
+            tolerance: 1e-8,
             max_iterations: 25,
             track_energy: false,
         })
@@ -245,7 +249,10 @@ impl LargeIntegrator {
                 res: z.clone(),
                 rel: z.clone(),
                 frames1: frames.clone(),
+                a_prev: None,
+                locals: vec![Local::default(); self.model.elements.len()],
                 jac: Band5::zeros(n),
+                fact: None,
             },
             frames,
             q,
@@ -258,6 +265,7 @@ impl LargeIntegrator {
     /// q̈ consistent with the state: M(q) q̈ = F − f_int − f_d (free DOFs; root prescribed).
     fn restart(&self, st: &mut LargeState, load: &mut dyn LargeLoad) -> Result<()> {
         let m = &self.model;
+        st.s.a_prev = None;
         let i = WingModel::state_index(st.hinge);
         let k_h = m.law.stiffness(st.hinge);
         st.f.iter_mut().for_each(|x| *x = 0.0);
@@ -377,8 +385,9 @@ impl LargeIntegrator {
         }
     }
 
-    /// g = f_int + f_d − F and M a at the trial point (into g1, fd1, f1, ma); with `jac`,
-    /// also the Jacobian (unfactored) into s.jac. Returns the force scale for convergence.
+    /// g = f_int + f_d − F and M a at the trial point (into g1, fd1, f1, ma), from the element
+    /// locals of q₁; with `jac = [c_m, c_k, c_c]`, also the Jacobian (unfactored) into s.jac.
+    /// Returns the force scale for convergence.
     #[allow(clippy::too_many_arguments)]
     fn forces(
         &self,
@@ -388,36 +397,32 @@ impl LargeIntegrator {
         k_h: f64,
         psi_dot: f64,
         load: &mut dyn LargeLoad,
-        coeffs: Option<(f64, f64, f64)>,
+        jac: Option<[f64; 3]>,
     ) -> f64 {
         let m = &self.model;
         s.f1.iter_mut().for_each(|x| *x = 0.0);
         s.g1.iter_mut().for_each(|x| *x = 0.0);
         s.fd1.iter_mut().for_each(|x| *x = 0.0);
         s.ma.iter_mut().for_each(|x| *x = 0.0);
-        let one_minus_alpha = 1.0 - self.scheme.alpha;
-        if let Some((bh2, gh, _)) = coeffs {
-            s.jac.clear();
-            m.add_mass(&s.q1, &s.frames1, 1.0, &mut s.jac);
-            m.internal_force(&s.q1, &s.frames1, k_h, &mut s.g1, Some((&mut s.jac, one_minus_alpha * bh2)));
-            m.damping_force(i, &s.q1, &s.frames1, &s.v1, psi_dot, &mut s.rel, &mut s.fd1, Some((&mut s.jac, one_minus_alpha * gh)));
-            load.add(t1, m, &s.q1, &s.v1, &mut s.f1, Some((&mut s.jac, one_minus_alpha * bh2, one_minus_alpha * gh)));
+        let Scratch { q1, v1, a1, f1, fd1, g1, ma, locals, jac: jm, .. } = s;
+        if let Some(c) = jac {
+            jm.clear();
+            m.evaluate(locals, q1, v1, a1, psi_dot, k_h, i, g1, fd1, ma, Some((jm, c)));
+            load.add(t1, m, q1, v1, f1, Some((jm, c[1], c[2])));
         } else {
-            m.internal_force(&s.q1, &s.frames1, k_h, &mut s.g1, None);
-            m.damping_force(i, &s.q1, &s.frames1, &s.v1, psi_dot, &mut s.rel, &mut s.fd1, None);
-            load.add(t1, m, &s.q1, &s.v1, &mut s.f1, None);
+            m.evaluate(locals, q1, v1, a1, psi_dot, k_h, i, g1, fd1, ma, None);
+            load.add(t1, m, q1, v1, f1, None);
         }
-        m.mass_mul_acc(&s.q1, &s.frames1, &s.a1, &mut s.ma);
         let mut scale = 0.0f64;
-        for j in FIXED_LARGE..s.g1.len() {
+        for j in FIXED_LARGE..g1.len() {
             scale = scale
-                .max(s.g1[j].abs())
-                .max(s.ma[j].abs())
-                .max(s.f1[j].abs())
-                .max(s.fd1[j].abs());
+                .max(g1[j].abs())
+                .max(ma[j].abs())
+                .max(f1[j].abs())
+                .max(fd1[j].abs());
         }
-        for j in 0..s.g1.len() {
-            s.g1[j] += s.fd1[j] - s.f1[j];
+        for j in 0..g1.len() {
+            g1[j] += fd1[j] - f1[j];
         }
         scale
     }
@@ -440,13 +445,19 @@ impl LargeIntegrator {
         let r1 = root(t1);
         let n = st.q.len();
         let LargeState { q, v, a, g, frames, s, .. } = st;
-        // predictors; prescribed root; constant-acceleration start a₁ = a
+        // predictors; prescribed root; the start a₁ extrapolated linearly from the last two
+        // accelerations (constant after a restart)
+        let extrapolate = s.a_prev.as_ref().map(|(hp, ap)| (h / hp, ap));
         for j in 0..n {
             let qs = fma(qa, a[j], fma(h, v[j], q[j]));
             let vs = fma(va, a[j], v[j]);
-            s.q1[j] = fma(bh2, a[j], qs);
-            s.v1[j] = fma(gh, a[j], vs);
-            s.a1[j] = a[j];
+            let a1 = match extrapolate {
+                Some((r, ap)) => fma(r, a[j] - ap[j], a[j]),
+                None => a[j],
+            };
+            s.a1[j] = a1;
+            s.q1[j] = fma(bh2, a1, qs);
+            s.v1[j] = fma(gh, a1, vs);
         }
         for k in 0..FIXED_LARGE {
             s.q1[k] = 0.0;
@@ -456,13 +467,14 @@ impl LargeIntegrator {
         s.q1[ROOT_ROTATION_LARGE] = r1[0];
         s.v1[ROOT_ROTATION_LARGE] = r1[1];
         s.a1[ROOT_ROTATION_LARGE] = r1[2];
-        let mut fact = None;
+        let mut factored = false;
         let mut iterations = 0;
         let mut prev = f64::INFINITY;
+        let oma = 1.0 - alpha;
         loop {
-            m.frames_of(&s.q1, frames, &mut s.frames1);
-            let first = fact.is_none();
-            let scale = self.forces(s, t1, i, k_h, r1[1], load, first.then_some((bh2, gh, 0.0)));
+            m.locals_of(&s.q1, frames, &mut s.locals);
+            let first = !factored;
+            let scale = self.forces(s, t1, i, k_h, r1[1], load, first.then_some([1.0, oma * bh2, oma * gh]));
             let mut worst = 0.0f64;
             for j in FIXED_LARGE..n {
                 let r = s.ma[j] + (1.0 - alpha) * s.g1[j] + alpha * g[j];
@@ -474,7 +486,6 @@ impl LargeIntegrator {
                     "large-deflection step at t = {t1:.6e} s diverged (non-finite residual)"
                 )));
             }
-            if std::env::var("WS_DEBUG").is_ok() { eprintln!("it {iterations} worst/scale {:.3e} scale {scale:.3e}", worst/scale); }
             if converged(worst, prev, scale, self.tolerance) {
                 break;
             }
@@ -486,10 +497,13 @@ impl LargeIntegrator {
                 )));
             }
             if first {
-                fact = Some(CorotModel::factor_free(&s.jac)?);
+                let f = s.fact.get_or_insert_with(Band5Ldlt::empty);
+                f.refactor(&s.jac, FIXED_LARGE).map_err(|p| {
+                    Error::Other(format!("large-deflection Jacobian singular at free row {}", p.row))
+                })?;
+                factored = true;
             }
-            let f = fact.as_ref().unwrap();
-            f.solve_in_place(&mut s.res[FIXED_LARGE..]);
+            s.fact.as_ref().unwrap().solve_in_place(&mut s.res[FIXED_LARGE..]);
             let mut dq = 0.0f64;
             for j in FIXED_LARGE..n {
                 let da = s.res[j];
@@ -501,13 +515,13 @@ impl LargeIntegrator {
             iterations += 1;
             // a correction at the round-off level of the positions: converged (the residual
             // has a floor of about EA·ε·|q|/l₀ that a relative force tolerance cannot see under)
-            if std::env::var("WS_DEBUG").is_ok() { eprintln!("   dq/L {:.3e}", dq/self.length_scale); }
             if dq <= self.correction_tolerance * self.length_scale {
-                m.frames_of(&s.q1, frames, &mut s.frames1);
+                m.locals_of(&s.q1, frames, &mut s.locals);
                 self.forces(s, t1, i, k_h, r1[1], load, None);
                 break;
             }
         }
+        CorotModel::frames_from(&s.locals, &mut s.frames1);
         st.newton_iterations += iterations;
         Ok(())
     }
@@ -541,6 +555,13 @@ impl LargeIntegrator {
             st.energy.spring_work += (theta1 - theta0) * 0.5 * (st.spring_moment + m1);
         }
         let s = &mut st.s;
+        match &mut s.a_prev {
+            Some((hp, ap)) => {
+                *hp = h;
+                ap.copy_from_slice(&st.a);
+            }
+            None => s.a_prev = Some((h, st.a.clone())),
+        }
         std::mem::swap(&mut st.q, &mut s.q1);
         std::mem::swap(&mut st.v, &mut s.v1);
         std::mem::swap(&mut st.a, &mut s.a1);
