@@ -198,6 +198,38 @@ pub enum Command {
         #[command(flatten)]
         output: OutputArgs,
     },
+    /// The paper's open question (§5): the base turns the wing into a post at r < L; does
+    /// buckling clear it with a smaller base angle and a lower peak stress? (large deflection)
+    Clearance {
+        /// Post position r/L along the span.
+        #[arg(long, default_value_t = 0.9)]
+        radius_frac: f64,
+        #[arg(long, default_value_t = 100e-6)]
+        post_radius_m: f64,
+        /// Coulomb friction coefficient between wing and post.
+        #[arg(long, default_value_t = 0.3)]
+        friction: f64,
+        /// Adhesive pull-off force per node [N] (0: none).
+        #[arg(long, default_value_t = 0.0)]
+        pull_off_n: f64,
+        #[arg(long, default_value_t = 200.0)]
+        stiffness_n_per_m: f64,
+        /// Base rotation rate [rad/s] (default: the paper's 2π·150).
+        #[arg(long)]
+        rate_rad_per_s: Option<f64>,
+        /// Critical angles [deg] of the buckling wing, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "2,4,6,8,10,12,15,19.1")]
+        theta_c_deg: Vec<f64>,
+        #[arg(long, default_value_t = 2e-7)]
+        time_step_s: f64,
+        /// Largest base rotation after first contact [deg].
+        #[arg(long, default_value_t = 70.0)]
+        max_base_angle_deg: f64,
+        #[command(flatten)]
+        wing: WingArgs,
+        #[command(flatten)]
+        output: OutputArgs,
+    },
     /// Run a scene: the FE wing, flapped into Rapier obstacles; collisions from contact.
     Run {
         /// Scene file (TOML; see docs/scenes.md).
@@ -447,6 +479,40 @@ pub fn run(cli: Cli) -> Result<()> {
             if let Some(dir) = open_out(&o.out)? {
                 r.write_csv(&dir, "static.csv")?;
                 figures::fig6(&[&r], &dir, "force_vs_base_angle")?;
+            }
+            emit(o.json, &r, || r.table())?;
+        }
+        Command::Clearance {
+            radius_frac,
+            post_radius_m,
+            friction,
+            pull_off_n,
+            stiffness_n_per_m,
+            rate_rad_per_s,
+            theta_c_deg,
+            time_step_s,
+            max_base_angle_deg,
+            wing,
+            output: o,
+        } => {
+            let w = wing.load()?;
+            let mut spec = crate::study::clearance::ClearanceSpec {
+                radius_frac,
+                post_radius_m,
+                friction,
+                pull_off_n,
+                stiffness_n_per_m,
+                time_step_s,
+                max_base_angle_rad: max_base_angle_deg.to_radians(),
+                ..Default::default()
+            };
+            if let Some(r) = rate_rad_per_s {
+                spec.rate_rad_per_s = r;
+            }
+            let r = crate::study::clearance::run_clearance(&w, &spec, &theta_c_deg)?;
+            if let Some(dir) = open_out(&o.out)? {
+                dir.write_json("clearance.json", &r)?;
+                crate::study::figures::clearance(&r, &dir)?;
             }
             emit(o.json, &r, || r.table())?;
         }

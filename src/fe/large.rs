@@ -489,6 +489,9 @@ impl LargeIntegrator {
             if converged(worst, prev, scale, self.tolerance) {
                 break;
             }
+            // a residual that no longer falls fast (an active contact or a friction slope that
+            // changed since the Jacobian was made): take a fresh Jacobian at this iterate
+            let stalled = !first && worst > 0.1 * prev;
             prev = worst;
             if iterations >= self.max_iterations {
                 return Err(Error::Other(format!(
@@ -496,7 +499,10 @@ impl LargeIntegrator {
                     worst, scale
                 )));
             }
-            if first {
+            if stalled {
+                self.forces(s, t1, i, k_h, r1[1], load, Some([1.0, oma * bh2, oma * gh]));
+            }
+            if first || stalled {
                 let f = s.fact.get_or_insert_with(Band5Ldlt::empty);
                 f.refactor(&s.jac, FIXED_LARGE).map_err(|p| {
                     Error::Other(format!("large-deflection Jacobian singular at free row {}", p.row))

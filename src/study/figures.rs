@@ -235,3 +235,40 @@ pub fn fig10(runs: &[&PulseResult], out: &OutDir, name: &str) -> Result<()> {
         .collect();
     heatmaps(&out.join(name), &maps, "sigma [MPa]", (420, 420))
 }
+
+/// The clearance study: base angle to clear and σ_peak against θc (buckle), homog and cb as lines.
+pub fn clearance(st: &super::clearance::ClearanceStudy, out: &OutDir) -> Result<()> {
+    use crate::fe::WingCase;
+    type Get = fn(&super::clearance::ClearanceCase) -> f64;
+    let rows: [(&str, Get); 3] = [
+        ("base angle to clear [deg]", |c| c.clear_base_angle_deg),
+        ("sigma_peak [MPa]", |c| c.peak_stress * 1e-6),
+        ("M_peak [mN mm]", |c| c.peak_moment * 1e6),
+    ];
+    let buckle: Vec<_> = st.cases.iter().filter(|c| c.case == WingCase::Buckle).collect();
+    let (a, b) = (
+        buckle.first().map_or(0.0, |c| c.theta_c_deg),
+        buckle.last().map_or(1.0, |c| c.theta_c_deg),
+    );
+    let mut ps = vec![];
+    for (label, get) in rows {
+        let mut p = Panel::new(
+            format!("post at r = {:.2} L, friction {}", st.radius_frac, st.friction),
+            "theta_c [deg]",
+            label,
+        );
+        p.series.push(
+            Series::line("buckle", buckle.iter().map(|c| (c.theta_c_deg, get(c))).collect(), PALETTE[0])
+                .with_markers(),
+        );
+        for (i, case) in [(1, WingCase::Cb), (2, WingCase::Homog)] {
+            if let Some(c) = st.cases.iter().find(|c| c.case == case) {
+                p.series.push(
+                    Series::line(case.name(), vec![(a, get(c)), (b, get(c))], PALETTE[i]).dashed(),
+                );
+            }
+        }
+        ps.push(p);
+    }
+    panels(&out.join("clearance"), &ps, 3, (440, 320))
+}

@@ -1,5 +1,6 @@
 //! The paper's studies, one file each, as thin layers over [`crate::fe`].
 
+pub mod clearance;
 pub mod convergence;
 pub mod figures;
 pub mod fit;
