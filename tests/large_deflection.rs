@@ -242,3 +242,180 @@ fn large_pulse_ledger_and_momentum_close_and_converge_at_second_order() {
         assert!((o - 2.0).abs() < 0.3, "order {o}");
     }
 }
+
+mod clearance {
+    use wingstrike::fe::{Deflection, WingCase, WingParams};
+    use wingstrike::study::clearance::{run_case, ClearanceSpec};
+
+    fn spec(friction: f64) -> ClearanceSpec {
+        ClearanceSpec {
+            friction,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn frictionless_post_inside_the_span_is_cleared_by_sliding_off() {
+        let w = WingParams::yellowjacket_dried();
+        let c = run_case(&w, WingCase::Homog, None, &spec(0.0)).unwrap();
+        assert!(c.cleared && c.clear_base_angle_deg > 5.0 && c.clear_base_angle_deg < 90.0, "{c:?}");
+        // without friction every contact node slides, and the base's work goes into the wing
+        assert!(c.sliding_fraction > 0.95, "{c:?}");
+        assert!(c.base_work > 0.0 && c.energy_error.abs() < 1e-3, "{c:?}");
+        // the small-deflection wing cannot slide off: refused, saying why
+        let mut s = spec(0.0);
+        s.deflection = Deflection::Small;
+        let e = run_case(&w, WingCase::Homog, None, &s).unwrap_err().to_string();
+        assert!(e.contains("cannot slide off"), "{e}");
+    }
+
+    #[test]
+    fn friction_holds_the_wing_longer() {
+        let w = WingParams::yellowjacket_dried();
+        let free = run_case(&w, WingCase::Homog, None, &spec(0.0)).unwrap();
+        let some = run_case(&w, WingCase::Homog, None, &spec(0.3)).unwrap();
+        assert!(some.clear_base_angle_deg > free.clear_base_angle_deg, "{free:?} {some:?}");
+        // more friction holds it longer still: the wing slips only once it is bent so far round
+        // the post that the contact angle exceeds atan μ
+        let mut s = spec(3.0);
+        s.max_base_angle_rad = 85f64.to_radians();
+        let high = run_case(&w, WingCase::Homog, None, &s).unwrap();
+        assert!(high.clear_base_angle_deg > some.clear_base_angle_deg + 2.0, "{high:?}");
+        assert!(high.peak_stress > some.peak_stress, "{high:?}");
+        // the regularisation: v_s ten times smaller changes the clearing angle by < 1 %
+        let mut fine = spec(0.3);
+        fine.slip_velocity_m_s /= 10.0;
+        fine.time_step_s /= 2.0;
+        if let Ok(f) = run_case(&w, WingCase::Homog, None, &fine) {
+            let rel = (f.clear_base_angle_deg - some.clear_base_angle_deg).abs() / some.clear_base_angle_deg;
+            assert!(rel < 1e-2, "{rel}");
+        }
+    }
+
+    #[test]
+    fn clearing_angle_converges_with_the_time_step() {
+        let w = WingParams::yellowjacket_dried();
+        let a: Vec<f64> = [4e-7, 2e-7, 1e-7]
+            .iter()
+            .map(|h| {
+                let mut s = spec(0.3);
+                s.time_step_s = *h;
+                run_case(&w, WingCase::Buckle, Some(5f64.to_radians()), &s).unwrap().clear_base_angle_deg
+            })
+            .collect();
+        // release is resolved to one step (ω·h ≈ 0.02°): first order, and small
+        assert!((a[2] - a[1]).abs() < 0.6 * (a[1] - a[0]).abs().max(1e-3), "{a:?}");
+        assert!((a[2] - a[1]).abs() < 0.05, "{a:?}");
+    }
+}
+
+mod spin_up {
+    //! Simo & Vu-Quoc (1986): L = 10 m, EA = 2.8e7 N, EI = 1.4e4 N m², ρA = 1.2 kg/m, spun up by
+    //! φ̇ = (Ω/T)(t − (T/2π) sin(2πt/T)) for t ≤ T = 15 s, then Ω; no damping.
+    use wingstrike::fe::band::{BandLdlt, SymBand};
+    use wingstrike::fe::corot::CorotModel;
+    use wingstrike::fe::large::{HhtAlpha, LargeIntegrator};
+    use wingstrike::fe::model::FIXED;
+    use wingstrike::fe::newmark::SwitchMode;
+    use wingstrike::fe::{WingCase, WingModel, WingParams};
+
+    const T: f64 = 15.0;
+
+    fn beam() -> WingParams {
+        let mut w = WingParams::yellowjacket_dried();
+        for b in [&mut w.beam1, &mut w.beam2] {
+            b.length_m = 5.0;
+            b.diameter_m = 2.0;
+            b.youngs_modulus_pa = 2.8e7;
+            b.density_kg_m3 = 1.2;
+            b.area_override_m2 = Some(1.0);
+            b.second_moment_override_m4 = Some(5e-4);
+        }
+        w.elements = 20;
+        w.damping_ratio = 0.0;
+        w
+    }
+
+    fn ramp(omega: f64, t: f64) -> [f64; 3] {
+        let w = 2.0 * std::f64::consts::PI / T;
+        if t <= T {
+            [
+                omega / T * (t * t / 2.0 + ((w * t).cos() - 1.0) / (w * w)),
+                omega / T * (t - (w * t).sin() / w),
+                omega / T * (1.0 - (w * t).cos()),
+            ]
+        } else {
+            [omega * T / 2.0 + omega * (t - T), omega, 0.0]
+        }
+    }
+
+    /// Largest |tip deflection| in the rotating frame over 30 s, co-rotational.
+    fn corotational(omega: f64) -> f64 {
+        let w = beam();
+        let m = CorotModel::new(&w, WingCase::Homog).unwrap();
+        let [tu, tw, _] = m.tip_dofs();
+        let integ = LargeIntegrator::new(m, 0.005, HhtAlpha { alpha: 0.05 }, SwitchMode::EndOfStep).unwrap();
+        let root = move |t: f64| ramp(omega, t);
+        let mut nothing = |_: f64, _: &mut [f64]| {};
+        let mut st = integ.rest_state(&root, &mut nothing).unwrap();
+        let mut worst = 0.0f64;
+        while st.t < 30.0 {
+            integ.step(&mut st, &root, &mut nothing).unwrap();
+            let psi = st.root[0];
+            let (x, y) = (10.0 + st.q[tu], st.q[tw]);
+            worst = worst.max((-psi.sin() * x + psi.cos() * y).abs());
+        }
+        worst
+    }
+
+    /// The same in the rotating frame with the linear beam and no geometric stiffening:
+    /// M ẅ + (K − φ̇² M) w = −φ̈ ∫ρA x N, Newmark average acceleration.
+    fn linear_rotating(omega: f64) -> f64 {
+        let w = beam();
+        let m = WingModel::new(&w, WingCase::Homog).unwrap();
+        let n = m.n_dofs();
+        let mut g = vec![0.0; n];
+        m.add_distributed_force(&mut g, |x| -1.2 * x);
+        let h = 0.005;
+        let (mut q, mut v, mut a) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let mut t = 0.0;
+        let mut worst = 0.0f64;
+        while t < 30.0 {
+            t += h;
+            let r = ramp(omega, t);
+            let k = SymBand::lin_comb(1.0, &m.stiffness(wingstrike::fe::HingeState::Intact), -r[1] * r[1], &m.mass);
+            let keff = SymBand::lin_comb(0.25 * h * h, &k, 1.0, &m.mass);
+            let Ok(f) = BandLdlt::factor(&keff.trailing(FIXED)) else {
+                return f64::INFINITY;
+            };
+            let qs: Vec<f64> = (0..n).map(|i| q[i] + h * v[i] + 0.25 * h * h * a[i]).collect();
+            let mut rhs: Vec<f64> = g.iter().map(|gi| r[2] * gi).collect();
+            let mq: Vec<f64> = qs.iter().map(|x| -x).collect();
+            k.mul_acc(&mq, &mut rhs);
+            f.solve_in_place(&mut rhs[FIXED..]);
+            rhs[..FIXED].iter_mut().for_each(|x| *x = 0.0);
+            for i in 0..n {
+                v[i] += 0.5 * h * (a[i] + rhs[i]);
+                q[i] = qs[i] + 0.25 * h * h * rhs[i];
+            }
+            a = rhs;
+            worst = worst.max(m.tip_deflection(&q).abs());
+            if !worst.is_finite() || worst > 1e3 {
+                return f64::INFINITY;
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn spin_up_stays_bounded_where_the_linear_rotating_model_diverges() {
+        // first bending frequency of the beam: 3.516·√(EI/ρAL⁴) = 3.80 rad/s
+        for omega in [4.0, 6.0, 10.0] {
+            let large = corotational(omega);
+            let linear = linear_rotating(omega);
+            println!("Ω = {omega}: co-rotational max |tip| {large:.4} m, linear rotating {linear:.3e} m");
+            assert!(large < 1.5, "Ω = {omega}: {large}");
+            assert!(linear > 20.0 * large, "Ω = {omega}: linear {linear}, large {large}");
+        }
+    }
+}

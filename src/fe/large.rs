@@ -100,6 +100,8 @@ pub struct LargeState {
     /// Reactions of the clamp on the wing (u₀, w₀, θ₀ rows of M a + f_int + f_d − F).
     pub clamp_reaction: [f64; 3],
     pub energy: LargeLedger,
+    /// T + U at the start (the ledger counts from there).
+    pub initial_energy: f64,
     /// Newton iterations (linear solves) taken so far, and steps.
     pub newton_iterations: usize,
     pub steps: usize,
@@ -234,6 +236,7 @@ impl LargeIntegrator {
             spring_moment: 0.0,
             clamp_reaction: [0.0; 3],
             energy: LargeLedger::default(),
+            initial_energy: 0.0,
             newton_iterations: 0,
             steps: 0,
             g: z.clone(),
@@ -259,6 +262,8 @@ impl LargeIntegrator {
             v,
         };
         self.restart(&mut st, load)?;
+        let (ub, us) = self.strain_energy(&st);
+        st.initial_energy = self.kinetic_energy(&st) + ub + us;
         Ok(st)
     }
 
@@ -302,25 +307,59 @@ impl LargeIntegrator {
         Ok(())
     }
 
-    /// One step t → t + h with the hinge law (end of step or event location).
+    /// One step t → t + h with the hinge law (end of step or event location). A step whose
+    /// Newton iterations fail is taken as two halves (down to h/64) before giving up.
     pub fn step(
         &self,
         st: &mut LargeState,
         root: RootMotion,
         load: &mut dyn LargeLoad,
     ) -> Result<StepReport> {
+        let t_end = st.t + self.h;
+        self.advance(st, self.h, t_end, 0, root, load)
+    }
+
+    fn advance(
+        &self,
+        st: &mut LargeState,
+        h: f64,
+        t_end: f64,
+        depth: u32,
+        root: RootMotion,
+        load: &mut dyn LargeLoad,
+    ) -> Result<StepReport> {
+        match self.step_of(st, h, root, load) {
+            Ok(r) => Ok(r),
+            Err(e) if depth < 6 && e.to_string().contains("did not converge") => {
+                let mut r = self.advance(st, 0.5 * h, st.t + 0.5 * h, depth + 1, root, load)?;
+                let rest = t_end - st.t;
+                let r2 = self.advance(st, rest, t_end, depth + 1, root, load)?;
+                r.events.extend(r2.events);
+                Ok(r)
+            }
+            Err(e) => Err(e),
+        }
+    }
+
+    fn step_of(
+        &self,
+        st: &mut LargeState,
+        h: f64,
+        root: RootMotion,
+        load: &mut dyn LargeLoad,
+    ) -> Result<StepReport> {
         let mut report = StepReport::default();
         let s = st.hinge;
-        let t1 = st.t + self.h;
-        self.trial(st, self.h, s, root, load)?;
+        let t1 = st.t + h;
+        self.trial(st, h, s, root, load)?;
         let next = self.model.law.next_state(s, self.model.hinge_angle(&st.s.q1));
         if next == s {
-            self.commit(st, s, self.h);
+            self.commit(st, s, h);
             return Ok(report);
         }
         match self.switch {
             SwitchMode::EndOfStep => {
-                self.commit(st, s, self.h);
+                self.commit(st, s, h);
                 st.hinge = next;
                 report.events.push(self.event_at(st, s, next));
             }
@@ -653,7 +692,7 @@ impl LargeIntegrator {
     /// W_loads + W_root − (T + U + D_damping + D_hinge).
     pub fn energy_residual(&self, st: &LargeState) -> f64 {
         let (ub, us) = self.strain_energy(st);
-        st.energy.work_of_loads + st.energy.work_of_root
+        st.energy.work_of_loads + st.energy.work_of_root + st.initial_energy
             - (self.kinetic_energy(st) + ub + us + st.energy.damping_dissipation + self.hinge_dissipation(st))
     }
 }
