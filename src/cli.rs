@@ -202,28 +202,28 @@ pub enum Command {
     /// buckling clear it with a smaller base angle and a lower peak stress? (large deflection)
     Clearance {
         /// Post position r/L along the span.
-        #[arg(long, default_value_t = 0.9)]
+        #[arg(long, allow_negative_numbers = true, default_value_t = 0.9)]
         radius_frac: f64,
-        #[arg(long, default_value_t = 100e-6)]
+        #[arg(long, allow_negative_numbers = true, default_value_t = 100e-6)]
         post_radius_m: f64,
         /// Coulomb friction coefficient between wing and post.
-        #[arg(long, default_value_t = 0.3)]
+        #[arg(long, allow_negative_numbers = true, default_value_t = 0.3)]
         friction: f64,
         /// Adhesive pull-off force per node [N] (0: none).
-        #[arg(long, default_value_t = 0.0)]
+        #[arg(long, allow_negative_numbers = true, default_value_t = 0.0)]
         pull_off_n: f64,
-        #[arg(long, default_value_t = 200.0)]
+        #[arg(long, allow_negative_numbers = true, default_value_t = 200.0)]
         stiffness_n_per_m: f64,
         /// Base rotation rate [rad/s] (default: the paper's 2π·150).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         rate_rad_per_s: Option<f64>,
         /// Critical angles [deg] of the buckling wing, comma-separated.
-        #[arg(long, value_delimiter = ',', default_value = "2,4,6,8,10,12,15,19.1")]
+        #[arg(long, allow_negative_numbers = true, value_delimiter = ',', default_value = "2,4,6,8,10,12,15,19.1")]
         theta_c_deg: Vec<f64>,
-        #[arg(long, default_value_t = 2e-7)]
+        #[arg(long, allow_negative_numbers = true, default_value_t = 2e-7)]
         time_step_s: f64,
         /// Largest base rotation after first contact [deg].
-        #[arg(long, default_value_t = 70.0)]
+        #[arg(long, allow_negative_numbers = true, default_value_t = 70.0)]
         max_base_angle_deg: f64,
         #[command(flatten)]
         wing: WingArgs,
