@@ -419,3 +419,29 @@ mod spin_up {
         }
     }
 }
+
+#[test]
+fn large_event_location_lands_on_the_critical_angle_and_loses_the_spring_energy() {
+    let w = wing();
+    let mut s = spec(WingCase::Buckle, 0.02, Deflection::Large);
+    s.switch = SwitchMode::EventLocation;
+    let r = run_pulse(&w, &s).unwrap();
+    let ev = r.events.first().expect("buckles");
+    let tc = 5f64.to_radians();
+    // to the Newton tolerance of the trial steps (the small wing lands to 1e-13)
+    assert!((ev.hinge_angle.abs() - tc).abs() < 1e-8 * tc, "{}", ev.hinge_angle);
+    assert!(ev.to.is_buckled());
+    // one buckling, no return: the hinge lost ½(1 − α)k_Tθc², and the ledger still closes
+    assert_eq!(r.events.len(), 1);
+    let k = w.hinge.k_t_nm_per_rad;
+    let lost = 0.5 * (1.0 - w.hinge.alpha) * k * tc * tc;
+    assert!((r.hinge_dissipation - lost).abs() < 1e-6 * lost, "{} vs {lost}", r.hinge_dissipation);
+    assert!(r.energy_error.abs() < 1e-5, "{}", r.energy_error);
+    // end-of-step switching buckles later, by at most a step
+    let mut e = spec(WingCase::Buckle, 0.02, Deflection::Large);
+    e.switch = SwitchMode::EndOfStep;
+    let r2 = run_pulse(&w, &e).unwrap();
+    let dt = 1.0 / s.steps as f64;
+    let (a, b) = (r.buckled_at_frac.unwrap(), r2.buckled_at_frac.unwrap());
+    assert!(b >= a && b - a <= dt + 1e-12, "{a} {b}");
+}
