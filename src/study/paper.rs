@@ -13,9 +13,9 @@ use super::static_test::{
     buckling_base_angle_deg, run_static, StaticResult, StaticSpec, StaticTest,
     SMALL_ANGLE_LIMIT_DEG,
 };
-use super::sweep::{run_sweep, Sweep};
+use super::sweep::{run_sweep, run_sweep_with, Sweep, SweepSeries};
 use crate::error::Result;
-use crate::fe::{exact, HalfSinePulse, WingCase, WingParams};
+use crate::fe::{exact, Deflection, HalfSinePulse, WingCase, WingParams};
 use crate::report::{OutDir, Table};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -47,6 +47,7 @@ pub struct LinearCheck {
 #[derive(Debug, Clone, Serialize)]
 pub struct PaperReport {
     pub wing: String,
+    pub span_m: f64,
     pub modal: ModalStudy,
     #[serde(skip)]
     pub frequency_convergence: Vec<FrequencySeries>,
@@ -55,6 +56,8 @@ pub struct PaperReport {
     pub time_histories: Vec<PulseResult>,
     pub linear_checks: Vec<LinearCheck>,
     pub sweep: Sweep,
+    /// The same sweep with the large-deflection (co-rotational) wing: do Figs. 8–9 change?
+    pub sweep_large: Sweep,
     /// Fig. 6: the two static tests of Table 1's wing (load cells at 0.9 L1 and L1 + 0.9 L2).
     pub static_trimmed: StaticResult,
     pub static_intact: StaticResult,
@@ -101,7 +104,19 @@ pub fn run_paper(wing: &WingParams) -> Result<PaperReport> {
                                 || {
                                     rayon::join(
                                         || linear_checks(wing),
-                                        || run_sweep(wing, 500, &|| {}),
+                                        || {
+                                            rayon::join(
+                                                || run_sweep(wing, 500, &|| {}),
+                                                || {
+                                                    run_sweep_with(
+                                                        wing,
+                                                        500,
+                                                        Deflection::Large,
+                                                        &|| {},
+                                                    )
+                                                },
+                                            )
+                                        },
                                     )
                                 },
                             )
@@ -111,7 +126,9 @@ pub fn run_paper(wing: &WingParams) -> Result<PaperReport> {
             )
         },
     );
-    let (modal, fc, dc, hist, lin, sweep) = (modal?, fc?, dc?, hist?, lin?, sweep?);
+    let (sweep, sweep_large) = sweep;
+    let (modal, fc, dc, hist, lin, sweep, sweep_large) =
+        (modal?, fc?, dc?, hist?, lin?, sweep?, sweep_large?);
     let (static_trimmed, static_intact) = static_tests(wing)?;
     let mut reproduction = reproduction_table(wing, &modal, &hist, &sweep, &dc);
     let xi = static_intact.load_cell_x_m;
@@ -130,12 +147,14 @@ pub fn run_paper(wing: &WingParams) -> Result<PaperReport> {
     });
     Ok(PaperReport {
         wing: wing.name.clone(),
+        span_m: wing.total_length_m(),
         modal,
         frequency_convergence: fc,
         dynamic_convergence: dc,
         time_histories: hist,
         linear_checks: lin,
         sweep,
+        sweep_large,
         static_trimmed,
         static_intact,
         reproduction,
@@ -478,6 +497,7 @@ impl PaperReport {
         output::write_frequency_convergence(&self.frequency_convergence, out)?;
         output::write_dynamic_convergence(&self.dynamic_convergence, out)?;
         output::write_sweep(&self.sweep, out)?;
+        out.write_text("large_deflection.txt", &self.large_deflection_text())?;
         for r in &self.time_histories {
             output::write_pulse_series(r, out, &format!("fig9_{}_", r.case.name()))?;
         }
@@ -572,9 +592,60 @@ impl PaperReport {
         format!("Linear pulse response, FE (100 elements, 500 steps) against exact modal superposition (60 modes + lagged quasi-static remainder), SI\n{}", t.render())
     }
 
+    /// Small against large deflection for the Fig. 8 sweep: the references and the ranges the
+    /// paper's conclusions rest on.
+    pub fn large_deflection_text(&self) -> String {
+        let mut t = Table::new(&["quantity", "T_d %", "small", "large", "large/small − 1"]);
+        let rel = |a: f64, b: f64| format!("{:+.2e}", b / a - 1.0);
+        let range = |s: &SweepSeries, f: fn(&super::sweep::SweepPoint) -> f64| -> (f64, f64) {
+            s.points
+                .iter()
+                .filter(|p| p.buckled)
+                .map(f)
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)))
+        };
+        for (a, b) in self.sweep.series.iter().zip(&self.sweep_large.series) {
+            let td = format!("{}", a.td_frac * 100.0);
+            for (name, x, y) in [
+                ("homog |dL| [N m s]", a.homog.angular_impulse.abs(), b.homog.angular_impulse.abs()),
+                ("homog M_peak [N m]", a.homog.peak_moment, b.homog.peak_moment),
+                ("homog sigma_peak [Pa]", a.homog.peak_stress, b.homog.peak_stress),
+                ("homog |w_tip|/L at T_d", a.homog.tip_deflection_end.abs() / self.span(), b.homog.tip_deflection_end.abs() / self.span()),
+                ("cb |dL| [N m s]", a.cb.angular_impulse.abs(), b.cb.angular_impulse.abs()),
+                ("cb M_peak [N m]", a.cb.peak_moment, b.cb.peak_moment),
+                ("cb sigma_peak [Pa]", a.cb.peak_stress, b.cb.peak_stress),
+            ] {
+                t.row(vec![name.into(), td.clone(), format!("{x:.4e}"), format!("{y:.4e}"), rel(x, y)]);
+            }
+            let lt = |s: &SweepSeries| s.largest_buckling_theta_c_deg.map_or("none".into(), |v| format!("{v:.2}"));
+            t.row(vec!["largest buckling theta_c [deg]".into(), td.clone(), lt(a), lt(b), String::new()]);
+            for (name, f) in [
+                ("dL reduction vs homog [%]", (|p| p.angular_impulse_reduction_pct) as fn(&super::sweep::SweepPoint) -> f64),
+                ("M_peak reduction vs homog [%]", |p| p.peak_moment_reduction_pct),
+                ("sigma_peak increase vs homog [%]", |p| p.peak_stress_increase_pct),
+            ] {
+                let (x0, x1) = range(a, f);
+                let (y0, y1) = range(b, f);
+                t.row(vec![
+                    format!("{name}, over buckling theta_c"),
+                    td.clone(),
+                    format!("{x0:.1} .. {x1:.1}"),
+                    format!("{y0:.1} .. {y1:.1}"),
+                    String::new(),
+                ]);
+            }
+        }
+        format!("Large deflection: the Fig. 8 sweep with the co-rotational wing beside the paper's small-deflection wing (500 steps, 100 elements)\n{}", t.render())
+    }
+
+    fn span(&self) -> f64 {
+        self.span_m
+    }
+
     pub fn text(&self) -> String {
         [
             reproduction_text(&self.reproduction),
+            self.large_deflection_text(),
             output::modal_table(&self.modal),
             self.linear_text(),
             output::frequency_convergence_table(&self.frequency_convergence),
