@@ -69,15 +69,14 @@ fn bench_step(c: &mut Criterion) {
 }
 
 /// One step of the co-rotational wing (100 elements, hinge: 301 free DOFs, half-bandwidth 5)
-/// with Newton, taken from the middle of a large pulse (4× the paper's 2 % pulse: the tip
-/// bends to about 40 % of the span), and the whole 500-step pulse.
+/// with Newton, the wing driven by a periodic tip force of the paper's 2 % pulse amplitude
+/// (the tip swings to about ±20 % of the span; see the printed figure), stepped in place; and the whole 500-step pulse.
 fn bench_large(c: &mut Criterion) {
     use wingstrike::fe::corot::CorotModel;
     use wingstrike::fe::large::{root_at_rest, HhtAlpha, LargeIntegrator};
     let mut w = WingParams::yellowjacket_dried();
     w.hinge.theta_c_rad = 5f64.to_radians();
-    let mut p = HalfSinePulse::paper(&w, 0.02, 150.0);
-    p.f_max_n *= 4.0;
+    let p = HalfSinePulse::paper(&w, 0.02, 150.0);
     let m = CorotModel::new(&w, WingCase::Cb).unwrap();
     let [_, tw, _] = m.tip_dofs();
     let integ = LargeIntegrator::new(
@@ -87,27 +86,26 @@ fn bench_large(c: &mut Criterion) {
         SwitchMode::EndOfStep,
     )
     .unwrap();
-    let mut load = |t: f64, f: &mut [f64]| f[tw] += p.force(t);
+    let period = 2.0 * p.duration_s;
+    let mut load = |t: f64, f: &mut [f64]| {
+        f[tw] -= p.f_max_n * (2.0 * std::f64::consts::PI * t / period).sin()
+    };
     let mut st = integ.rest_state(&root_at_rest, &mut load).unwrap();
-    for _ in 0..250 {
+    for _ in 0..2000 {
         integ.step(&mut st, &root_at_rest, &mut load).unwrap();
     }
-    let iters0 = st.newton_iterations;
+    let (i0, s0) = (st.newton_iterations, st.steps);
+    let mut tip_max = 0.0f64;
     c.bench_function("newmark_step_large_deflection", |b| {
-        b.iter_batched_ref(
-            || st.clone(),
-            |s| black_box(integ.step(s, &root_at_rest, &mut load).unwrap()),
-            BatchSize::SmallInput,
-        )
+        b.iter(|| {
+            integ.step(&mut st, &root_at_rest, &mut load).unwrap();
+            tip_max = tip_max.max(st.q[tw].abs());
+        })
     });
-    let mut probe = st.clone();
-    for _ in 0..250 {
-        integ.step(&mut probe, &root_at_rest, &mut load).unwrap();
-    }
     println!(
-        "large pulse: tip at {:.1} % of the span at T_d/2, {:.3} Newton iterations per step over the second half",
-        100.0 * -st.q[tw] / w.total_length_m(),
-        (probe.newton_iterations - iters0) as f64 / 250.0
+        "large step: tip up to {:.1} % of the span, {:.3} Newton iterations per step",
+        100.0 * tip_max / w.total_length_m(),
+        (st.newton_iterations - i0) as f64 / (st.steps - s0) as f64
     );
     let mut spec = pulse::PulseSpec::paper(WingCase::Buckle, 0.02);
     spec.theta_c_rad = Some(5f64.to_radians());

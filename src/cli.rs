@@ -59,7 +59,9 @@ pub struct TheoryArgs {
 
 impl TheoryArgs {
     pub fn resolve(&self, w: &WingParams) -> Deflection {
-        self.deflection.or(w.deflection).unwrap_or(Deflection::Small)
+        self.deflection
+            .or(w.deflection)
+            .unwrap_or(Deflection::Small)
     }
 }
 
@@ -218,7 +220,12 @@ pub enum Command {
         #[arg(long, allow_negative_numbers = true)]
         rate_rad_per_s: Option<f64>,
         /// Critical angles [deg] of the buckling wing, comma-separated.
-        #[arg(long, allow_negative_numbers = true, value_delimiter = ',', default_value = "2,4,6,8,10,12,15,19.1")]
+        #[arg(
+            long,
+            allow_negative_numbers = true,
+            value_delimiter = ',',
+            default_value = "2,4,6,8,10,12,15,19.1"
+        )]
         theta_c_deg: Vec<f64>,
         #[arg(long, allow_negative_numbers = true, default_value_t = 2e-7)]
         time_step_s: f64,
@@ -435,7 +442,11 @@ pub fn run(cli: Cli) -> Result<()> {
             let deflection = theory.resolve(&w);
             if test == "tip-load" {
                 let p = tip_force_n.ok_or_else(|| {
-                    Error::invalid("--tip-force-n", "tip_force_n", "the tip-load test needs --tip-force-n P")
+                    Error::invalid(
+                        "--tip-force-n",
+                        "tip_force_n",
+                        "the tip-load test needs --tip-force-n P",
+                    )
                 })?;
                 let cfg = match case.as_deref() {
                     Some("homog") => modal::Configuration::Homog,
@@ -463,7 +474,11 @@ pub fn run(cli: Cli) -> Result<()> {
                 ));
             }
             let load_cell_x = load_cell_x.ok_or_else(|| {
-                Error::invalid("--load-cell-x", "load_cell_x", format!("the {test} test needs --load-cell-x X"))
+                Error::invalid(
+                    "--load-cell-x",
+                    "load_cell_x",
+                    format!("the {test} test needs --load-cell-x X"),
+                )
             })?;
             let spec = static_test::StaticSpec {
                 test: if test == "trimmed" {

@@ -338,19 +338,43 @@ fn json_of(args: &[&str]) -> serde_json::Value {
 #[test]
 fn large_deflection_pulse_and_tip_load_report_the_large_quantities() {
     let v = json_of(&[
-        "pulse", "--case", "cb", "--td-frac", "0.02", "--deflection", "large", "--json",
+        "pulse",
+        "--case",
+        "cb",
+        "--td-frac",
+        "0.02",
+        "--deflection",
+        "large",
+        "--json",
     ]);
     assert_eq!(v["deflection"], "large");
     assert!(v["tip_shortening_end"].as_f64().unwrap() > 0.0);
     assert!(v["newton_iterations_per_step"].as_f64().unwrap() >= 1.0);
     let t = json_of(&[
-        "static", "--test", "tip-load", "--tip-force-n", "2e-4", "--case", "buckled",
-        "--deflection", "large", "--json",
+        "static",
+        "--test",
+        "tip-load",
+        "--tip-force-n",
+        "2e-4",
+        "--case",
+        "buckled",
+        "--deflection",
+        "large",
+        "--json",
     ]);
-    for key in ["tip_deflection_m", "tip_shortening_m", "tip_rotation_rad", "hinge_angle_rad", "base_moment_nm"] {
+    for key in [
+        "tip_deflection_m",
+        "tip_shortening_m",
+        "tip_rotation_rad",
+        "hinge_angle_rad",
+        "base_moment_nm",
+    ] {
         let fe = t[key].as_f64().unwrap();
         let ex = t["exact"][key].as_f64().unwrap();
-        assert!((fe - ex).abs() <= 1e-4 * ex.abs().max(1e-12), "{key}: FE {fe}, exact {ex}");
+        assert!(
+            (fe - ex).abs() <= 1e-4 * ex.abs().max(1e-12),
+            "{key}: FE {fe}, exact {ex}"
+        );
     }
 }
 
@@ -361,13 +385,57 @@ fn large_deflection_inputs_are_refused_with_the_field() {
     assert_refused(&["clearance", "--theta-c-deg", "nan"], "theta_c_deg");
     assert_refused(&["clearance", "--time-step-s", "0"], "time_step_s");
     assert_refused(&["clearance", "--rate-rad-per-s", "1e-9"], "steps");
-    assert_refused(&["static", "--test", "tip-load", "--case", "cb"], "tip_force_n");
-    assert_refused(&["static", "--test", "tip-load", "--tip-force-n", "1e-4"], "case");
-    assert_refused(&["static", "--test", "intact", "--load-cell-x", "5e-3", "--deflection", "large"], "deflection");
+    assert_refused(
+        &["static", "--test", "tip-load", "--case", "cb"],
+        "tip_force_n",
+    );
+    assert_refused(
+        &["static", "--test", "tip-load", "--tip-force-n", "1e-4"],
+        "case",
+    );
+    assert_refused(
+        &[
+            "static",
+            "--test",
+            "intact",
+            "--load-cell-x",
+            "5e-3",
+            "--deflection",
+            "large",
+        ],
+        "deflection",
+    );
     assert_refused(&["static", "--test", "intact"], "load_cell_x");
-    assert_refused(&["pulse", "--case", "cb", "--td-frac", "0.02", "--follower"], "follower");
-    assert_refused(&["pulse", "--case", "cb", "--td-frac", "0.02", "--deflection", "large", "--hht-alpha", "0.5"], "hht_alpha");
-    assert_refused(&["pulse", "--case", "cb", "--td-frac", "0.02", "--deflection", "huge"], "deflection");
+    assert_refused(
+        &["pulse", "--case", "cb", "--td-frac", "0.02", "--follower"],
+        "follower",
+    );
+    assert_refused(
+        &[
+            "pulse",
+            "--case",
+            "cb",
+            "--td-frac",
+            "0.02",
+            "--deflection",
+            "large",
+            "--hht-alpha",
+            "0.5",
+        ],
+        "hht_alpha",
+    );
+    assert_refused(
+        &[
+            "pulse",
+            "--case",
+            "cb",
+            "--td-frac",
+            "0.02",
+            "--deflection",
+            "huge",
+        ],
+        "deflection",
+    );
 }
 
 #[test]
@@ -375,24 +443,45 @@ fn wing_file_section_damping_and_deflection_fields() {
     let d = tmp();
     let base = "elements = 40\ndiameter_m = 100e-6\nyoungs_modulus_pa = 1.403e9\ndensity_kg_m3 = 1000.0\n[beam1]\nlength_m = 2.85e-3\n[beam2]\nlength_m = 2.81e-3\n[hinge]\nk_t_nm_per_rad = 7.0e-6\nalpha = 0.11\ntheta_c_deg = 19.1\n";
     let write = |name: &str, extra_top: &str, extra_beam2: &str| {
-        let text = base.replacen("[beam1]", &format!("{extra_top}[beam1]"), 1).replacen(
-            "[hinge]",
-            &format!("{extra_beam2}[hinge]"),
-            1,
-        );
+        let text = base
+            .replacen("[beam1]", &format!("{extra_top}[beam1]"), 1)
+            .replacen("[hinge]", &format!("{extra_beam2}[hinge]"), 1);
         let p = d.path().join(name);
         std::fs::write(&p, text).unwrap();
         p.display().to_string()
     };
     // deflection from the wing file; a hollow distal beam is softer than the solid one
     let large = write("large.toml", "deflection = \"large\"\n", "");
-    let v = json_of(&["pulse", "--case", "cb", "--td-frac", "0.02", "--wing", &large, "--json"]);
+    let v = json_of(&[
+        "pulse",
+        "--case",
+        "cb",
+        "--td-frac",
+        "0.02",
+        "--wing",
+        &large,
+        "--json",
+    ]);
     assert_eq!(v["deflection"], "large");
-    let hollow = write("hollow.toml", "", "area_m2 = 5.0e-9\nsecond_moment_m4 = 4.0e-18\n");
+    let hollow = write(
+        "hollow.toml",
+        "",
+        "area_m2 = 5.0e-9\nsecond_moment_m4 = 4.0e-18\n",
+    );
     let solid = write("solid.toml", "", "");
     let tip = |w: &str| {
-        json_of(&["static", "--test", "tip-load", "--tip-force-n", "1e-5", "--case", "homog", "--wing", w, "--json"])
-            ["tip_deflection_m"]
+        json_of(&[
+            "static",
+            "--test",
+            "tip-load",
+            "--tip-force-n",
+            "1e-5",
+            "--case",
+            "homog",
+            "--wing",
+            w,
+            "--json",
+        ])["tip_deflection_m"]
             .as_f64()
             .unwrap()
     };
@@ -410,11 +499,29 @@ fn wing_file_section_damping_and_deflection_fields() {
 
 #[test]
 fn clearance_json_has_every_case() {
-    let v = json_of(&["clearance", "--theta-c-deg", "5", "--friction", "0", "--json"]);
+    let v = json_of(&[
+        "clearance",
+        "--theta-c-deg",
+        "5",
+        "--friction",
+        "0",
+        "--json",
+    ]);
     let cases = v["cases"].as_array().unwrap();
     assert_eq!(cases.len(), 3);
     for c in cases {
-        for key in ["cleared", "clear_base_angle_deg", "contact_duration", "peak_stress", "peak_stress_x", "peak_moment", "angular_impulse", "max_hinge_angle", "buckled", "base_work"] {
+        for key in [
+            "cleared",
+            "clear_base_angle_deg",
+            "contact_duration",
+            "peak_stress",
+            "peak_stress_x",
+            "peak_moment",
+            "angular_impulse",
+            "max_hinge_angle",
+            "buckled",
+            "base_work",
+        ] {
             assert!(!c[key].is_null(), "{key} missing in {c}");
         }
     }

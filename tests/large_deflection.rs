@@ -2,7 +2,7 @@
 
 use wingstrike::fe::corot::{Band5, CorotModel, FIXED_LARGE};
 use wingstrike::fe::exact::elastica_tip_load;
-use wingstrike::fe::large::{root_at_rest, static_equilibrium, HhtAlpha, LargeIntegrator};
+use wingstrike::fe::large::static_equilibrium;
 use wingstrike::fe::newmark::SwitchMode;
 use wingstrike::fe::*;
 
@@ -21,7 +21,13 @@ fn tip_load_static(w: &WingParams, case: WingCase, k: f64, p: f64) -> (f64, f64,
     let m = CorotModel::new(w, case).unwrap();
     let [tu, tw, tt] = m.tip_dofs();
     let (q, fr) = static_equilibrium(&m, 0.0, k, 20, &mut |lam, _, f| f[tw] -= lam * p).unwrap();
-    (-q[tw], -q[tu], q[tt], m.hinge_angle(&q), m.base_moment(&q, &fr))
+    (
+        -q[tw],
+        -q[tu],
+        q[tt],
+        m.hinge_angle(&q),
+        m.base_moment(&q, &fr),
+    )
 }
 
 #[test]
@@ -155,7 +161,10 @@ fn tangent_is_the_derivative_of_the_internal_force() {
             let fd = (fp[i] - fm[i]) / (2.0 * step);
             let kij = kt.get(i, j);
             let scale = kt.get(i, i).abs().max(kt.get(j, j).abs()).max(1e-300);
-            assert!((fd - kij).abs() < 1e-6 * scale, "K[{i}][{j}] = {kij}, finite difference {fd}");
+            assert!(
+                (fd - kij).abs() < 1e-6 * scale,
+                "K[{i}][{j}] = {kij}, finite difference {fd}"
+            );
         }
     }
 }
@@ -168,10 +177,19 @@ fn small_vibration_frequencies_equal_the_hermite_wing() {
         (WingCase::Buckle, HingeState::Intact),
         (WingCase::Buckle, HingeState::Buckled { positive: true }),
     ] {
-        let small = WingModel::new(&w, case).unwrap().natural_frequencies_hz(s, 4).unwrap();
-        let large = CorotModel::new(&w, case).unwrap().natural_frequencies_hz(s, 4).unwrap();
+        let small = WingModel::new(&w, case)
+            .unwrap()
+            .natural_frequencies_hz(s, 4)
+            .unwrap();
+        let large = CorotModel::new(&w, case)
+            .unwrap()
+            .natural_frequencies_hz(s, 4)
+            .unwrap();
         for (a, b) in small.iter().zip(&large) {
-            assert!((a - b).abs() < 1e-8 * a, "{case:?} {s:?}: {small:?} vs {large:?}");
+            assert!(
+                (a - b).abs() < 1e-8 * a,
+                "{case:?} {s:?}: {small:?} vs {large:?}"
+            );
         }
     }
 }
@@ -201,13 +219,24 @@ fn large_equals_small_in_the_small_load_limit() {
             ("peak moment", a.peak_moment, b.peak_moment),
             ("peak stress", a.peak_stress, b.peak_stress),
             ("tip", a.tip_deflection_end, b.tip_deflection_end),
-            ("clamp impulse", a.clamp_angular_impulse, b.clamp_angular_impulse),
-            ("hinge", a.max_hinge_angle + 1e-300, b.max_hinge_angle + 1e-300),
+            (
+                "clamp impulse",
+                a.clamp_angular_impulse,
+                b.clamp_angular_impulse,
+            ),
+            (
+                "hinge",
+                a.max_hinge_angle + 1e-300,
+                b.max_hinge_angle + 1e-300,
+            ),
         ] {
             if case == WingCase::Homog && name == "hinge" {
                 continue;
             }
-            assert!(rel(x, y) < 1e-6, "{case:?} {name}: small {x:e}, large {y:e}");
+            assert!(
+                rel(x, y) < 1e-6,
+                "{case:?} {name}: small {x:e}, large {y:e}"
+            );
         }
     }
 }
@@ -229,7 +258,11 @@ fn large_pulse_ledger_and_momentum_close_and_converge_at_second_order() {
             r.momentum_balance_error,
             r.newton_iterations_per_step
         );
-        assert!(r.energy_error.abs() < 2e-3 * (500.0 / steps as f64).powi(2), "{}", r.energy_error);
+        assert!(
+            r.energy_error.abs() < 2e-3 * (500.0 / steps as f64).powi(2),
+            "{}",
+            r.energy_error
+        );
         assert!(r.momentum_balance_error.abs() < 2e-3 * (500.0 / steps as f64).powi(2));
         if let Some(p) = prev {
             diffs.push((r.peak_moment - p).abs());
@@ -258,14 +291,19 @@ mod clearance {
     fn frictionless_post_inside_the_span_is_cleared_by_sliding_off() {
         let w = WingParams::yellowjacket_dried();
         let c = run_case(&w, WingCase::Homog, None, &spec(0.0)).unwrap();
-        assert!(c.cleared && c.clear_base_angle_deg > 5.0 && c.clear_base_angle_deg < 90.0, "{c:?}");
+        assert!(
+            c.cleared && c.clear_base_angle_deg > 5.0 && c.clear_base_angle_deg < 90.0,
+            "{c:?}"
+        );
         // without friction every contact node slides, and the base's work goes into the wing
         assert!(c.sliding_fraction > 0.95, "{c:?}");
         assert!(c.base_work > 0.0 && c.energy_error.abs() < 1e-3, "{c:?}");
         // the small-deflection wing cannot slide off: refused, saying why
         let mut s = spec(0.0);
         s.deflection = Deflection::Small;
-        let e = run_case(&w, WingCase::Homog, None, &s).unwrap_err().to_string();
+        let e = run_case(&w, WingCase::Homog, None, &s)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("cannot slide off"), "{e}");
     }
 
@@ -274,20 +312,27 @@ mod clearance {
         let w = WingParams::yellowjacket_dried();
         let free = run_case(&w, WingCase::Homog, None, &spec(0.0)).unwrap();
         let some = run_case(&w, WingCase::Homog, None, &spec(0.3)).unwrap();
-        assert!(some.clear_base_angle_deg > free.clear_base_angle_deg, "{free:?} {some:?}");
+        assert!(
+            some.clear_base_angle_deg > free.clear_base_angle_deg,
+            "{free:?} {some:?}"
+        );
         // more friction holds it longer still: the wing slips only once it is bent so far round
         // the post that the contact angle exceeds atan μ
         let mut s = spec(3.0);
         s.max_base_angle_rad = 85f64.to_radians();
         let high = run_case(&w, WingCase::Homog, None, &s).unwrap();
-        assert!(high.clear_base_angle_deg > some.clear_base_angle_deg + 2.0, "{high:?}");
+        assert!(
+            high.clear_base_angle_deg > some.clear_base_angle_deg + 2.0,
+            "{high:?}"
+        );
         assert!(high.peak_stress > some.peak_stress, "{high:?}");
         // the regularisation: v_s ten times smaller changes the clearing angle by < 1 %
         let mut fine = spec(0.3);
         fine.slip_velocity_m_s /= 10.0;
         fine.time_step_s /= 2.0;
         if let Ok(f) = run_case(&w, WingCase::Homog, None, &fine) {
-            let rel = (f.clear_base_angle_deg - some.clear_base_angle_deg).abs() / some.clear_base_angle_deg;
+            let rel = (f.clear_base_angle_deg - some.clear_base_angle_deg).abs()
+                / some.clear_base_angle_deg;
             assert!(rel < 1e-2, "{rel}");
         }
     }
@@ -300,11 +345,16 @@ mod clearance {
             .map(|h| {
                 let mut s = spec(0.3);
                 s.time_step_s = *h;
-                run_case(&w, WingCase::Buckle, Some(5f64.to_radians()), &s).unwrap().clear_base_angle_deg
+                run_case(&w, WingCase::Buckle, Some(5f64.to_radians()), &s)
+                    .unwrap()
+                    .clear_base_angle_deg
             })
             .collect();
         // release is resolved to one step (ω·h ≈ 0.02°): first order, and small
-        assert!((a[2] - a[1]).abs() < 0.6 * (a[1] - a[0]).abs().max(1e-3), "{a:?}");
+        assert!(
+            (a[2] - a[1]).abs() < 0.6 * (a[1] - a[0]).abs().max(1e-3),
+            "{a:?}"
+        );
         assert!((a[2] - a[1]).abs() < 0.05, "{a:?}");
     }
 }
@@ -354,7 +404,8 @@ mod spin_up {
         let w = beam();
         let m = CorotModel::new(&w, WingCase::Homog).unwrap();
         let [tu, tw, _] = m.tip_dofs();
-        let integ = LargeIntegrator::new(m, 0.005, HhtAlpha { alpha: 0.05 }, SwitchMode::EndOfStep).unwrap();
+        let integ = LargeIntegrator::new(m, 0.005, HhtAlpha { alpha: 0.05 }, SwitchMode::EndOfStep)
+            .unwrap();
         let root = move |t: f64| ramp(omega, t);
         let mut nothing = |_: f64, _: &mut [f64]| {};
         let mut st = integ.rest_state(&root, &mut nothing).unwrap();
@@ -383,12 +434,19 @@ mod spin_up {
         while t < 30.0 {
             t += h;
             let r = ramp(omega, t);
-            let k = SymBand::lin_comb(1.0, &m.stiffness(wingstrike::fe::HingeState::Intact), -r[1] * r[1], &m.mass);
+            let k = SymBand::lin_comb(
+                1.0,
+                &m.stiffness(wingstrike::fe::HingeState::Intact),
+                -r[1] * r[1],
+                &m.mass,
+            );
             let keff = SymBand::lin_comb(0.25 * h * h, &k, 1.0, &m.mass);
             let Ok(f) = BandLdlt::factor(&keff.trailing(FIXED)) else {
                 return f64::INFINITY;
             };
-            let qs: Vec<f64> = (0..n).map(|i| q[i] + h * v[i] + 0.25 * h * h * a[i]).collect();
+            let qs: Vec<f64> = (0..n)
+                .map(|i| q[i] + h * v[i] + 0.25 * h * h * a[i])
+                .collect();
             let mut rhs: Vec<f64> = g.iter().map(|gi| r[2] * gi).collect();
             let mq: Vec<f64> = qs.iter().map(|x| -x).collect();
             k.mul_acc(&mq, &mut rhs);
@@ -413,9 +471,14 @@ mod spin_up {
         for omega in [4.0, 6.0, 10.0] {
             let large = corotational(omega);
             let linear = linear_rotating(omega);
-            println!("Ω = {omega}: co-rotational max |tip| {large:.4} m, linear rotating {linear:.3e} m");
+            println!(
+                "Ω = {omega}: co-rotational max |tip| {large:.4} m, linear rotating {linear:.3e} m"
+            );
             assert!(large < 1.5, "Ω = {omega}: {large}");
-            assert!(linear > 20.0 * large, "Ω = {omega}: linear {linear}, large {large}");
+            assert!(
+                linear > 20.0 * large,
+                "Ω = {omega}: linear {linear}, large {large}"
+            );
         }
     }
 }
@@ -429,13 +492,21 @@ fn large_event_location_lands_on_the_critical_angle_and_loses_the_spring_energy(
     let ev = r.events.first().expect("buckles");
     let tc = 5f64.to_radians();
     // to the Newton tolerance of the trial steps (the small wing lands to 1e-13)
-    assert!((ev.hinge_angle.abs() - tc).abs() < 1e-8 * tc, "{}", ev.hinge_angle);
+    assert!(
+        (ev.hinge_angle.abs() - tc).abs() < 1e-8 * tc,
+        "{}",
+        ev.hinge_angle
+    );
     assert!(ev.to.is_buckled());
     // one buckling, no return: the hinge lost ½(1 − α)k_Tθc², and the ledger still closes
     assert_eq!(r.events.len(), 1);
     let k = w.hinge.k_t_nm_per_rad;
     let lost = 0.5 * (1.0 - w.hinge.alpha) * k * tc * tc;
-    assert!((r.hinge_dissipation - lost).abs() < 1e-6 * lost, "{} vs {lost}", r.hinge_dissipation);
+    assert!(
+        (r.hinge_dissipation - lost).abs() < 1e-6 * lost,
+        "{} vs {lost}",
+        r.hinge_dissipation
+    );
     assert!(r.energy_error.abs() < 1e-5, "{}", r.energy_error);
     // end-of-step switching buckles later, by at most a step
     let mut e = spec(WingCase::Buckle, 0.02, Deflection::Large);

@@ -98,8 +98,7 @@ fn atan_small(y: f64, x: f64) -> f64 {
         t * (1.0
             - t2 * (1.0 / 3.0
                 - t2 * (1.0 / 5.0
-                    - t2 * (1.0 / 7.0
-                        - t2 * (1.0 / 9.0 - t2 * (1.0 / 11.0 - t2 * (1.0 / 13.0)))))))
+                    - t2 * (1.0 / 7.0 - t2 * (1.0 / 9.0 - t2 * (1.0 / 11.0 - t2 * (1.0 / 13.0)))))))
     } else {
         y.atan2(x)
     }
@@ -337,9 +336,19 @@ impl CorotModel {
             [2.0 * cu, cu],
             [
                 [156.0 * cw, 22.0 * l * cw, 54.0 * cw, -13.0 * l * cw],
-                [22.0 * l * cw, 4.0 * l * l * cw, 13.0 * l * cw, -3.0 * l * l * cw],
+                [
+                    22.0 * l * cw,
+                    4.0 * l * l * cw,
+                    13.0 * l * cw,
+                    -3.0 * l * l * cw,
+                ],
                 [54.0 * cw, 13.0 * l * cw, 156.0 * cw, -22.0 * l * cw],
-                [-13.0 * l * cw, -3.0 * l * l * cw, -22.0 * l * cw, 4.0 * l * l * cw],
+                [
+                    -13.0 * l * cw,
+                    -3.0 * l * l * cw,
+                    -22.0 * l * cw,
+                    4.0 * l * l * cw,
+                ],
             ],
         )
     }
@@ -603,7 +612,9 @@ impl CorotModel {
                 ve[4] - psi_dot * pb.0,
                 ve[5] - psi_dot,
             ];
-            let ae = [acc[d[0]], acc[d[1]], acc[d[2]], acc[d[3]], acc[d[4]], acc[d[5]]];
+            let ae = [
+                acc[d[0]], acc[d[1]], acc[d[2]], acc[d[3]], acc[d[4]], acc[d[5]],
+            ];
             let mass_apply = |x: &[f64; 6]| -> [f64; 6] {
                 let ua = c * x[0] + s * x[1];
                 let wa = -s * x[0] + c * x[1];
@@ -649,7 +660,11 @@ impl CorotModel {
                                 + 2.0 * (ba[p] * bb[qq] + bb[p] * ba[qq])
                                 + 4.0 * bb[p] * bb[qq]);
                         let geometric = g1 * z[p] * z[qq] + g2 * (r[p] * z[qq] + z[p] * r[qq]);
-                        jm.add_ordered(d[p], d[qq], c_mass * mg[p][qq] + c_mat * material + geometric);
+                        jm.add_ordered(
+                            d[p],
+                            d[qq],
+                            c_mass * mg[p][qq] + c_mat * material + geometric,
+                        );
                     }
                 }
             }
@@ -749,7 +764,11 @@ impl CorotModel {
         let mut k = Band5::zeros(n);
         let mut m = Band5::zeros(n);
         let mut f = vec![0.0; n];
-        let kh = if self.hinge.is_some() { self.law.stiffness(s) } else { 0.0 };
+        let kh = if self.hinge.is_some() {
+            self.law.stiffness(s)
+        } else {
+            0.0
+        };
         self.internal_force(&q, &fr, kh, &mut f, Some((&mut k, 1.0)));
         self.add_mass(&q, &fr, 1.0, &mut m);
         (k.trailing(FIXED_LARGE), m.trailing(FIXED_LARGE))
@@ -767,7 +786,11 @@ impl CorotModel {
 
     /// Factorises the free block of a band matrix.
     pub fn factor_free(m: &Band5) -> Result<Band5Ldlt> {
-        Band5Ldlt::factor(&m.trailing(FIXED_LARGE))
-            .map_err(|p| Error::Other(format!("large-deflection Jacobian singular at free row {}", p.row)))
+        Band5Ldlt::factor(&m.trailing(FIXED_LARGE)).map_err(|p| {
+            Error::Other(format!(
+                "large-deflection Jacobian singular at free row {}",
+                p.row
+            ))
+        })
     }
 }

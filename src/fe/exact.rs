@@ -557,7 +557,11 @@ pub fn elastica_tip_load(
     let mut side = 0;
     let mut th = hi;
     for _ in 0..200 {
-        th = if ghi != glo { (lo * ghi - hi * glo) / (ghi - glo) } else { 0.5 * (lo + hi) };
+        th = if ghi != glo {
+            (lo * ghi - hi * glo) / (ghi - glo)
+        } else {
+            0.5 * (lo + hi)
+        };
         if !(th > lo && th < hi) {
             th = 0.5 * (lo + hi);
         }

@@ -7,9 +7,7 @@
 use serde::Serialize;
 
 /// Which wing is simulated (paper §4.2): no hinge, a hinge that never buckles, a buckling hinge.
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, serde::Deserialize,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum WingCase {
     /// Homogeneous wing: one continuous beam, no costal break.

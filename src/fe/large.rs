@@ -279,7 +279,9 @@ impl LargeIntegrator {
         s.g1.iter_mut().for_each(|x| *x = 0.0);
         m.internal_force(&st.q, &st.frames, k_h, &mut s.g1, None);
         st.fd.iter_mut().for_each(|x| *x = 0.0);
-        m.damping_force(i, &st.q, &st.frames, &st.v, st.root[1], &mut s.rel, &mut st.fd, None);
+        m.damping_force(
+            i, &st.q, &st.frames, &st.v, st.root[1], &mut s.rel, &mut st.fd, None,
+        );
         for j in 0..st.q.len() {
             st.g[j] = s.g1[j] + st.fd[j] - st.f[j];
         }
@@ -352,7 +354,10 @@ impl LargeIntegrator {
         let s = st.hinge;
         let t1 = st.t + h;
         self.trial(st, h, s, root, load)?;
-        let next = self.model.law.next_state(s, self.model.hinge_angle(&st.s.q1));
+        let next = self
+            .model
+            .law
+            .next_state(s, self.model.hinge_angle(&st.s.q1));
         if next == s {
             self.commit(st, s, h);
             return Ok(report);
@@ -443,10 +448,33 @@ impl LargeIntegrator {
         s.g1.iter_mut().for_each(|x| *x = 0.0);
         s.fd1.iter_mut().for_each(|x| *x = 0.0);
         s.ma.iter_mut().for_each(|x| *x = 0.0);
-        let Scratch { q1, v1, a1, f1, fd1, g1, ma, locals, jac: jm, .. } = s;
+        let Scratch {
+            q1,
+            v1,
+            a1,
+            f1,
+            fd1,
+            g1,
+            ma,
+            locals,
+            jac: jm,
+            ..
+        } = s;
         if let Some(c) = jac {
             jm.clear();
-            m.evaluate(locals, q1, v1, a1, psi_dot, k_h, i, g1, fd1, ma, Some((jm, c)));
+            m.evaluate(
+                locals,
+                q1,
+                v1,
+                a1,
+                psi_dot,
+                k_h,
+                i,
+                g1,
+                fd1,
+                ma,
+                Some((jm, c)),
+            );
             load.add(t1, m, q1, v1, f1, Some((jm, c[1], c[2])));
         } else {
             m.evaluate(locals, q1, v1, a1, psi_dot, k_h, i, g1, fd1, ma, None);
@@ -477,13 +505,26 @@ impl LargeIntegrator {
     ) -> Result<()> {
         let m = &self.model;
         let (beta, gamma, alpha) = (self.scheme.beta(), self.scheme.gamma(), self.scheme.alpha);
-        let (qa, va, bh2, gh) = (h * h * (0.5 - beta), h * (1.0 - gamma), beta * h * h, gamma * h);
+        let (qa, va, bh2, gh) = (
+            h * h * (0.5 - beta),
+            h * (1.0 - gamma),
+            beta * h * h,
+            gamma * h,
+        );
         let i = WingModel::state_index(hs);
         let k_h = m.law.stiffness(hs);
         let t1 = st.t + h;
         let r1 = root(t1);
         let n = st.q.len();
-        let LargeState { q, v, a, g, frames, s, .. } = st;
+        let LargeState {
+            q,
+            v,
+            a,
+            g,
+            frames,
+            s,
+            ..
+        } = st;
         // predictors; prescribed root; the start a₁ extrapolated linearly from the last two
         // accelerations (constant after a restart)
         let extrapolate = s.a_prev.as_ref().map(|(hp, ap)| (h / hp, ap));
@@ -513,11 +554,26 @@ impl LargeIntegrator {
         loop {
             m.locals_of(&s.q1, frames, &mut s.locals);
             let first = !factored;
-            let scale = self.forces(s, t1, i, k_h, r1[1], load, first.then_some([1.0, oma * bh2, oma * gh]));
+            let scale = self.forces(
+                s,
+                t1,
+                i,
+                k_h,
+                r1[1],
+                load,
+                first.then_some([1.0, oma * bh2, oma * gh]),
+            );
             let mut worst = 0.0f64;
-            for j in FIXED_LARGE..n {
-                let r = s.ma[j] + (1.0 - alpha) * s.g1[j] + alpha * g[j];
-                s.res[j] = -r;
+            for (((res, ma), g1), g0) in s
+                .res
+                .iter_mut()
+                .zip(&s.ma)
+                .zip(&s.g1)
+                .zip(g.iter())
+                .skip(FIXED_LARGE)
+            {
+                let r = ma + (1.0 - alpha) * g1 + alpha * g0;
+                *res = -r;
                 worst = worst.max(r.abs());
             }
             if !worst.is_finite() {
@@ -544,11 +600,17 @@ impl LargeIntegrator {
             if first || stalled {
                 let f = s.fact.get_or_insert_with(Band5Ldlt::empty);
                 f.refactor(&s.jac, FIXED_LARGE).map_err(|p| {
-                    Error::Other(format!("large-deflection Jacobian singular at free row {}", p.row))
+                    Error::Other(format!(
+                        "large-deflection Jacobian singular at free row {}",
+                        p.row
+                    ))
                 })?;
                 factored = true;
             }
-            s.fact.as_ref().unwrap().solve_in_place(&mut s.res[FIXED_LARGE..]);
+            s.fact
+                .as_ref()
+                .unwrap()
+                .solve_in_place(&mut s.res[FIXED_LARGE..]);
             let mut dq = 0.0f64;
             for j in FIXED_LARGE..n {
                 let da = s.res[j];
@@ -693,9 +755,16 @@ impl LargeIntegrator {
     pub fn energy_residual(&self, st: &LargeState) -> f64 {
         let (ub, us) = self.strain_energy(st);
         st.energy.work_of_loads + st.energy.work_of_root + st.initial_energy
-            - (self.kinetic_energy(st) + ub + us + st.energy.damping_dissipation + self.hinge_dissipation(st))
+            - (self.kinetic_energy(st)
+                + ub
+                + us
+                + st.energy.damping_dissipation
+                + self.hinge_dissipation(st))
     }
 }
+
+/// A load of the static solver: `(λ, q, f)` adds the load at load fraction λ.
+pub type StaticLoad<'a> = &'a mut dyn FnMut(f64, &[f64], &mut [f64]);
 
 /// Static equilibrium f_int(q) = λ·F of the co-rotational wing by Newton with `increments`
 /// load steps (λ = 1/n … 1), root at angle `psi`, hinge spring `k_hinge`. `load(λ, q, f)` adds
@@ -705,7 +774,7 @@ pub fn static_equilibrium(
     psi: f64,
     k_hinge: f64,
     increments: usize,
-    load: &mut dyn FnMut(f64, &[f64], &mut [f64]),
+    load: StaticLoad,
 ) -> Result<(Vec<f64>, Frames)> {
     let n = model.n_dofs();
     let mut q = vec![0.0; n];
@@ -744,7 +813,9 @@ pub fn static_equilibrium(
                 worst = worst.max(f[j].abs());
             }
             if !worst.is_finite() {
-                return Err(Error::Other("static large-deflection solve diverged".into()));
+                return Err(Error::Other(
+                    "static large-deflection solve diverged".into(),
+                ));
             }
             if converged(worst, prev, scale, 1e-12) {
                 break;

@@ -41,7 +41,11 @@ fn count_below<const W: usize>(k: &SymBandW<W>, m: &SymBandW<W>, sigma: f64) -> 
 }
 
 /// The `count` lowest eigenvalues, ascending.
-pub fn lowest_eigenvalues<const W: usize>(k: &SymBandW<W>, m: &SymBandW<W>, count: usize) -> Result<Vec<f64>> {
+pub fn lowest_eigenvalues<const W: usize>(
+    k: &SymBandW<W>,
+    m: &SymBandW<W>,
+    count: usize,
+) -> Result<Vec<f64>> {
     Ok(lowest_modes(k, m, count)?
         .into_iter()
         .map(|md| md.lambda)
@@ -49,7 +53,11 @@ pub fn lowest_eigenvalues<const W: usize>(k: &SymBandW<W>, m: &SymBandW<W>, coun
 }
 
 /// The `count` lowest eigenpairs of K φ = λ M φ (K, M symmetric positive definite).
-pub fn lowest_modes<const W: usize>(k: &SymBandW<W>, m: &SymBandW<W>, count: usize) -> Result<Vec<Mode>> {
+pub fn lowest_modes<const W: usize>(
+    k: &SymBandW<W>,
+    m: &SymBandW<W>,
+    count: usize,
+) -> Result<Vec<Mode>> {
     let n = k.order();
     let count = count.min(n);
     if count == 0 {

@@ -75,7 +75,10 @@ impl LargePoint {
             Error::invalid(
                 "load",
                 "x",
-                format!("{x} m lies outside the wing [0, {}] m", m.params.total_length_m()),
+                format!(
+                    "{x} m lies outside the wing [0, {}] m",
+                    m.params.total_length_m()
+                ),
             )
         })?;
         let el = &m.elements[e];
@@ -133,7 +136,11 @@ impl WingSim {
                     .with_energy_tracking(spec.track_energy);
                 let point = PointStencil::at(integ.model(), x_m)?;
                 let state = integ.rest_state(&mut |t, f| point.add(f, force(t)));
-                Ok(WingSim::Small { integ, state, point })
+                Ok(WingSim::Small {
+                    integ,
+                    state,
+                    point,
+                })
             }
             Deflection::Large => {
                 let model = CorotModel::with_damping(wing, spec.case, spec.damping)?;
@@ -149,7 +156,11 @@ impl WingSim {
                 let point = LargePoint::new(integ.model(), x_m, spec.direction)?;
                 let mut load = LargePointLoad { point, force };
                 let state = integ.rest_state(&root_at_rest, &mut load)?;
-                Ok(WingSim::Large { integ, state, point })
+                Ok(WingSim::Large {
+                    integ,
+                    state,
+                    point,
+                })
             }
         }
     }
@@ -157,10 +168,16 @@ impl WingSim {
     /// One step; returns the hinge events of the step.
     pub fn step(&mut self, force: &dyn Fn(f64) -> f64) -> Result<Vec<HingeEvent>> {
         match self {
-            WingSim::Small { integ, state, point } => {
-                Ok(integ.step(state, &mut |t, f| point.add(f, force(t))).events)
-            }
-            WingSim::Large { integ, state, point } => {
+            WingSim::Small {
+                integ,
+                state,
+                point,
+            } => Ok(integ.step(state, &mut |t, f| point.add(f, force(t))).events),
+            WingSim::Large {
+                integ,
+                state,
+                point,
+            } => {
                 let mut load = LargePointLoad {
                     point: *point,
                     force,
@@ -188,7 +205,9 @@ impl WingSim {
     pub fn base_moment(&self) -> f64 {
         match self {
             WingSim::Small { integ, state, .. } => integ.model().base_moment(&state.q),
-            WingSim::Large { integ, state, .. } => integ.model().base_moment(&state.q, &state.frames),
+            WingSim::Large { integ, state, .. } => {
+                integ.model().base_moment(&state.q, &state.frames)
+            }
         }
     }
 
@@ -226,7 +245,9 @@ impl WingSim {
     pub fn peak_stress(&self) -> (f64, f64) {
         match self {
             WingSim::Small { integ, state, .. } => integ.model().peak_stress(&state.q),
-            WingSim::Large { integ, state, .. } => integ.model().peak_stress(&state.q, &state.frames),
+            WingSim::Large { integ, state, .. } => {
+                integ.model().peak_stress(&state.q, &state.frames)
+            }
         }
     }
 
@@ -235,7 +256,9 @@ impl WingSim {
         match self {
             WingSim::Small { integ, state, .. } => integ.model().element_end_moments(&state.q, out),
             WingSim::Large { integ, state, .. } => {
-                integ.model().element_end_moments(&state.q, &state.frames, out)
+                integ
+                    .model()
+                    .element_end_moments(&state.q, &state.frames, out)
             }
         }
     }
@@ -245,11 +268,21 @@ impl WingSim {
         match self {
             WingSim::Small { integ, .. } => (
                 integ.model().nodes_x.clone(),
-                integ.model().elements.iter().map(|e| e.stress_per_moment).collect(),
+                integ
+                    .model()
+                    .elements
+                    .iter()
+                    .map(|e| e.stress_per_moment)
+                    .collect(),
             ),
             WingSim::Large { integ, .. } => (
                 integ.model().nodes_x.clone(),
-                integ.model().elements.iter().map(|e| e.stress_per_moment).collect(),
+                integ
+                    .model()
+                    .elements
+                    .iter()
+                    .map(|e| e.stress_per_moment)
+                    .collect(),
             ),
         }
     }

@@ -71,21 +71,32 @@ impl ClearanceSpec {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(Error::invalid("clearance", name, format!("must be positive and finite, got {v}")))
+                Err(Error::invalid(
+                    "clearance",
+                    name,
+                    format!("must be positive and finite, got {v}"),
+                ))
             }
         };
         let nonneg = |name: &str, v: f64| -> Result<()> {
             if v.is_finite() && v >= 0.0 {
                 Ok(())
             } else {
-                Err(Error::invalid("clearance", name, format!("must be finite and >= 0, got {v}")))
+                Err(Error::invalid(
+                    "clearance",
+                    name,
+                    format!("must be finite and >= 0, got {v}"),
+                ))
             }
         };
         if !(self.radius_frac.is_finite() && self.radius_frac > 0.0 && self.radius_frac < 1.0) {
             return Err(Error::invalid(
                 "clearance",
                 "radius_frac",
-                format!("the post must stand inside the span (0 < r/L < 1), got {}", self.radius_frac),
+                format!(
+                    "the post must stand inside the span (0 < r/L < 1), got {}",
+                    self.radius_frac
+                ),
             ));
         }
         pos("post_radius_m", self.post_radius_m)?;
@@ -99,7 +110,14 @@ impl ClearanceSpec {
         nonneg("damping_ns_per_m", self.damping_ns_per_m)?;
         nonneg("pull_off_n", self.pull_off_n)?;
         if self.friction > 10.0 {
-            return Err(Error::invalid("clearance", "friction", format!("{} is beyond any measured insect-plant friction (at most 10)", self.friction)));
+            return Err(Error::invalid(
+                "clearance",
+                "friction",
+                format!(
+                    "{} is beyond any measured insect-plant friction (at most 10)",
+                    self.friction
+                ),
+            ));
         }
         let r_vein = 0.5 * wing.beam1.diameter_m.min(wing.beam2.diameter_m);
         let gap = self.radius_frac * wing.total_length_m() * self.post_angle_rad.sin();
@@ -110,9 +128,17 @@ impl ClearanceSpec {
                 format!("the post overlaps the wing at the start: its centre is {gap:.3e} m from the wing's line, less than post + vein radius {:.3e} m", self.post_radius_m + r_vein),
             ));
         }
-        let steps = (self.post_angle_rad + self.max_base_angle_rad) / self.rate_rad_per_s / self.time_step_s;
+        let steps = (self.post_angle_rad + self.max_base_angle_rad)
+            / self.rate_rad_per_s
+            / self.time_step_s;
         if steps > 5e6 {
-            return Err(Error::invalid("clearance", "time_step_s", format!("the run would take {steps:.2e} steps (limit 5e6): raise the step or the rate")));
+            return Err(Error::invalid(
+                "clearance",
+                "time_step_s",
+                format!(
+                    "the run would take {steps:.2e} steps (limit 5e6): raise the step or the rate"
+                ),
+            ));
         }
         Ok(())
     }
@@ -193,7 +219,8 @@ impl LargeLoad for PostContact {
             let t = (-n.1, n.0);
             let (vx, vy) = (v[uw[0]], v[uw[1]]);
             let gdot = -(vx * n.0 + vy * n.1);
-            let fn_ = (self.k * g + self.c * gdot.max(0.0) * (g > 0.0) as u8 as f64).max(-self.pull_off);
+            let fn_ =
+                (self.k * g + self.c * gdot.max(0.0) * (g > 0.0) as u8 as f64).max(-self.pull_off);
             let vt = vx * t.0 + vy * t.1;
             let root = (vt * vt + self.v_s * self.v_s).sqrt();
             let fric = -self.mu * fn_.max(0.0) * vt / root;
@@ -275,11 +302,17 @@ pub fn run_case(
     let mut st = integ.rest_state(&root, &mut contact)?;
     let mut first: Option<(f64, f64)> = None; // (t, ψ)
     let mut released: Option<(f64, f64)> = None;
-    let (mut peak_stress, mut peak_moment, mut impulse, mut clamp_impulse) = ((0.0, 0.0), 0.0f64, 0.0, 0.0);
+    let (mut peak_stress, mut peak_moment, mut impulse, mut clamp_impulse) =
+        ((0.0, 0.0), 0.0f64, 0.0, 0.0);
     let (mut max_theta, mut buckled, mut peak_force, mut base_work0) = (0.0f64, false, 0.0f64, 0.0);
     let (mut slide_steps, mut contact_steps) = (0usize, 0usize);
-    let mut prev = (st.t, m.base_moment(&st.q, &st.frames), integ.clamp_moment(&st));
-    let max_steps = ((phi + spec.max_base_angle_rad) / omega / spec.time_step_s).ceil() as usize + 10;
+    let mut prev = (
+        st.t,
+        m.base_moment(&st.q, &st.frames),
+        integ.clamp_moment(&st),
+    );
+    let max_steps =
+        ((phi + spec.max_base_angle_rad) / omega / spec.time_step_s).ceil() as usize + 10;
     for _ in 0..max_steps {
         integ.step(&mut st, &root, &mut contact)?;
         let psi = st.q[ROOT_ROTATION_LARGE];
@@ -289,7 +322,7 @@ pub fn run_case(
             first = Some((st.t - spec.time_step_s, psi - omega * spec.time_step_s));
             base_work0 = st.energy.work_of_root;
         }
-        if first.is_some() && released.is_none() {
+        if let (Some((_, psi_first)), None) = (first, released) {
             impulse += 0.5 * (prev.1 + mb) * (st.t - prev.0);
             clamp_impulse += 0.5 * (prev.2 + mc) * (st.t - prev.0);
             peak_moment = peak_moment.max(mb.abs());
@@ -313,7 +346,7 @@ pub fn run_case(
                     break;
                 }
             }
-            if psi - first.unwrap().1 > spec.max_base_angle_rad {
+            if psi - psi_first > spec.max_base_angle_rad {
                 break;
             }
         }
@@ -354,15 +387,28 @@ pub struct ClearanceStudy {
     pub cases: Vec<ClearanceCase>,
 }
 
-pub fn run_clearance(wing: &WingParams, spec: &ClearanceSpec, theta_c_deg: &[f64]) -> Result<ClearanceStudy> {
+pub fn run_clearance(
+    wing: &WingParams,
+    spec: &ClearanceSpec,
+    theta_c_deg: &[f64],
+) -> Result<ClearanceStudy> {
     use rayon::prelude::*;
     for tc in theta_c_deg {
         if !(tc.is_finite() && *tc > 0.0 && *tc < 180.0) {
-            return Err(Error::invalid("clearance", "theta_c_deg", format!("each angle must lie in (0, 180) deg, got {tc}")));
+            return Err(Error::invalid(
+                "clearance",
+                "theta_c_deg",
+                format!("each angle must lie in (0, 180) deg, got {tc}"),
+            ));
         }
     }
-    let mut jobs: Vec<(WingCase, Option<f64>)> = vec![(WingCase::Homog, None), (WingCase::Cb, None)];
-    jobs.extend(theta_c_deg.iter().map(|tc| (WingCase::Buckle, Some(tc.to_radians()))));
+    let mut jobs: Vec<(WingCase, Option<f64>)> =
+        vec![(WingCase::Homog, None), (WingCase::Cb, None)];
+    jobs.extend(
+        theta_c_deg
+            .iter()
+            .map(|tc| (WingCase::Buckle, Some(tc.to_radians()))),
+    );
     let cases = jobs
         .par_iter()
         .map(|(c, tc)| run_case(wing, *c, *tc, spec))
@@ -386,7 +432,11 @@ impl ClearanceStudy {
             s += &format!(
                 "{:<8}{:>9}{:>9}{:>12.2}{:>11.1}{:>12.3}{:>11.3}{:>12.4}{:>12.3}{:>10.2}{:>9.2}\n",
                 c.case.name(),
-                if c.case == WingCase::Buckle { format!("{:.2}", c.theta_c_deg) } else { "-".into() },
+                if c.case == WingCase::Buckle {
+                    format!("{:.2}", c.theta_c_deg)
+                } else {
+                    "-".into()
+                },
                 if c.cleared { "yes" } else { "no" },
                 c.clear_base_angle_deg,
                 c.contact_duration * 1e6,

@@ -245,7 +245,11 @@ pub fn clearance(st: &super::clearance::ClearanceStudy, out: &OutDir) -> Result<
         ("sigma_peak [MPa]", |c| c.peak_stress * 1e-6),
         ("M_peak [mN mm]", |c| c.peak_moment * 1e6),
     ];
-    let buckle: Vec<_> = st.cases.iter().filter(|c| c.case == WingCase::Buckle).collect();
+    let buckle: Vec<_> = st
+        .cases
+        .iter()
+        .filter(|c| c.case == WingCase::Buckle)
+        .collect();
     let (a, b) = (
         buckle.first().map_or(0.0, |c| c.theta_c_deg),
         buckle.last().map_or(1.0, |c| c.theta_c_deg),
@@ -253,13 +257,20 @@ pub fn clearance(st: &super::clearance::ClearanceStudy, out: &OutDir) -> Result<
     let mut ps = vec![];
     for (label, get) in rows {
         let mut p = Panel::new(
-            format!("post at r = {:.2} L, friction {}", st.radius_frac, st.friction),
+            format!(
+                "post at r = {:.2} L, friction {}",
+                st.radius_frac, st.friction
+            ),
             "theta_c [deg]",
             label,
         );
         p.series.push(
-            Series::line("buckle", buckle.iter().map(|c| (c.theta_c_deg, get(c))).collect(), PALETTE[0])
-                .with_markers(),
+            Series::line(
+                "buckle",
+                buckle.iter().map(|c| (c.theta_c_deg, get(c))).collect(),
+                PALETTE[0],
+            )
+            .with_markers(),
         );
         for (i, case) in [(1, WingCase::Cb), (2, WingCase::Homog)] {
             if let Some(c) = st.cases.iter().find(|c| c.case == case) {

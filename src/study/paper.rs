@@ -602,27 +602,71 @@ impl PaperReport {
                 .iter()
                 .filter(|p| p.buckled)
                 .map(f)
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)))
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                    (lo.min(v), hi.max(v))
+                })
         };
         for (a, b) in self.sweep.series.iter().zip(&self.sweep_large.series) {
             let td = format!("{}", a.td_frac * 100.0);
             for (name, x, y) in [
-                ("homog |dL| [N m s]", a.homog.angular_impulse.abs(), b.homog.angular_impulse.abs()),
-                ("homog M_peak [N m]", a.homog.peak_moment, b.homog.peak_moment),
-                ("homog sigma_peak [Pa]", a.homog.peak_stress, b.homog.peak_stress),
-                ("homog |w_tip|/L at T_d", a.homog.tip_deflection_end.abs() / self.span(), b.homog.tip_deflection_end.abs() / self.span()),
-                ("cb |dL| [N m s]", a.cb.angular_impulse.abs(), b.cb.angular_impulse.abs()),
+                (
+                    "homog |dL| [N m s]",
+                    a.homog.angular_impulse.abs(),
+                    b.homog.angular_impulse.abs(),
+                ),
+                (
+                    "homog M_peak [N m]",
+                    a.homog.peak_moment,
+                    b.homog.peak_moment,
+                ),
+                (
+                    "homog sigma_peak [Pa]",
+                    a.homog.peak_stress,
+                    b.homog.peak_stress,
+                ),
+                (
+                    "homog |w_tip|/L at T_d",
+                    a.homog.tip_deflection_end.abs() / self.span(),
+                    b.homog.tip_deflection_end.abs() / self.span(),
+                ),
+                (
+                    "cb |dL| [N m s]",
+                    a.cb.angular_impulse.abs(),
+                    b.cb.angular_impulse.abs(),
+                ),
                 ("cb M_peak [N m]", a.cb.peak_moment, b.cb.peak_moment),
                 ("cb sigma_peak [Pa]", a.cb.peak_stress, b.cb.peak_stress),
             ] {
-                t.row(vec![name.into(), td.clone(), format!("{x:.4e}"), format!("{y:.4e}"), rel(x, y)]);
+                t.row(vec![
+                    name.into(),
+                    td.clone(),
+                    format!("{x:.4e}"),
+                    format!("{y:.4e}"),
+                    rel(x, y),
+                ]);
             }
-            let lt = |s: &SweepSeries| s.largest_buckling_theta_c_deg.map_or("none".into(), |v| format!("{v:.2}"));
-            t.row(vec!["largest buckling theta_c [deg]".into(), td.clone(), lt(a), lt(b), String::new()]);
+            let lt = |s: &SweepSeries| {
+                s.largest_buckling_theta_c_deg
+                    .map_or("none".into(), |v| format!("{v:.2}"))
+            };
+            t.row(vec![
+                "largest buckling theta_c [deg]".into(),
+                td.clone(),
+                lt(a),
+                lt(b),
+                String::new(),
+            ]);
             for (name, f) in [
-                ("dL reduction vs homog [%]", (|p| p.angular_impulse_reduction_pct) as fn(&super::sweep::SweepPoint) -> f64),
-                ("M_peak reduction vs homog [%]", |p| p.peak_moment_reduction_pct),
-                ("sigma_peak increase vs homog [%]", |p| p.peak_stress_increase_pct),
+                (
+                    "dL reduction vs homog [%]",
+                    (|p| p.angular_impulse_reduction_pct) as fn(&super::sweep::SweepPoint) -> f64,
+                ),
+                ("M_peak reduction vs homog [%]", |p| {
+                    p.peak_moment_reduction_pct
+                }),
+                ("sigma_peak increase vs homog [%]", |p| {
+                    p.peak_stress_increase_pct
+                }),
             ] {
                 let (x0, x1) = range(a, f);
                 let (y0, y1) = range(b, f);

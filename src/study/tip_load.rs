@@ -109,7 +109,8 @@ pub fn run_tip_load(
             // load increments: enough for Newton from any load up to the tip hanging down
             let increments = (4.0 + 4.0 * lam.abs()).ceil() as usize;
             let kh = k_hinge.unwrap_or(0.0);
-            let (q, fr) = static_equilibrium(&m, 0.0, kh, increments, &mut |s, _, f| f[tw] -= s * p)?;
+            let (q, fr) =
+                static_equilibrium(&m, 0.0, kh, increments, &mut |s, _, f| f[tw] -= s * p)?;
             TipState {
                 tip_deflection_m: -q[tw],
                 tip_shortening_m: -q[tu],
@@ -156,11 +157,36 @@ impl TipLoadResult {
             }
         );
         for (name, a, b, c) in [
-            ("tip deflection [m]", self.fe.tip_deflection_m, self.exact.tip_deflection_m, self.exact_other.tip_deflection_m),
-            ("tip shortening [m]", self.fe.tip_shortening_m, self.exact.tip_shortening_m, self.exact_other.tip_shortening_m),
-            ("tip rotation [rad]", self.fe.tip_rotation_rad, self.exact.tip_rotation_rad, self.exact_other.tip_rotation_rad),
-            ("hinge angle [rad]", self.fe.hinge_angle_rad, self.exact.hinge_angle_rad, self.exact_other.hinge_angle_rad),
-            ("base moment [N m]", self.fe.base_moment_nm, self.exact.base_moment_nm, self.exact_other.base_moment_nm),
+            (
+                "tip deflection [m]",
+                self.fe.tip_deflection_m,
+                self.exact.tip_deflection_m,
+                self.exact_other.tip_deflection_m,
+            ),
+            (
+                "tip shortening [m]",
+                self.fe.tip_shortening_m,
+                self.exact.tip_shortening_m,
+                self.exact_other.tip_shortening_m,
+            ),
+            (
+                "tip rotation [rad]",
+                self.fe.tip_rotation_rad,
+                self.exact.tip_rotation_rad,
+                self.exact_other.tip_rotation_rad,
+            ),
+            (
+                "hinge angle [rad]",
+                self.fe.hinge_angle_rad,
+                self.exact.hinge_angle_rad,
+                self.exact_other.hinge_angle_rad,
+            ),
+            (
+                "base moment [N m]",
+                self.fe.base_moment_nm,
+                self.exact.base_moment_nm,
+                self.exact_other.base_moment_nm,
+            ),
         ] {
             s += &format!("{name:<22}{a:>16.6e}{b:>16.6e}{c:>16.6e}\n");
         }
