@@ -479,3 +479,84 @@ half_extents_m = [0.2e-3, 0.2e-3, 0.02e-3]
         }
     }
 }
+
+#[test]
+fn a_table_of_the_sinusoid_reproduces_the_sinusoidal_run_and_bad_tables_are_refused() {
+    use wingstrike::sandbox::run::run_scene;
+    let d = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string("scenes/rigid-post.toml").unwrap();
+    let sine = Scene::from_str_named(&text, "rigid-post.toml").unwrap();
+    // the stroke sampled every 2 µs, as a measured table would come
+    let mut csv = String::from("t_s,angle_rad\n");
+    let n = 2000;
+    for i in 0..=n {
+        let t = -0.5e-3 + i as f64 * 2e-6;
+        let phi = 60f64.to_radians() * (2.0 * std::f64::consts::PI * 150.0 * t).sin();
+        csv += &format!("{t:e},{phi:e}\n");
+    }
+    std::fs::write(d.path().join("stroke.csv"), &csv).unwrap();
+    let table_text = text.replace(
+        "kind = \"sinusoidal\"         # phi(t) = amplitude sin(2 pi f t + phase) + offset, about +y\nstroke_axis = [0.0, 1.0, 0.0]\namplitude_deg = 60.0\nfrequency_hz = 150.0",
+        "kind = \"table\"\nstroke_axis = [0.0, 1.0, 0.0]\nfile = \"stroke.csv\"",
+    );
+    let table = Scene::from_str_in(&table_text, "table.toml", d.path().to_path_buf()).unwrap();
+    let (_, a) = run_scene(sine, &mut |_, _| {}).unwrap();
+    let (_, b) = run_scene(table, &mut |_, _| {}).unwrap();
+    assert_eq!(a.collisions.len(), b.collisions.len());
+    let (ca, cb) = (&a.collisions[0], &b.collisions[0]);
+    for (x, y) in [
+        (ca.impulse, cb.impulse),
+        (ca.peak_moment, cb.peak_moment),
+        (ca.start, cb.start),
+    ] {
+        assert!(
+            (x - y).abs() < 1e-4 * x.abs(),
+            "sinusoid {x:e}, table {y:e}"
+        );
+    }
+    // refused: a table that ends before the run, a bad header, no file
+    let short: String = csv.lines().take(500).collect::<Vec<_>>().join("\n");
+    std::fs::write(d.path().join("short.csv"), short).unwrap();
+    let e = Scene::from_str_in(
+        &table_text.replace("stroke.csv", "short.csv"),
+        "t.toml",
+        d.path().to_path_buf(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("kinematics.file") && e.contains("cover"), "{e}");
+    std::fs::write(d.path().join("hdr.csv"), "time,angle\n0,0\n1,1\n").unwrap();
+    let e = Scene::from_str_in(
+        &table_text.replace("stroke.csv", "hdr.csv"),
+        "t.toml",
+        d.path().to_path_buf(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("header"), "{e}");
+    let e = Scene::from_str_in(
+        &table_text.replace("file = \"stroke.csv\"", ""),
+        "t.toml",
+        d.path().to_path_buf(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("kinematics.file"), "{e}");
+}
+
+#[test]
+fn ramp_kinematics_spin_up_smoothly() {
+    let text = std::fs::read_to_string("scenes/rigid-post.toml").unwrap().replace(
+        "kind = \"sinusoidal\"         # phi(t) = amplitude sin(2 pi f t + phase) + offset, about +y\nstroke_axis = [0.0, 1.0, 0.0]\namplitude_deg = 60.0\nfrequency_hz = 150.0",
+        "kind = \"ramp\"\nrate_rad_per_s = 900.0\nramp_s = 1.0e-3",
+    );
+    let sc = Scene::from_str_named(&text, "ramp.toml").unwrap();
+    let (phi, rate, acc) = wingstrike::sandbox::run::stroke(&sc, 2e-3);
+    assert!((rate - 900.0).abs() < 1e-9 && acc == 0.0);
+    assert!((phi - (900.0 * 0.5e-3 + 900.0 * 1e-3)).abs() < 1e-9);
+    let bad = text.replace("ramp_s = 1.0e-3", "ramp_s = -1.0");
+    let e = Scene::from_str_named(&bad, "ramp.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("kinematics.ramp_s"), "{e}");
+}

@@ -5,6 +5,7 @@
 pub mod compare;
 pub mod contact;
 pub mod figures;
+pub mod kinematics;
 pub mod output;
 pub mod run;
 pub mod scene;

@@ -37,6 +37,13 @@ pub fn stroke(scene: &Scene, t: f64) -> (f64, f64, f64) {
             0.0,
         ),
         KinematicsKind::Fixed => (k.start_angle_deg.to_radians(), 0.0, 0.0),
+        KinematicsKind::Table => scene.stroke_table.as_ref().expect("read on load").at(t),
+        KinematicsKind::Ramp => super::kinematics::ramp(
+            k.start_angle_deg.to_radians(),
+            k.rate_rad_per_s,
+            k.ramp_s,
+            t,
+        ),
     }
 }
 

@@ -34,6 +34,9 @@ pub struct Scene {
     pub dir: PathBuf,
     #[serde(skip)]
     pub source: String,
+    /// The `table` kinematics, read on load.
+    #[serde(skip)]
+    pub stroke_table: Option<std::sync::Arc<super::kinematics::CubicSpline>>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -109,6 +112,10 @@ pub enum KinematicsKind {
     ConstantRate,
     /// The root held at `start_angle_deg`.
     Fixed,
+    /// Measured stroke angles: `file` (CSV `t_s,angle_rad`), interpolated C² (natural cubic).
+    Table,
+    /// Smooth spin-up to `rate_rad_per_s` over `ramp_s`, from `start_angle_deg`.
+    Ramp,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -130,6 +137,12 @@ pub struct Kinematics {
     pub rate_rad_per_s: f64,
     #[serde(default)]
     pub start_angle_deg: f64,
+    /// `table`: the CSV file, relative to the scene file.
+    #[serde(default)]
+    pub file: Option<String>,
+    /// `ramp`: the spin-up time T [s].
+    #[serde(default)]
+    pub ramp_s: f64,
 }
 
 fn default_axis() -> [f64; 3] {
@@ -355,15 +368,32 @@ impl Scene {
     pub fn from_file(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| Error::file(path, format!("cannot read scene: {e}")))?;
-        let mut s = Self::from_str_named(&text, &path.display().to_string())?;
-        s.dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        Ok(s)
+        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        Self::from_str_in(&text, &path.display().to_string(), dir)
     }
 
+    /// A scene from text; files it names are read relative to the working directory.
     pub fn from_str_named(text: &str, source: &str) -> Result<Self> {
+        Self::from_str_in(text, source, PathBuf::new())
+    }
+
+    /// A scene from text whose files are read relative to `dir`.
+    pub fn from_str_in(text: &str, source: &str, dir: PathBuf) -> Result<Self> {
         let mut s: Scene = toml::from_str(text)
             .map_err(|e| Error::Other(format!("{source}: {}", e.to_string().trim_end())))?;
         s.source = source.to_string();
+        s.dir = dir;
+        if s.kinematics.kind == KinematicsKind::Table {
+            let f = s.kinematics.file.clone().ok_or_else(|| {
+                Error::invalid(
+                    source,
+                    "kinematics.file",
+                    "kind = \"table\" needs file = \"x.csv\" (columns t_s,angle_rad)",
+                )
+            })?;
+            let table = super::kinematics::CubicSpline::from_csv(&s.dir.join(f))?;
+            s.stroke_table = Some(std::sync::Arc::new(table));
+        }
         if let Some(rs) = &s.random_stems {
             let src = source;
             check(
@@ -432,9 +462,10 @@ impl Scene {
     pub fn wingbeat_hz(&self) -> f64 {
         match self.kinematics.kind {
             KinematicsKind::Sinusoidal => self.kinematics.frequency_hz,
-            KinematicsKind::ConstantRate | KinematicsKind::Fixed => {
-                crate::fe::loads::PAPER_WINGBEAT_HZ
-            }
+            KinematicsKind::ConstantRate
+            | KinematicsKind::Fixed
+            | KinematicsKind::Table
+            | KinematicsKind::Ramp => crate::fe::loads::PAPER_WINGBEAT_HZ,
         }
     }
 
@@ -510,6 +541,43 @@ impl Scene {
                 )?;
             }
             KinematicsKind::Fixed => {}
+            KinematicsKind::Ramp => {
+                check(
+                    src,
+                    "kinematics.rate_rad_per_s",
+                    k.rate_rad_per_s.is_finite() && k.rate_rad_per_s != 0.0,
+                    "must be non-zero",
+                )?;
+                positive(src, "kinematics.ramp_s", k.ramp_s)?;
+            }
+            KinematicsKind::Table => {
+                let t = self.stroke_table.as_ref().expect("read on load");
+                check(
+                    src,
+                    "kinematics.file",
+                    t.start() <= 0.0 && t.end() >= self.duration_s(),
+                    &format!(
+                        "the table covers t = {} .. {} s; it must cover the run, 0 .. {} s",
+                        t.start(),
+                        t.end(),
+                        self.duration_s()
+                    ),
+                )?;
+            }
+        }
+        if k.kind != KinematicsKind::Table && k.file.is_some() {
+            return Err(Error::invalid(
+                src,
+                "kinematics.file",
+                "only kind = \"table\" reads a file",
+            ));
+        }
+        if k.kind != KinematicsKind::Ramp && k.ramp_s != 0.0 {
+            return Err(Error::invalid(
+                src,
+                "kinematics.ramp_s",
+                "only kind = \"ramp\" has a ramp time",
+            ));
         }
         for (i, st) in self.stems.iter().enumerate() {
             let f = |n: &str| format!("stem[{i}].{n}");
