@@ -556,7 +556,7 @@ impl Scene {
                     src,
                     "kinematics.file",
                     t.start() <= 0.0 && t.end() >= self.duration_s(),
-                    &format!(
+                    format!(
                         "the table covers t = {} .. {} s; it must cover the run, 0 .. {} s",
                         t.start(),
                         t.end(),
