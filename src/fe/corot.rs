@@ -262,67 +262,29 @@ impl CorotModel {
 
     /// Internal force f_int(q) (beams and hinge spring of stiffness `k_hinge`) added into `f`,
     /// and, when `tangent` is given, `scale`·K_t(q) added into it. Returns the strain energy of
-    /// the beams.
+    /// the beams. (The element kernel [`evaluate`](Self::evaluate) with q̇ = q̈ = 0.)
     pub fn internal_force(
         &self,
         q: &[f64],
         frames: &Frames,
         k_hinge: f64,
         f: &mut [f64],
-        mut tangent: Option<(&mut Band5, f64)>,
+        tangent: Option<(&mut Band5, f64)>,
     ) -> f64 {
-        let mut energy = 0.0;
-        for (e, el) in self.elements.iter().enumerate() {
-            let loc = self.local(e, q, frames);
-            let [n, ma, mb] = self.local_forces(e, &loc);
-            energy += 0.5 * n * loc.u_l + 0.5 * (ma * loc.th_a + mb * loc.th_b);
-            let (c, s, l) = (loc.c, loc.s, loc.l);
-            let r = [-c, -s, 0.0, c, s, 0.0];
-            let z = [s, -c, 0.0, -s, c, 0.0];
-            let il = 1.0 / l;
-            let d = &el.dofs;
-            for i in 0..6 {
-                let ba = if i == 2 { 1.0 } else { 0.0 } - z[i] * il;
-                let bb = if i == 5 { 1.0 } else { 0.0 } - z[i] * il;
-                f[d[i]] += n * r[i] + ma * ba + mb * bb;
-            }
-            if let Some((kt, scale)) = tangent.as_mut() {
-                let k = el.ei / el.l0;
-                let ka = el.ea / el.l0;
-                let g1 = n * il;
-                let g2 = (ma + mb) * il * il;
-                let b = |i: usize| -> (f64, f64, f64) {
-                    (
-                        r[i],
-                        if i == 2 { 1.0 } else { 0.0 } - z[i] * il,
-                        if i == 5 { 1.0 } else { 0.0 } - z[i] * il,
-                    )
-                };
-                for i in 0..6 {
-                    let (ri, ai, bi) = b(i);
-                    for j in 0..=i {
-                        let (rj, aj, bj) = b(j);
-                        let material = ka * ri * rj
-                            + k * (4.0 * ai * aj + 2.0 * (ai * bj + bi * aj) + 4.0 * bi * bj);
-                        let geometric = g1 * z[i] * z[j] + g2 * (r[i] * z[j] + z[i] * r[j]);
-                        kt.add(d[i], d[j], *scale * (material + geometric));
-                    }
-                }
-            }
-        }
-        if let Some(h) = self.hinge {
-            let th = q[h.theta_minus] - q[h.theta_plus];
-            let m = k_hinge * th;
-            f[h.theta_minus] += m;
-            f[h.theta_plus] -= m;
-            if let Some((kt, scale)) = tangent.as_mut() {
-                let ks = *scale * k_hinge;
-                kt.add(h.theta_minus, h.theta_minus, ks);
-                kt.add(h.theta_plus, h.theta_plus, ks);
-                kt.add(h.theta_minus, h.theta_plus, -ks);
-            }
-        }
-        energy
+        let z = vec![0.0; q.len()];
+        let (mut fd, mut ma) = (z.clone(), z.clone());
+        let locals = self.locals(q, frames);
+        let jac = tangent.map(|(t, sc)| (t, [0.0, sc, 0.0]));
+        self.evaluate(
+            &locals, q, &z, &z, 0.0, k_hinge, 0, f, &mut fd, &mut ma, jac,
+        )
+    }
+
+    /// Element locals of q (allocating; for the paths outside the step).
+    fn locals(&self, q: &[f64], frames: &Frames) -> Vec<Local> {
+        let mut l = vec![Local::default(); self.elements.len()];
+        self.locals_of(q, frames, &mut l);
+        l
     }
 
     /// The element's consistent mass coefficients: axial ρAl/6·[2 1; 1 2] and Hermite
@@ -355,41 +317,30 @@ impl CorotModel {
 
     /// y += M(q)·x, the mass of every element in its current frame.
     pub fn mass_mul_acc(&self, q: &[f64], frames: &Frames, x: &[f64], y: &mut [f64]) {
-        for (e, el) in self.elements.iter().enumerate() {
-            let loc = self.local(e, q, frames);
-            let (c, s) = (loc.c, loc.s);
-            let d = &el.dofs;
-            // to the element frame: axial and transverse components of the translations
-            let ua = c * x[d[0]] + s * x[d[1]];
-            let wa = -s * x[d[0]] + c * x[d[1]];
-            let ub = c * x[d[3]] + s * x[d[4]];
-            let wb = -s * x[d[3]] + c * x[d[4]];
-            let (mu, mw) = Self::local_mass(el);
-            let fu_a = mu[0] * ua + mu[1] * ub;
-            let fu_b = mu[1] * ua + mu[0] * ub;
-            let v = [wa, x[d[2]], wb, x[d[5]]];
-            let fw: [f64; 4] = std::array::from_fn(|i| (0..4).map(|j| mw[i][j] * v[j]).sum());
-            y[d[0]] += c * fu_a - s * fw[0];
-            y[d[1]] += s * fu_a + c * fw[0];
-            y[d[2]] += fw[1];
-            y[d[3]] += c * fu_b - s * fw[2];
-            y[d[4]] += s * fu_b + c * fw[2];
-            y[d[5]] += fw[3];
-        }
+        let z = vec![0.0; q.len()];
+        let (mut fi, mut fd) = (z.clone(), z.clone());
+        let locals = self.locals(q, frames);
+        self.evaluate(&locals, q, &z, x, 0.0, 0.0, 0, &mut fi, &mut fd, y, None);
     }
 
     /// out += scale·M(q) (assembled in the band).
     pub fn add_mass(&self, q: &[f64], frames: &Frames, scale: f64, out: &mut Band5) {
-        for (e, el) in self.elements.iter().enumerate() {
-            let loc = self.local(e, q, frames);
-            let m = Self::element_mass_global(el, loc.c, loc.s);
-            let d = &el.dofs;
-            for i in 0..6 {
-                for j in 0..=i {
-                    out.add(d[i], d[j], scale * m[i][j]);
-                }
-            }
-        }
+        let z = vec![0.0; q.len()];
+        let (mut fi, mut fd, mut ma) = (z.clone(), z.clone(), z.clone());
+        let locals = self.locals(q, frames);
+        self.evaluate(
+            &locals,
+            q,
+            &z,
+            &z,
+            0.0,
+            0.0,
+            0,
+            &mut fi,
+            &mut fd,
+            &mut ma,
+            Some((out, [scale, 0.0, 0.0])),
+        );
     }
 
     /// Tᵀ M_local T for an element with direction e = (c, s), normal n = (−s, c): the
@@ -437,7 +388,7 @@ impl CorotModel {
     }
 
     /// Deformation-rate damping f_d = a·M(q)(v − v_rig) + b·Bᵀ D B v + b·k_C·θ̇ (state index i)
-    /// added into `f`; `rel` is scratch. With `tangent`, `scale`·(a·M + b·BᵀDB + b·k_C) is added.
+    /// added into `f`. With `tangent`, `scale`·(a·M + b·BᵀDB + b·k_C) is added.
     #[allow(clippy::too_many_arguments)]
     pub fn damping_force(
         &self,
@@ -446,85 +397,14 @@ impl CorotModel {
         frames: &Frames,
         v: &[f64],
         psi_dot: f64,
-        rel: &mut [f64],
         f: &mut [f64],
-        mut tangent: Option<(&mut Band5, f64)>,
+        tangent: Option<(&mut Band5, f64)>,
     ) {
-        let Rayleigh {
-            mass_coeff: a,
-            stiffness_coeff: b,
-        } = self.damping[i];
-        if a != 0.0 {
-            self.rigid_velocity(q, psi_dot, rel);
-            for (r, vi) in rel.iter_mut().zip(v) {
-                *r = a * (vi - *r);
-            }
-            self.mass_mul_acc(q, frames, rel, f);
-            if let Some((t, scale)) = tangent.as_mut() {
-                self.add_mass(q, frames, *scale * a, t);
-            }
-        }
-        if b == 0.0 {
-            return;
-        }
-        for (e, el) in self.elements.iter().enumerate() {
-            let loc = self.local(e, q, frames);
-            let (c, s) = (loc.c, loc.s);
-            let il = 1.0 / loc.l;
-            let r = [-c, -s, 0.0, c, s, 0.0];
-            let z = [s, -c, 0.0, -s, c, 0.0];
-            let d = &el.dofs;
-            let (mut ud, mut zd) = (0.0, 0.0);
-            for k in 0..6 {
-                ud += r[k] * v[d[k]];
-                zd += z[k] * v[d[k]];
-            }
-            let tha = v[d[2]] - zd * il;
-            let thb = v[d[5]] - zd * il;
-            let kk = el.ei / el.l0;
-            let ka = el.ea / el.l0;
-            let (n, ma, mb) = (
-                b * ka * ud,
-                b * kk * (4.0 * tha + 2.0 * thb),
-                b * kk * (2.0 * tha + 4.0 * thb),
-            );
-            for k in 0..6 {
-                let ba = if k == 2 { 1.0 } else { 0.0 } - z[k] * il;
-                let bb = if k == 5 { 1.0 } else { 0.0 } - z[k] * il;
-                f[d[k]] += n * r[k] + ma * ba + mb * bb;
-            }
-            if let Some((t, scale)) = tangent.as_mut() {
-                let sc = *scale * b;
-                let bv = |k: usize| -> (f64, f64, f64) {
-                    (
-                        r[k],
-                        if k == 2 { 1.0 } else { 0.0 } - z[k] * il,
-                        if k == 5 { 1.0 } else { 0.0 } - z[k] * il,
-                    )
-                };
-                for p in 0..6 {
-                    let (rp, ap, bp) = bv(p);
-                    for qq in 0..=p {
-                        let (rq, aq, bq) = bv(qq);
-                        let m = ka * rp * rq
-                            + kk * (4.0 * ap * aq + 2.0 * (ap * bq + bp * aq) + 4.0 * bp * bq);
-                        t.add(d[p], d[qq], sc * m);
-                    }
-                }
-            }
-        }
-        if let Some(h) = self.hinge {
-            let kc = self.spring_in_damping[i];
-            let m = b * kc * (v[h.theta_minus] - v[h.theta_plus]);
-            f[h.theta_minus] += m;
-            f[h.theta_plus] -= m;
-            if let Some((t, scale)) = tangent.as_mut() {
-                let ks = *scale * b * kc;
-                t.add(h.theta_minus, h.theta_minus, ks);
-                t.add(h.theta_plus, h.theta_plus, ks);
-                t.add(h.theta_minus, h.theta_plus, -ks);
-            }
-        }
+        let z = vec![0.0; q.len()];
+        let (mut fi, mut ma) = (z.clone(), z.clone());
+        let locals = self.locals(q, frames);
+        let jac = tangent.map(|(t, sc)| (t, [0.0, 0.0, sc]));
+        self.evaluate(&locals, q, v, &z, psi_dot, 0.0, i, &mut fi, f, &mut ma, jac);
     }
 
     /// Every element's frame and local strains for configuration q (rotations found as

@@ -552,39 +552,9 @@ pub fn elastica_tip_load(
         let y = segment((ei1, ea1), l1, [y[0] + jump, m / ei1, y[2], y[3]]);
         (y, jump)
     };
-    let (mut lo, mut hi) = (-std::f64::consts::FRAC_PI_2 + 1e-12, 0.0);
-    let (mut glo, mut ghi) = (shoot(lo).0[0], shoot(hi).0[0]);
-    let mut side = 0;
-    let mut th = hi;
-    for _ in 0..200 {
-        th = if ghi != glo {
-            (lo * ghi - hi * glo) / (ghi - glo)
-        } else {
-            0.5 * (lo + hi)
-        };
-        if !(th > lo && th < hi) {
-            th = 0.5 * (lo + hi);
-        }
-        let g = shoot(th).0[0];
-        if g.abs() < 1e-15 || hi - lo < 1e-16 {
-            break;
-        }
-        if g > 0.0 {
-            hi = th;
-            ghi = g;
-            if side == 1 {
-                glo *= 0.5;
-            }
-            side = 1;
-        } else {
-            lo = th;
-            glo = g;
-            if side == -1 {
-                ghi *= 0.5;
-            }
-            side = -1;
-        }
-    }
+    let (lo, hi) = (-std::f64::consts::FRAC_PI_2 + 1e-12, 0.0);
+    let (glo, ghi) = (shoot(lo).0[0], shoot(hi).0[0]);
+    let (th, _, _) = super::hinge::illinois((lo, hi), (glo, ghi), 1e-15, 1e-16, |t| shoot(t).0[0]);
     let (y0, jump) = shoot(th);
     // at s = 0: X(0) − X_tip = −X_tip, Y(0) − Y_tip = −Y_tip
     let (x_tip, y_tip) = (-y0[2], -y0[3]);

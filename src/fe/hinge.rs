@@ -111,44 +111,42 @@ impl HingeLaw {
     }
 }
 
-/// Event location on the sub-step length τ ∈ (0, remaining] (Illinois regula falsi): g0 is the
-/// crossing function at τ = 0 (≤ 0), g1 at τ = remaining (> 0), and `g_at(τ)` takes a trial
-/// step of length τ and returns its crossing function. On return the last trial taken is the one
-/// at the returned τ, on the crossed side (g ≥ 0) unless the bracket closed first.
-pub fn locate_crossing(
-    remaining: f64,
-    g0: f64,
-    g1: f64,
-    tol: f64,
+/// Illinois regula falsi on [lo, hi] with g(lo) = glo ≤ 0 < g(hi) = ghi: stops when |g| ≤ tol_g
+/// or the bracket is shorter than tol_x (at most 100 evaluations). Returns the last x evaluated,
+/// the last g, and the bracket's upper end.
+pub fn illinois(
+    (mut lo, mut hi): (f64, f64),
+    (mut glo, mut ghi): (f64, f64),
+    tol_g: f64,
+    tol_x: f64,
     mut g_at: impl FnMut(f64) -> f64,
-) -> f64 {
-    let (mut lo, mut hi, mut glo, mut ghi) = (0.0, remaining, g0.min(0.0), g1);
+) -> (f64, f64, f64) {
     let mut side = 0i32;
-    let mut tau = remaining;
-    let mut g_last = g1;
+    let mut x = hi;
+    let mut g_last = ghi;
     for _ in 0..100 {
-        tau = if ghi != glo {
+        x = if ghi != glo {
             (lo * ghi - hi * glo) / (ghi - glo)
         } else {
             0.5 * (lo + hi)
         };
-        if !(tau > lo && tau < hi) {
-            tau = 0.5 * (lo + hi);
+        if !(x > lo && x < hi) {
+            x = 0.5 * (lo + hi);
         }
-        let g = g_at(tau);
+        let g = g_at(x);
         g_last = g;
-        if g.abs() <= tol || hi - lo <= 1e-14 * remaining {
+        if g.abs() <= tol_g || hi - lo <= tol_x {
             break;
         }
         if g > 0.0 {
-            hi = tau;
+            hi = x;
             ghi = g;
             if side == 1 {
                 glo *= 0.5;
             }
             side = 1;
         } else {
-            lo = tau;
+            lo = x;
             glo = g;
             if side == -1 {
                 ghi *= 0.5;
@@ -156,10 +154,31 @@ pub fn locate_crossing(
             side = -1;
         }
     }
+    (x, g_last, hi)
+}
+
+/// Event location on the sub-step length τ ∈ (0, remaining]: g0 is the crossing function at
+/// τ = 0 (≤ 0), g1 at τ = remaining (> 0), and `g_at(τ)` takes a trial step of length τ and
+/// returns its crossing function. On return the last trial taken is the one at the returned τ,
+/// on the crossed side (g ≥ 0) unless the bracket closed first.
+pub fn locate_crossing(
+    remaining: f64,
+    g0: f64,
+    g1: f64,
+    tol: f64,
+    mut g_at: impl FnMut(f64) -> f64,
+) -> f64 {
+    let (tau, g_last, hi) = illinois(
+        (0.0, remaining),
+        (g0.min(0.0), g1),
+        tol,
+        1e-14 * remaining,
+        &mut g_at,
+    );
     // the committed sub-step must reach the crossing
     if g_last < 0.0 && tau < hi {
         g_at(hi);
-        tau = hi;
+        return hi;
     }
     tau
 }

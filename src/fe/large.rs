@@ -121,7 +121,6 @@ struct Scratch {
     g1: Vec<f64>,
     ma: Vec<f64>,
     res: Vec<f64>,
-    rel: Vec<f64>,
     /// q̈ of the step before, for the predictor (None after a restart).
     a_prev: Option<(f64, Vec<f64>)>,
     frames1: Frames,
@@ -250,7 +249,6 @@ impl LargeIntegrator {
                 g1: z.clone(),
                 ma: z.clone(),
                 res: z.clone(),
-                rel: z.clone(),
                 frames1: frames.clone(),
                 a_prev: None,
                 locals: vec![Local::default(); self.model.elements.len()],
@@ -279,9 +277,7 @@ impl LargeIntegrator {
         s.g1.iter_mut().for_each(|x| *x = 0.0);
         m.internal_force(&st.q, &st.frames, k_h, &mut s.g1, None);
         st.fd.iter_mut().for_each(|x| *x = 0.0);
-        m.damping_force(
-            i, &st.q, &st.frames, &st.v, st.root[1], &mut s.rel, &mut st.fd, None,
-        );
+        m.damping_force(i, &st.q, &st.frames, &st.v, st.root[1], &mut st.fd, None);
         for j in 0..st.q.len() {
             st.g[j] = s.g1[j] + st.fd[j] - st.f[j];
         }
