@@ -626,8 +626,8 @@ impl PaperReport {
                 ),
                 (
                     "homog |w_tip|/L at T_d",
-                    a.homog.tip_deflection_end.abs() / self.span(),
-                    b.homog.tip_deflection_end.abs() / self.span(),
+                    a.homog.tip_deflection_end.abs() / self.span_m,
+                    b.homog.tip_deflection_end.abs() / self.span_m,
                 ),
                 (
                     "cb |dL| [N m s]",
@@ -680,10 +680,6 @@ impl PaperReport {
             }
         }
         format!("Large deflection: the Fig. 8 sweep with the co-rotational wing beside the paper's small-deflection wing (500 steps, 100 elements)\n{}", t.render())
-    }
-
-    fn span(&self) -> f64 {
-        self.span_m
     }
 
     pub fn text(&self) -> String {
