@@ -385,12 +385,11 @@ impl super::large::LargeLoad for LargePointLoad<'_> {
         q: &[f64],
         _: &[f64],
         f: &mut [f64],
-        jac: Option<(&mut super::corot::Band5, f64, f64)>,
+        // a follower force turns with θ: ∂F/∂θ = F·(−cos θ, −sin θ); its (non-symmetric)
+        // tangent is left to the Newton iterations
+        _jac: Option<(&mut super::corot::Band5, f64, f64)>,
     ) {
         let force = (self.force)(t);
         self.point.add(q, f, force);
-        // a follower force turns with θ: ∂F/∂θ = F·(−cos θ, −sin θ); its (non-symmetric)
-        // tangent is left to the Newton iterations
-        let _ = jac;
     }
 }
