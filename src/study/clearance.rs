@@ -424,13 +424,13 @@ pub fn run_clearance(
 impl ClearanceStudy {
     pub fn table(&self) -> String {
         let mut s = format!(
-            "Clearance: post at r = {:.2} L, friction {}, base rate {:.1} rad/s\n{:<8}{:>9}{:>9}{:>12}{:>11}{:>12}{:>11}{:>12}{:>12}{:>10}{:>9}\n",
+            "Clearance: post at r = {:.2} L, friction {}, base rate {:.1} rad/s\n{:<8}{:>9}{:>9}{:>12}{:>11}{:>13}{:>11}{:>15}{:>16}{:>10}{:>9}\n",
             self.radius_frac, self.friction, self.rate_rad_per_s,
             "case", "θc [°]", "cleared", "angle [°]", "t [µs]", "σ_pk [MPa]", "x_σ [mm]", "M_pk [mN·mm]", "ΔL [mm mN µs]", "θmax [°]", "slid"
         );
         for c in &self.cases {
             s += &format!(
-                "{:<8}{:>9}{:>9}{:>12.2}{:>11.1}{:>12.3}{:>11.3}{:>12.4}{:>12.3}{:>10.2}{:>9.2}\n",
+                "{:<8}{:>9}{:>9}{:>12.2}{:>11.1}{:>13.3}{:>11.3}{:>15.4}{:>16.3}{:>10.2}{:>9.2}\n",
                 c.case.name(),
                 if c.case == WingCase::Buckle {
                     format!("{:.2}", c.theta_c_deg)
