@@ -237,6 +237,26 @@ pub enum Command {
         #[command(flatten)]
         output: OutputArgs,
     },
+    /// Validation of the large-deflection wing: the spin-up of Simo & Vu-Quoc (1986), beside the
+    /// rotating-frame linear model without geometric stiffening.
+    Spinup {
+        /// Final rates Omega [rad/s], comma-separated (ramp time 15 s).
+        #[arg(
+            long,
+            allow_negative_numbers = true,
+            value_delimiter = ',',
+            default_value = "4,6,10"
+        )]
+        omega: Vec<f64>,
+        #[arg(long, allow_negative_numbers = true, default_value_t = 30.0)]
+        t_end_s: f64,
+        #[arg(long, allow_negative_numbers = true, default_value_t = 0.005)]
+        time_step_s: f64,
+        #[arg(long, default_value_t = 20)]
+        elements: usize,
+        #[command(flatten)]
+        output: OutputArgs,
+    },
     /// Run a scene: the FE wing, flapped into Rapier obstacles; collisions from contact.
     Run {
         /// Scene file (TOML; see docs/scenes.md).
@@ -530,6 +550,78 @@ pub fn run(cli: Cli) -> Result<()> {
                 crate::study::figures::clearance(&r, &dir)?;
             }
             emit(o.json, &r, || r.table())?;
+        }
+        Command::Spinup {
+            omega,
+            t_end_s,
+            time_step_s,
+            elements,
+            output: o,
+        } => {
+            for om in &omega {
+                if !(om.is_finite() && *om != 0.0 && om.abs() <= 100.0) {
+                    return Err(Error::invalid(
+                        "--omega",
+                        "omega",
+                        format!("each rate must be non-zero and at most 100 rad/s, got {om}"),
+                    ));
+                }
+            }
+            if !(t_end_s.is_finite()
+                && t_end_s > 0.0
+                && time_step_s.is_finite()
+                && time_step_s > 0.0
+                && t_end_s / time_step_s <= 1e6)
+            {
+                return Err(Error::invalid(
+                    "--t-end-s",
+                    "t_end_s",
+                    "need t_end_s > 0, time_step_s > 0 and at most 1e6 steps",
+                ));
+            }
+            if !(2..=1000).contains(&elements) {
+                return Err(Error::invalid(
+                    "--elements",
+                    "elements",
+                    "must lie in 2..=1000",
+                ));
+            }
+            let runs = omega
+                .iter()
+                .map(|om| crate::study::spinup::run_spinup(*om, t_end_s, time_step_s, elements))
+                .collect::<Result<Vec<_>>>()?;
+            if let Some(dir) = open_out(&o.out)? {
+                for r in &runs {
+                    let rows = (0..r.t.len())
+                        .map(|k| vec![r.t[k], r.corotational_tip_m[k], r.linear_tip_m[k]]);
+                    dir.write_csv(
+                        &format!("spinup_{}.csv", r.omega_rad_per_s),
+                        &["t_s", "corotational_tip_m", "linear_tip_m"],
+                        rows,
+                    )?;
+                }
+                figures::spinup(&runs, &dir)?;
+            }
+            let summary: Vec<_> = runs
+                .iter()
+                .map(|r| serde_json::json!({"omega_rad_per_s": r.omega_rad_per_s, "corotational_max_tip_m": r.corotational_max_m, "linear_diverged": r.linear_diverged}))
+                .collect();
+            emit(o.json, &summary, || {
+                let mut s = String::from("Spin-up (Simo & Vu-Quoc): largest |tip deflection| in the rotating frame\nOmega [rad/s]  co-rotational [m]  linear, no stiffening\n");
+                for r in &runs {
+                    s += &format!(
+                        "{:>13}  {:>17.4}  {}\n",
+                        r.omega_rad_per_s,
+                        r.corotational_max_m,
+                        if r.linear_diverged {
+                            "diverged"
+                        } else {
+                            "bounded"
+                        }
+                    );
+                }
+                s
+            })?;
         }
         Command::Fit {
             trimmed,

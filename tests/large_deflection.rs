@@ -3,7 +3,6 @@
 use wingstrike::fe::corot::{Band5, CorotModel, FIXED_LARGE};
 use wingstrike::fe::exact::elastica_tip_load;
 use wingstrike::fe::large::static_equilibrium;
-use wingstrike::fe::newmark::SwitchMode;
 use wingstrike::fe::*;
 
 fn wing() -> WingParams {
@@ -362,122 +361,30 @@ mod clearance {
 mod spin_up {
     //! Simo & Vu-Quoc (1986): L = 10 m, EA = 2.8e7 N, EI = 1.4e4 N m², ρA = 1.2 kg/m, spun up by
     //! φ̇ = (Ω/T)(t − (T/2π) sin(2πt/T)) for t ≤ T = 15 s, then Ω; no damping.
-    use wingstrike::fe::band::{BandLdlt, SymBand};
-    use wingstrike::fe::corot::CorotModel;
-    use wingstrike::fe::large::{HhtAlpha, LargeIntegrator};
-    use wingstrike::fe::model::FIXED;
-    use wingstrike::fe::newmark::SwitchMode;
-    use wingstrike::fe::{WingCase, WingModel, WingParams};
-
-    const T: f64 = 15.0;
-
-    fn beam() -> WingParams {
-        let mut w = WingParams::yellowjacket_dried();
-        for b in [&mut w.beam1, &mut w.beam2] {
-            b.length_m = 5.0;
-            b.diameter_m = 2.0;
-            b.youngs_modulus_pa = 2.8e7;
-            b.density_kg_m3 = 1.2;
-            b.area_override_m2 = Some(1.0);
-            b.second_moment_override_m4 = Some(5e-4);
-        }
-        w.elements = 20;
-        w.damping_ratio = 0.0;
-        w
-    }
-
-    fn ramp(omega: f64, t: f64) -> [f64; 3] {
-        let w = 2.0 * std::f64::consts::PI / T;
-        if t <= T {
-            [
-                omega / T * (t * t / 2.0 + ((w * t).cos() - 1.0) / (w * w)),
-                omega / T * (t - (w * t).sin() / w),
-                omega / T * (1.0 - (w * t).cos()),
-            ]
-        } else {
-            [omega * T / 2.0 + omega * (t - T), omega, 0.0]
-        }
-    }
-
-    /// Largest |tip deflection| in the rotating frame over 30 s, co-rotational.
-    fn corotational(omega: f64) -> f64 {
-        let w = beam();
-        let m = CorotModel::new(&w, WingCase::Homog).unwrap();
-        let [tu, tw, _] = m.tip_dofs();
-        let integ = LargeIntegrator::new(m, 0.005, HhtAlpha { alpha: 0.05 }, SwitchMode::EndOfStep)
-            .unwrap();
-        let root = move |t: f64| ramp(omega, t);
-        let mut nothing = |_: f64, _: &mut [f64]| {};
-        let mut st = integ.rest_state(&root, &mut nothing).unwrap();
-        let mut worst = 0.0f64;
-        while st.t < 30.0 {
-            integ.step(&mut st, &root, &mut nothing).unwrap();
-            let psi = st.root[0];
-            let (x, y) = (10.0 + st.q[tu], st.q[tw]);
-            worst = worst.max((-psi.sin() * x + psi.cos() * y).abs());
-        }
-        worst
-    }
-
-    /// The same in the rotating frame with the linear beam and no geometric stiffening:
-    /// M ẅ + (K − φ̇² M) w = −φ̈ ∫ρA x N, Newmark average acceleration.
-    fn linear_rotating(omega: f64) -> f64 {
-        let w = beam();
-        let m = WingModel::new(&w, WingCase::Homog).unwrap();
-        let n = m.n_dofs();
-        let mut g = vec![0.0; n];
-        m.add_distributed_force(&mut g, |x| -1.2 * x);
-        let h = 0.005;
-        let (mut q, mut v, mut a) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-        let mut t = 0.0;
-        let mut worst = 0.0f64;
-        while t < 30.0 {
-            t += h;
-            let r = ramp(omega, t);
-            let k = SymBand::lin_comb(
-                1.0,
-                &m.stiffness(wingstrike::fe::HingeState::Intact),
-                -r[1] * r[1],
-                &m.mass,
-            );
-            let keff = SymBand::lin_comb(0.25 * h * h, &k, 1.0, &m.mass);
-            let Ok(f) = BandLdlt::factor(&keff.trailing(FIXED)) else {
-                return f64::INFINITY;
-            };
-            let qs: Vec<f64> = (0..n)
-                .map(|i| q[i] + h * v[i] + 0.25 * h * h * a[i])
-                .collect();
-            let mut rhs: Vec<f64> = g.iter().map(|gi| r[2] * gi).collect();
-            let mq: Vec<f64> = qs.iter().map(|x| -x).collect();
-            k.mul_acc(&mq, &mut rhs);
-            f.solve_in_place(&mut rhs[FIXED..]);
-            rhs[..FIXED].iter_mut().for_each(|x| *x = 0.0);
-            for i in 0..n {
-                v[i] += 0.5 * h * (a[i] + rhs[i]);
-                q[i] = qs[i] + 0.25 * h * h * rhs[i];
-            }
-            a = rhs;
-            worst = worst.max(m.tip_deflection(&q).abs());
-            if !worst.is_finite() || worst > 1e3 {
-                return f64::INFINITY;
-            }
-        }
-        worst
-    }
+    use wingstrike::study::spinup::run_spinup;
 
     #[test]
     fn spin_up_stays_bounded_where_the_linear_rotating_model_diverges() {
         // first bending frequency of the beam: 3.516·√(EI/ρAL⁴) = 3.80 rad/s
         for omega in [4.0, 6.0, 10.0] {
-            let large = corotational(omega);
-            let linear = linear_rotating(omega);
+            let r = run_spinup(omega, 30.0, 0.005, 20).unwrap();
             println!(
-                "Ω = {omega}: co-rotational max |tip| {large:.4} m, linear rotating {linear:.3e} m"
+                "Ω = {omega}: co-rotational max |tip| {:.4} m, linear diverged {}",
+                r.corotational_max_m, r.linear_diverged
             );
-            assert!(large < 1.5, "Ω = {omega}: {large}");
             assert!(
-                linear > 20.0 * large,
-                "Ω = {omega}: linear {linear}, large {large}"
+                r.corotational_max_m < 1.5,
+                "Ω = {omega}: {}",
+                r.corotational_max_m
+            );
+            assert!(r.linear_diverged, "Ω = {omega}");
+            // after the spin-up the co-rotational tip settles back near the rotating axis
+            let late = r.corotational_tip_m[r.t.len() - 200..]
+                .iter()
+                .fold(0.0f64, |m, x| m.max(x.abs()));
+            assert!(
+                late < 0.1 * r.corotational_max_m,
+                "Ω = {omega}: late {late}"
             );
         }
     }

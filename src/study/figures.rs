@@ -283,3 +283,35 @@ pub fn clearance(st: &super::clearance::ClearanceStudy, out: &OutDir) -> Result<
     }
     panels(&out.join("clearance"), &ps, 3, (440, 320))
 }
+
+/// The spin-up: tip deflection in the rotating frame, co-rotational against the rotating-frame
+/// linear model (drawn until it leaves ±3 m), one panel per Ω.
+pub fn spinup(runs: &[super::spinup::SpinUpRun], out: &OutDir) -> Result<()> {
+    let mut ps = vec![];
+    for r in runs {
+        let mut p = Panel::new(
+            format!("spin-up to {} rad/s (Simo & Vu-Quoc)", r.omega_rad_per_s),
+            "t [s]",
+            "tip deflection, rotating frame [m]",
+        );
+        let every = (r.t.len() / 1500).max(1);
+        let pick = |v: &[f64]| -> Vec<(f64, f64)> {
+            r.t.iter()
+                .zip(v)
+                .step_by(every)
+                .filter(|(_, y)| y.is_finite() && y.abs() <= 3.0)
+                .map(|(t, y)| (*t, *y))
+                .collect()
+        };
+        p.series.push(Series::line(
+            "co-rotational",
+            pick(&r.corotational_tip_m),
+            PALETTE[0],
+        ));
+        p.series.push(
+            Series::line("linear, no stiffening", pick(&r.linear_tip_m), PALETTE[1]).dashed(),
+        );
+        ps.push(p);
+    }
+    panels(&out.join("spinup"), &ps, runs.len().max(1), (440, 320))
+}

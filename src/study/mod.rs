@@ -8,6 +8,7 @@ pub mod modal;
 pub mod output;
 pub mod paper;
 pub mod pulse;
+pub mod spinup;
 pub mod static_test;
 pub mod sweep;
 pub mod tip_load;
