@@ -199,6 +199,23 @@ impl CorotModel {
         }
     }
 
+    /// The undeformed wing turned rigidly about the root by ψ: node positions R(ψ)·(x, 0),
+    /// every section rotation ψ.
+    pub fn rigidly_turned(&self, psi: f64) -> Vec<f64> {
+        let mut q = vec![0.0; self.n_dofs];
+        let (c, s) = (psi.cos(), psi.sin());
+        for (j, uw) in self.node_uw.iter().enumerate() {
+            let x = self.nodes_x[j];
+            q[uw[0]] = x * c - x;
+            q[uw[1]] = x * s;
+        }
+        for el in &self.elements {
+            q[el.dofs[2]] = psi;
+            q[el.dofs[5]] = psi;
+        }
+        q
+    }
+
     /// Current position (X, Y) of node j.
     #[inline]
     pub fn node_position(&self, j: usize, q: &[f64]) -> (f64, f64) {

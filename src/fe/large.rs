@@ -191,19 +191,8 @@ impl LargeIntegrator {
     pub fn rest_state(&self, root: RootMotion, load: &mut dyn LargeLoad) -> Result<LargeState> {
         let n = self.model.n_dofs();
         let r0 = root(0.0);
-        let mut q = vec![0.0; n];
+        let q = self.model.rigidly_turned(r0[0]);
         let frames = self.model.initial_frames();
-        // a rigidly rotated wing at ψ₀: node positions R(ψ₀)·(x, 0), rotations ψ₀
-        let (c, s) = (r0[0].cos(), r0[0].sin());
-        for (j, uw) in self.model.node_uw.iter().enumerate() {
-            let x = self.model.nodes_x[j];
-            q[uw[0]] = x * c - x;
-            q[uw[1]] = x * s;
-        }
-        for el in &self.model.elements {
-            q[el.dofs[2]] = r0[0];
-            q[el.dofs[5]] = r0[0];
-        }
         let mut v = vec![0.0; n];
         self.model.rigid_velocity(&q, r0[1], &mut v);
         let mut fr = frames.clone();
@@ -773,17 +762,7 @@ pub fn static_equilibrium(
     load: StaticLoad,
 ) -> Result<(Vec<f64>, Frames)> {
     let n = model.n_dofs();
-    let mut q = vec![0.0; n];
-    let (c, s) = (psi.cos(), psi.sin());
-    for (j, uw) in model.node_uw.iter().enumerate() {
-        let x = model.nodes_x[j];
-        q[uw[0]] = x * c - x;
-        q[uw[1]] = x * s;
-    }
-    for el in &model.elements {
-        q[el.dofs[2]] = psi;
-        q[el.dofs[5]] = psi;
-    }
+    let mut q = model.rigidly_turned(psi);
     let mut frames = model.initial_frames();
     let mut fr1 = frames.clone();
     model.frames_of(&q, &frames, &mut fr1);

@@ -532,24 +532,18 @@ impl Scene {
                 positive(src, "kinematics.amplitude_deg", k.amplitude_deg)?;
                 positive(src, "kinematics.frequency_hz", k.frequency_hz)?;
             }
-            KinematicsKind::ConstantRate => {
+            KinematicsKind::ConstantRate | KinematicsKind::Ramp => {
                 check(
                     src,
                     "kinematics.rate_rad_per_s",
                     k.rate_rad_per_s.is_finite() && k.rate_rad_per_s != 0.0,
                     "must be non-zero",
                 )?;
+                if k.kind == KinematicsKind::Ramp {
+                    positive(src, "kinematics.ramp_s", k.ramp_s)?;
+                }
             }
             KinematicsKind::Fixed => {}
-            KinematicsKind::Ramp => {
-                check(
-                    src,
-                    "kinematics.rate_rad_per_s",
-                    k.rate_rad_per_s.is_finite() && k.rate_rad_per_s != 0.0,
-                    "must be non-zero",
-                )?;
-                positive(src, "kinematics.ramp_s", k.ramp_s)?;
-            }
             KinematicsKind::Table => {
                 let t = self.stroke_table.as_ref().expect("read on load");
                 check(
