@@ -13,7 +13,7 @@ fn warm(text: &str, t_s: f64) -> Sandbox {
     sc.record.every = usize::MAX;
     let mut sb = Sandbox::new(sc).unwrap();
     while sb.t < t_s {
-        sb.step();
+        sb.step().unwrap();
     }
     sb
 }
@@ -27,7 +27,7 @@ fn bench_scenes(c: &mut Criterion) {
     ] {
         let text = std::fs::read_to_string(format!("scenes/{name}.toml")).unwrap();
         let mut sb = warm(&text, t);
-        g.bench_function(name, |b| b.iter(|| sb.step()));
+        g.bench_function(name, |b| b.iter(|| sb.step().unwrap()));
     }
     g.finish();
 }
@@ -53,7 +53,7 @@ fn bench_stem_count(c: &mut Criterion) {
         let text = base.replace(&stem_block, &format!("{stem_block}{extra}"));
         let mut sb = warm(&text, 0.78e-3);
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
-            b.iter(|| sb.step())
+            b.iter(|| sb.step().unwrap())
         });
     }
     g.finish();

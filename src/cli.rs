@@ -703,16 +703,17 @@ pub fn run(cli: Cli) -> Result<()> {
             free.shapes.clear();
             let (sb, summary) = run_with_progress(sc)?;
             let mut fsb = sandbox::run::Sandbox::new(free)?;
-            fsb.keep_moment_history = true;
+            fsb.obs.keep_moment_history = true;
             for _ in 0..sb.steps_done {
-                fsb.step();
+                fsb.step()?;
             }
             let cmp = sandbox::compare::compare(
-                &sb.wing,
+                sb.wing(),
                 case,
+                sb.model.deflection,
                 &summary.collisions,
                 inertia,
-                &fsb.moment_history,
+                &fsb.obs.moment_history,
             )?;
             if let Some(dir) = open_out(&out)? {
                 dir.write_json(

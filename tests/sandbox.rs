@@ -5,7 +5,7 @@
 use rapier3d_f64::parry::query::{self, ClosestPoints};
 use rapier3d_f64::parry::shape::{Capsule, Segment};
 use rapier3d_f64::prelude::*;
-use wingstrike::fe::{HalfSinePulse, WingParams};
+use wingstrike::fe::{Deflection, HalfSinePulse, WingParams};
 use wingstrike::sandbox::contact::{candidates, detect, WingPose};
 use wingstrike::sandbox::run::{run_scene, Sandbox};
 use wingstrike::sandbox::scene::Scene;
@@ -54,12 +54,11 @@ radius_m = 0.25e-3
             radius: 0.05,
             chord: 0.0,
             chord_dir: Vector::new(0.0, -1.0, 0.0),
-            e_w: Vector::new(0.0, 0.0, -1.0),
         };
         let mut c = vec![];
         candidates(&world, pose.aabb(0.05), &mut c);
         let mut found = vec![];
-        detect(&world, &pose, &c, &mut found);
+        detect(&world, &pose, &c, 0.0, &mut found);
         let depth = 0.05 + 0.25 - (0.29 + z_mm);
         if depth > 0.0 {
             let f = found.first().expect("contact found");
@@ -143,7 +142,7 @@ fn action_equals_reaction_every_step() {
     let mut sb = Sandbox::new(sc).unwrap();
     let mut touching = 0;
     for _ in 0..1500 {
-        sb.step();
+        sb.step().unwrap();
         let (w, o) = (sb.last_wing_force, sb.last_obstacle_force);
         let scale = w.length().max(1e-12);
         assert!(
@@ -173,24 +172,29 @@ fn post_scene(dt: f64, damping: f64) -> Scene {
 
 #[test]
 fn frictionless_strike_on_the_rigid_post_balances_energy() {
-    // W_wing + W_obstacle + E_penalty + D = 0 in the root frame; the residual is the explicit
-    // coupling's O(h) error and falls as the step halves
-    let mut errs = vec![];
-    for dt in [1.0e-6, 0.5e-6, 0.25e-6] {
-        let (sb, s) = run_scene(post_scene(dt, 0.0), &mut |_, _| {}).unwrap();
-        assert!(!s.collisions.is_empty(), "the wing strikes the post");
-        assert!(sb.energy.contact_work_on_wing.abs() > 0.0);
-        errs.push(s.energy_error.abs());
+    // W_wing + W_obstacle + E_penalty + D = 0 (small wing: in the root frame); the residual is
+    // the time discretisation's and falls as the step halves
+    for deflection in [Deflection::Small, Deflection::Large] {
+        let mut errs = vec![];
+        for dt in [1.0e-6, 0.5e-6, 0.25e-6] {
+            let mut sc = post_scene(dt, 0.0);
+            sc.wing.deflection = Some(deflection);
+            let (sb, s) = run_scene(sc, &mut |_, _| {}).unwrap();
+            assert!(!s.collisions.is_empty(), "the wing strikes the post");
+            assert!(sb.obs.energy.contact_work_on_wing.abs() > 0.0);
+            errs.push(s.energy_error.abs());
+        }
+        eprintln!("{deflection:?}: energy balance errors {errs:?}");
+        assert!(
+            errs[0] < 0.005,
+            "{deflection:?}: energy balance error {:.2e} at dt = 1 us",
+            errs[0]
+        );
+        assert!(
+            errs[1] < errs[0] && errs[2] < errs[1],
+            "{deflection:?}: errors must fall with dt: {errs:?}"
+        );
     }
-    assert!(
-        errs[0] < 0.02,
-        "energy balance error {:.2e} at dt = 1 us",
-        errs[0]
-    );
-    assert!(
-        errs[1] < errs[0] && errs[2] < errs[1],
-        "errors must fall with dt: {errs:?}"
-    );
 }
 
 #[test]
@@ -228,26 +232,30 @@ fn half_sine_through_the_contact_path_reproduces_the_pulse_run() {
         .replace("dt_s = 1.0e-6", &format!("dt_s = {dt:e}\nfe_substeps = 1"))
         .replace("duration_s = 1.0e-4", &format!("duration_s = {td:e}"))
         .replace("case = \"cb\"", "case = \"cb\"\ndamping_ratio = 0.10");
-    let mut sc = Scene::from_str_named(&text, "pulse.toml").unwrap();
-    sc.record.every = 1;
-    let mut sb = Sandbox::new(sc).unwrap();
-    sb.prescribed_force = Some(Box::new(move |t| (pulse.x_m, pulse.force(t))));
-    let mut mb = vec![];
-    for _ in 0..steps {
-        sb.step();
-        mb.push(sb.integ.model().base_moment(&sb.state.q));
-    }
-    let mut spec = PulseSpec::paper(wingstrike::fe::WingCase::Cb, 0.02);
-    spec.record = true;
-    let r = run_half_sine(&w, &spec, pulse).unwrap();
-    let s = r.series.unwrap();
-    let peak = s.base_moment.iter().fold(0.0f64, |a, b| a.max(b.abs()));
-    for (i, m) in mb.iter().enumerate() {
-        assert!(
-            (m - s.base_moment[i + 1]).abs() < 1e-9 * peak,
-            "step {i}: {m} vs {}",
-            s.base_moment[i + 1]
-        );
+    for deflection in [Deflection::Small, Deflection::Large] {
+        let mut sc = Scene::from_str_named(&text, "pulse.toml").unwrap();
+        sc.record.every = 1;
+        sc.wing.deflection = Some(deflection);
+        let mut sb = Sandbox::new(sc).unwrap();
+        sb.prescribed_force = Some(Box::new(move |t| (pulse.x_m, pulse.force(t))));
+        let mut mb = vec![];
+        for _ in 0..steps {
+            sb.step().unwrap();
+            mb.push(sb.fe.base_moment());
+        }
+        let mut spec = PulseSpec::paper(wingstrike::fe::WingCase::Cb, 0.02);
+        spec.record = true;
+        spec.deflection = deflection;
+        let r = run_half_sine(&w, &spec, pulse).unwrap();
+        let s = r.series.unwrap();
+        let peak = s.base_moment.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+        for (i, m) in mb.iter().enumerate() {
+            assert!(
+                (m - s.base_moment[i + 1]).abs() < 1e-9 * peak,
+                "{deflection:?} step {i}: {m} vs {}",
+                s.base_moment[i + 1]
+            );
+        }
     }
 }
 
@@ -462,12 +470,11 @@ half_extents_m = [0.2e-3, 0.2e-3, 0.02e-3]
             radius: 0.05,
             chord,
             chord_dir: Vector::new(0.0, -1.0, 0.0),
-            e_w: Vector::new(0.0, 0.0, -1.0),
         };
         let mut c = vec![];
         candidates(&world, pose.aabb(0.05), &mut c);
         let mut found = vec![];
-        detect(&world, &pose, &c, &mut found);
+        detect(&world, &pose, &c, 0.0, &mut found);
         assert_eq!(!found.is_empty(), expect, "chord {chord} mm");
         if expect {
             // the plate (half-thickness = vein radius 0.05 mm) overlaps the cuboid (z from −0.08 to −0.04) by 0.01 mm
@@ -559,4 +566,125 @@ fn ramp_kinematics_spin_up_smoothly() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("kinematics.ramp_s"), "{e}");
+}
+
+/// The wing turned at a constant rate into a frictionless rigid post at 0.9 L: the large wing
+/// bends, slides along the post and clears it. The small one cannot slide (its points move only
+/// across the span, so it lengthens as it bends); it is freed only once the turning root has
+/// brought the post far in along the span, at a larger base angle and a larger moment.
+#[test]
+fn a_frictionless_post_at_nine_tenths_of_the_span_is_cleared_only_by_the_large_wing() {
+    let l = WingParams::yellowjacket_dried().total_length_m();
+    let (r, a) = (0.9 * l, 20f64.to_radians());
+    let text = format!(
+        r#"
+name = "post-0.9L"
+[wing]
+case = "cb"
+[kinematics]
+kind = "constant-rate"
+rate_rad_per_s = 100.0
+stroke_axis = [0.0, 1.0, 0.0]
+[[shape]]
+kind = "cylinder"
+position_m = [{:e}, 0.0, {:e}]
+half_height_m = 2.0e-3
+radius_m = 0.2e-3
+[contact]
+normal_stiffness_n_per_m = 200.0
+normal_damping_ns_per_m = 2.0e-5
+friction = 0.0
+[time]
+dt_s = 1.0e-6
+duration_s = 2.2e-2
+[record]
+every = 1000
+"#,
+        r * a.cos(),
+        -r * a.sin()
+    );
+    let mut cleared_at = vec![];
+    for deflection in [Deflection::Large, Deflection::Small] {
+        let mut sc = Scene::from_str_named(&text, "post.toml").unwrap();
+        sc.wing.deflection = Some(deflection);
+        let (sb, s) = run_scene(sc, &mut |_, _| {}).unwrap();
+        let first = s.collisions.first().expect("the wing meets the post");
+        let c = s.collisions.last().unwrap();
+        let base_angle_deg = 100.0 * (c.end - first.start) * 180.0 / std::f64::consts::PI;
+        for c in &s.collisions {
+            eprintln!(
+                "   {:.3}–{:.3} ms, {} intervals",
+                c.start * 1e3,
+                c.end * 1e3,
+                c.contact_intervals
+            );
+        }
+        eprintln!(
+            "{deflection:?}: strike {:.2}–{:.2} ms, root turned {base_angle_deg:.1} deg in contact, {} strikes, energy {:.1e}",
+            c.start * 1e3,
+            c.end * 1e3,
+            s.collisions.len(),
+            s.energy_error
+        );
+        match deflection {
+            Deflection::Large => {
+                assert!(
+                    c.end < 0.8 * sb.t,
+                    "the large wing must slide off and stay clear: {:?}",
+                    s.collisions
+                );
+                assert!(s.energy_error.abs() < 5e-3, "{}", s.energy_error);
+            }
+            Deflection::Small => {}
+        }
+        let peak_moment = s
+            .collisions
+            .iter()
+            .map(|c| c.peak_moment)
+            .fold(0.0, f64::max);
+        cleared_at.push((base_angle_deg, peak_moment, c.end < 0.8 * sb.t));
+    }
+    let (large, small) = (cleared_at[0], cleared_at[1]);
+    assert!(
+        !small.2 || small.0 > large.0 + 5.0,
+        "the small wing cannot clear the post before the large one: {cleared_at:?}"
+    );
+    assert!(small.1 > large.1, "{cleared_at:?}");
+}
+
+/// Sustained sliding contact (single-stem's long strike) is smooth: one or two contact
+/// intervals, and the force's second difference at the substep rate is a small fraction of its
+/// peak; and the coupling's energy balance closes to 0.5 %.
+#[test]
+fn sustained_contact_does_not_chatter_and_the_coupling_balances_energy() {
+    for name in ["single-stem", "rigid-post"] {
+        let sc = Scene::from_file(std::path::Path::new(&format!("scenes/{name}.toml"))).unwrap();
+        assert_eq!(sc.deflection(&sc.wing_params().unwrap()), Deflection::Large);
+        let (_, s) = run_scene(sc, &mut |_, _| {}).unwrap();
+        assert!(
+            s.energy_error.abs() < 5e-3,
+            "{name}: coupling energy balance {:.2e}",
+            s.energy_error
+        );
+        let c = s
+            .collisions
+            .iter()
+            .max_by(|a, b| a.duration.total_cmp(&b.duration))
+            .unwrap();
+        let f: Vec<f64> = c.force_history.iter().map(|p| p.1).collect();
+        let peak = f.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+        let d2 = f
+            .windows(3)
+            .filter(|w| w.iter().all(|x| *x != 0.0))
+            .map(|w| (w[2] - 2.0 * w[1] + w[0]).abs())
+            .fold(0.0, f64::max);
+        eprintln!(
+            "{name}: longest strike {:.0} us, {} intervals, max |Δ²F| / F_peak = {:.2e}",
+            c.duration * 1e6,
+            c.contact_intervals,
+            d2 / peak
+        );
+        assert!(c.contact_intervals <= 2, "{name}: {c:?}");
+        assert!(d2 < 0.05 * peak, "{name}: chatter {d2:e} of {peak:e}");
+    }
 }

@@ -4,7 +4,7 @@
 
 use super::run::Collision;
 use crate::error::Result;
-use crate::fe::{HalfSinePulse, WingCase, WingParams};
+use crate::fe::{Deflection, HalfSinePulse, WingCase, WingParams};
 use crate::study::pulse::{run_half_sine, PulseSpec};
 use serde::Serialize;
 
@@ -54,11 +54,13 @@ fn free_flight_difference(c: &Collision, free: &[(f64, f64)]) -> Option<ContactM
     })
 }
 
+/// `deflection`: the beam theory of the half-sine runs (the scene's).
 /// `body_inertia`: the free body's inertia about the stroke axis (None: fixed body, Δω = 0).
 /// `free_flight`: (t, M_base) of the same scene without obstacles, at every FE substep.
 pub fn compare(
     wing: &WingParams,
     case: WingCase,
+    deflection: Deflection,
     collisions: &[Collision],
     body_inertia: Option<f64>,
     free_flight: &[(f64, f64)],
@@ -80,8 +82,10 @@ pub fn compare(
             };
             let mut spec = PulseSpec::paper(case, c.duration * crate::fe::loads::PAPER_WINGBEAT_HZ);
             spec.steps = 500;
+            spec.deflection = deflection;
             let r = run_half_sine(wing, &spec, pulse)?;
             let hs = Collision {
+                contact_intervals: 1,
                 obstacle: c.obstacle.clone(),
                 start: 0.0,
                 end: c.duration,

@@ -18,13 +18,22 @@ pub struct ContactGeom {
     pub point_obstacle: Vector,
     /// Unit normal from the wing into the obstacle.
     pub normal: Vector,
-    /// Penetration depth [mm] (> 0).
+    /// Penetration depth [mm] (> 0; down to −margin for contacts detected within a margin).
     pub depth: f64,
+    /// The wing segment (between nodes `segment` and `segment + 1`) and the point's place on it.
+    pub segment: usize,
+    pub xi: f64,
 }
 
 impl ContactGeom {
     /// From a parry contact between a wing proxy (shape 1) and collider `ch` (shape 2).
-    fn from_parry(world: &ObstacleWorld, ch: ColliderHandle, c: &query::Contact) -> Self {
+    fn from_parry(
+        world: &ObstacleWorld,
+        ch: ColliderHandle,
+        c: &query::Contact,
+        segment: usize,
+        xi: f64,
+    ) -> Self {
         ContactGeom {
             obstacle: world.obstacle_of(ch),
             collider: ch,
@@ -32,18 +41,19 @@ impl ContactGeom {
             point_obstacle: c.point2,
             normal: c.normal1,
             depth: -c.dist,
+            segment,
+            xi,
         }
     }
 }
 
 /// The wing's proxies at one instant [mm]: node positions, vein radius, membrane chord and the
-/// direction the membrane hangs in (−stroke axis), and the transverse direction e_w.
+/// direction the membrane hangs in (−stroke axis).
 pub struct WingPose<'a> {
     pub nodes: &'a [Vector],
     pub radius: f64,
     pub chord: f64,
     pub chord_dir: Vector,
-    pub e_w: Vector,
 }
 
 impl WingPose<'_> {
@@ -74,11 +84,22 @@ pub fn candidates(world: &ObstacleWorld, aabb: Aabb, out: &mut Vec<ColliderHandl
     out.extend(qp.intersect_aabb_conservative(aabb).map(|(h, _)| h));
 }
 
-/// The deepest contact of the wing with each obstacle (over its candidate colliders).
+/// Place ξ ∈ [0, 1] of the projection of p on segment a–b.
+fn place_on(a: Vector, b: Vector, p: Vector) -> f64 {
+    let d = b - a;
+    ((p - a).dot(d) / d.length_squared().max(f64::MIN_POSITIVE)).clamp(0.0, 1.0)
+}
+
+/// The wing's contacts with the obstacles: per obstacle, the deepest contact of each run of
+/// consecutive wing segments touching it (over its candidate colliders), counting proxies that
+/// come within `margin` [mm] of an obstacle (then with depth ≥ −margin). A stem's link capsules
+/// overlap at its joints, and a wing crossing there must not be pushed twice; a vein bent over
+/// a blade that touches it at two places is pushed at both, each contact moving continuously.
 pub fn detect(
     world: &ObstacleWorld,
     wing: &WingPose,
     cands: &[ColliderHandle],
+    margin: f64,
     out: &mut Vec<ContactGeom>,
 ) {
     out.clear();
@@ -86,26 +107,26 @@ pub fn detect(
     for &ch in cands {
         let co = &world.colliders[ch];
         let pos = co.position();
-        let co_aabb = co.compute_aabb().loosened(r + wing.chord);
-        let mut best: Option<ContactGeom> = None;
-        let mut keep = |c: ContactGeom| {
-            if best.is_none_or(|b| c.depth > b.depth) {
-                best = Some(c);
-            }
-        };
+        let co_aabb = co.compute_aabb().loosened(r + wing.chord + margin);
         for j in 0..wing.nodes.len() - 1 {
+            let mut best: Option<ContactGeom> = None;
+            let mut keep = |c: ContactGeom| {
+                if best.is_none_or(|b| c.depth > b.depth) {
+                    best = Some(c);
+                }
+            };
             let (a, b) = (wing.nodes[j], wing.nodes[j + 1]);
-            let seg_box = Aabb::new(a.min(b), a.max(b)).loosened(r);
+            let seg_box = Aabb::new(a.min(b), a.max(b)).loosened(r + margin);
             if !seg_box.intersects(&co_aabb) {
                 continue;
             }
             // the vein: a capsule = its segment rounded by r; query the core segment
             let seg = Segment::new(a, b);
-            match query::closest_points(&Pose::IDENTITY, &seg, pos, co.shape(), r) {
+            match query::closest_points(&Pose::IDENTITY, &seg, pos, co.shape(), r + margin) {
                 Ok(ClosestPoints::WithinMargin(p1, p2)) => {
                     let d = p2 - p1;
                     let dist = d.length();
-                    if dist < r && dist > 0.0 {
+                    if dist < r + margin && dist > 0.0 {
                         let n = d / dist;
                         keep(ContactGeom {
                             obstacle: world.obstacle_of(ch),
@@ -114,6 +135,8 @@ pub fn detect(
                             point_obstacle: p2,
                             normal: n,
                             depth: r - dist,
+                            segment: j,
+                            xi: place_on(a, b, p1),
                         });
                     }
                 }
@@ -122,7 +145,8 @@ pub fn detect(
                     let cap = Capsule::new(a, b, r);
                     if let Ok(Some(c)) = query::contact(&Pose::IDENTITY, &cap, pos, co.shape(), 0.0)
                     {
-                        keep(ContactGeom::from_parry(world, ch, &c));
+                        let xi = place_on(a, b, c.point1);
+                        keep(ContactGeom::from_parry(world, ch, &c, j, xi));
                     }
                 }
                 _ => {}
@@ -136,24 +160,41 @@ pub fn detect(
                 let rot = Rotation::from_mat3(&rapier3d_f64::glamx::DMat3::from_cols(ex, ey, ez));
                 let plate = Cuboid::new(Vector::new((b - a).length() / 2.0, wing.chord / 2.0, r));
                 if let Ok(Some(c)) =
-                    query::contact(&Pose::from_parts(mid, rot), &plate, pos, co.shape(), 0.0)
+                    query::contact(&Pose::from_parts(mid, rot), &plate, pos, co.shape(), margin)
                 {
-                    if c.dist < 0.0 {
-                        keep(ContactGeom::from_parry(world, ch, &c));
+                    if c.dist < margin.max(0.0) && (margin > 0.0 || c.dist < 0.0) {
+                        let xi = place_on(a, b, c.point1);
+                        keep(ContactGeom::from_parry(world, ch, &c, j, xi));
                     }
                 }
             }
-        }
-        // one contact per obstacle: a stem's link capsules overlap at its joints, and a wing
-        // crossing there must not be pushed twice
-        if let Some(b) = best {
-            match out.iter_mut().find(|c| c.obstacle == b.obstacle) {
-                Some(c) if c.depth < b.depth => *c = b,
-                Some(_) => {}
-                None => out.push(b),
+            if let Some(b) = best {
+                out.push(b);
             }
         }
     }
+    // per (obstacle, segment) the deepest, then per run of consecutive segments the deepest
+    out.sort_by(|a, b| {
+        (a.obstacle, a.segment)
+            .cmp(&(b.obstacle, b.segment))
+            .then(b.depth.total_cmp(&a.depth))
+    });
+    let mut k = 0;
+    let mut run_end = 0;
+    for i in 0..out.len() {
+        let c = out[i];
+        if k > 0 && out[k - 1].obstacle == c.obstacle && c.segment <= run_end + 1 {
+            if c.depth > out[k - 1].depth {
+                out[k - 1] = c;
+            }
+            run_end = run_end.max(c.segment);
+            continue;
+        }
+        out[k] = c;
+        run_end = c.segment;
+        k += 1;
+    }
+    out.truncate(k);
 }
 
 /// Penalty contact law (SI): F_n = max(0, k δ + c δ̇), Coulomb friction regularised below

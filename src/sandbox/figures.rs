@@ -24,6 +24,7 @@ pub fn run_figure(sb: &Sandbox, summary: &RunSummary, out: &OutDir) -> Result<()
     pf.shaded = shaded.clone();
     for (k, o) in sb.world.obstacles.iter().enumerate() {
         let pts = sb
+            .obs
             .samples
             .iter()
             .map(|s| (s.t * 1e3, s.obstacle_force[k] * 1e3))
@@ -38,7 +39,8 @@ pub fn run_figure(sb: &Sandbox, summary: &RunSummary, out: &OutDir) -> Result<()
     pm.shaded = shaded.clone();
     pm.series.push(Series::line(
         "M_base",
-        sb.samples
+        sb.obs
+            .samples
             .iter()
             .map(|s| (s.t * 1e3, s.base_moment * 1e6))
             .collect(),
@@ -46,7 +48,8 @@ pub fn run_figure(sb: &Sandbox, summary: &RunSummary, out: &OutDir) -> Result<()
     ));
     pm.series.push(Series::line(
         "-M_clamp",
-        sb.samples
+        sb.obs
+            .samples
             .iter()
             .map(|s| (s.t * 1e3, -s.clamp_moment * 1e6))
             .collect(),
@@ -56,7 +59,8 @@ pub fn run_figure(sb: &Sandbox, summary: &RunSummary, out: &OutDir) -> Result<()
     ph.shaded = shaded;
     ph.series.push(Series::line(
         "theta",
-        sb.samples
+        sb.obs
+            .samples
             .iter()
             .map(|s| (s.t * 1e3, s.hinge_angle.to_degrees()))
             .collect(),

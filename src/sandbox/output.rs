@@ -27,7 +27,7 @@ pub fn write_run(sb: &Sandbox, summary: &RunSummary, out: &OutDir) -> Result<()>
             header.push(format!("{}_{c}", o.name));
         }
     }
-    let rows = sb.samples.iter().map(|s| {
+    let rows = sb.obs.samples.iter().map(|s| {
         let mut r = vec![
             s.t,
             s.stroke_angle,

@@ -1,19 +1,25 @@
-//! The coupled run. Per coupled step of size dt:
-//! 1. candidate obstacle colliders from Rapier's broad phase for the wing's box over the step;
-//! 2. per FE substep h = dt/n: the root pose from the kinematics (and the free body), the wing's
-//!    proxies posed from it and the predicted FE deflection at t + h, contacts from parry, forces
-//!    from the contact law; their bending component (along e_w) as consistent nodal loads, with the
-//!    root's inertial load −ρA·x·φ̈; one Newmark step;
-//! 3. the opposite forces, at the contact points, on the obstacle bodies (their impulse over the
-//!    step), the base reaction torque on the free body, and one Rapier step.
+//! The coupled run. A coupled step of size dt reads as named stages:
+//! 1. **candidates**: obstacle colliders from Rapier's broad phase for the wing's box over the
+//!    step;
+//! 2. per FE substep h = dt/n: **root pose** (once) → **proxies** (the wing's capsules and plates
+//!    posed from the predicted FE configuration) → **contacts** (parry) → **FE substep** (the
+//!    contact loads and, for the large wing, their tangent inside Newton) → **obstacle
+//!    reactions** (equal and opposite, at the contact points) → **observers** (strikes, peaks,
+//!    energy);
+//! 3. **Rapier step** of the obstacles under the reactions, the free body under the base
+//!    reaction torque; then **recording**.
 
-use super::contact::{candidates, detect, ContactForce, ContactGeom, ContactLaw, WingPose};
+use super::contact::{candidates, detect, ContactGeom, ContactLaw, WingPose};
+pub use super::observe::{Collision, CouplingEnergy, Sample};
+use super::observe::{Observers, SubstepContact, WingOutputs};
 use super::scene::{BodyKind, KinematicsKind, Scene};
 use super::units::*;
+use super::wing::{
+    ContactResult, CoupledWing, RootPose, StrokePlane, WingContact, LARGE_CONTACT_MARGIN,
+};
 use super::world::ObstacleWorld;
 use crate::error::{Error, Result};
-use crate::fe::newmark::{NewmarkScheme, SwitchMode};
-use crate::fe::{DampingSpec, Integrator, PointStencil, WingModel, WingParams, WingState};
+use crate::fe::{Deflection, WingParams};
 use rapier3d_f64::prelude::*;
 use serde::Serialize;
 
@@ -47,170 +53,84 @@ pub fn stroke(scene: &Scene, t: f64) -> (f64, f64, f64) {
     }
 }
 
-/// A finished collision: a maximal interval of non-zero contact force with one obstacle (SI).
-#[derive(Debug, Clone, Serialize)]
-pub struct Collision {
-    pub obstacle: String,
-    pub start: f64,
-    pub end: f64,
-    pub duration: f64,
-    /// ∫ F·e_w dt: the impulse of the bending component on the wing [N s].
-    pub impulse: f64,
-    /// ∫ F_n dt [N s].
-    pub normal_impulse: f64,
-    /// max |F·e_w| [N].
-    pub peak_force: f64,
-    /// ∫ M_base dt over the collision [N m s].
-    pub angular_impulse: f64,
-    pub peak_moment: f64,
-    pub peak_stress: f64,
-    pub peak_stress_x: f64,
-    pub max_hinge_angle: f64,
-    pub buckled: bool,
-    /// Change of the body's angular velocity about the stroke axis [rad/s] (0 for a fixed body).
-    pub body_delta_omega: f64,
-    /// Impulse-weighted contact position along the span [m].
-    pub mean_x: f64,
-    /// (t, F·e_w) and (t, M_base) at every FE substep of the collision.
-    #[serde(skip)]
-    pub force_history: Vec<(f64, f64)>,
-    #[serde(skip)]
-    pub moment_history: Vec<(f64, f64)>,
-}
-
-#[derive(Debug, Clone)]
-struct OpenCollision {
-    c: Collision,
-    body_omega_start: f64,
-    x_impulse: f64,
-    last_t: f64,
-    last_m: f64,
-}
-
-impl OpenCollision {
-    /// The finished collision; `released_at`: the substep at which the force fell to zero.
-    fn close(mut self, body_omega: f64, released_at: Option<f64>) -> Collision {
-        self.c.duration = self.c.end - self.c.start;
-        self.c.body_delta_omega = body_omega - self.body_omega_start;
-        self.c.mean_x = if self.c.impulse != 0.0 {
-            self.x_impulse / self.c.impulse.abs()
-        } else {
-            f64::NAN
-        };
-        if let Some(t) = released_at {
-            self.c.force_history.push((t, 0.0));
-        }
-        self.c
-    }
-}
-
-/// One recorded row (SI).
-#[derive(Debug, Clone, Serialize)]
-pub struct Sample {
-    pub t: f64,
-    pub stroke_angle: f64,
-    pub base_moment: f64,
-    pub clamp_moment: f64,
-    pub hinge_angle: f64,
-    pub hinge_buckled: u8,
-    pub tip_deflection: f64,
-    pub peak_stress_so_far: f64,
-    pub body_omega: f64,
-    /// Per obstacle: bending-component force on the wing [N], contact x [m] (NaN without contact).
-    pub obstacle_force: Vec<f64>,
-    pub obstacle_x: Vec<f64>,
-    /// Per obstacle: position of its last body (stems: the top link) [m].
-    pub obstacle_pos: Vec<[f64; 3]>,
-    /// For the viewer: transverse deflection w at every FE node [m]; per obstacle the outline
-    /// (stems: link centres; leaves: the blade's four corners; shapes: their position) [m];
-    /// contacts (obstacle, point [m], force on the obstacle [N]).
-    #[serde(skip)]
-    pub wing_w: Vec<f64>,
-    #[serde(skip)]
-    pub outlines: Vec<Vec<[f64; 3]>>,
-    #[serde(skip)]
-    pub contacts: Vec<(usize, [f64; 3], [f64; 3])>,
-}
-
-/// Energy accounting of the coupling (rotating frame of the root), all in J.
-#[derive(Debug, Clone, Copy, Default, Serialize)]
-pub struct CouplingEnergy {
-    /// Work of the contact loads on the FE wing (the ledger's load work minus the inertial part).
-    pub contact_work_on_wing: f64,
-    /// Work of the contact forces on the obstacles, with their velocities relative to the root frame.
-    pub contact_work_on_obstacles: f64,
-    pub penalty_energy: f64,
-    pub damping_dissipation: f64,
-    pub friction_dissipation: f64,
-}
-
-impl CouplingEnergy {
-    /// W_wing + W_obstacles + E_penalty + D_damping + D_friction = 0, relative.
-    pub fn error(&self) -> f64 {
-        let r = self.contact_work_on_wing
-            + self.contact_work_on_obstacles
-            + self.penalty_energy
-            + self.damping_dissipation
-            + self.friction_dissipation;
-        let scale = self
-            .contact_work_on_wing
-            .abs()
-            .max(self.contact_work_on_obstacles.abs())
-            .max(self.damping_dissipation.abs())
-            .max(1e-300);
-        r / scale
-    }
-}
-
 /// t ↦ (x [m], F·e_w [N]).
 pub type PrescribedForce = Box<dyn Fn(f64) -> (f64, f64)>;
 
-/// The live sandbox: immutable set-up and evolving state.
-pub struct Sandbox {
+/// The immutable set-up of a sandbox.
+pub struct SandboxModel {
     pub scene: Scene,
     pub wing: WingParams,
-    pub world: ObstacleWorld,
-    pub integ: Integrator,
-    pub state: WingState,
+    pub deflection: Deflection,
     pub law: ContactLaw,
-    pub t: f64,
-    pub steps_done: usize,
-    axis: Vector,
-    span0: Vector,
-    root_m: Vector,
-    inertial_load: Vec<f64>,
-    radius_mm: f64,
-    chord_mm: f64,
-    h_fe: f64,
-    body_omega: f64,
-    body_omega_prev: f64,
-    body_angle: f64,
-    // scratch
-    q_pred: Vec<f64>,
-    v_pred: Vec<f64>,
+    pub plane: StrokePlane,
+    /// Vein radius and membrane chord of the proxies [mm].
+    pub radius_mm: f64,
+    pub chord_mm: f64,
+    /// Contacts within this distance [mm] enter the FE substep (0: touching only).
+    pub margin_mm: f64,
+    pub h_fe: f64,
+    pub n_sub: usize,
+}
+
+/// The free body's rotation about the stroke axis: the angle at the start of the coupled step,
+/// the angular velocity held over it and the angular acceleration of the last step.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct BodyRotation {
+    pub angle: f64,
+    pub omega: f64,
+    pub alpha: f64,
+}
+
+/// The root's pose at t in a coupled step that began at t_step: the stroke plus the body's
+/// rotation, which turns at the body's angular velocity over the step.
+fn root_pose(scene: &Scene, body: &BodyRotation, t_step: f64, t: f64) -> RootPose {
+    let (a, r, acc) = stroke(scene, t);
+    RootPose {
+        angle: a + body.angle + body.omega * (t - t_step),
+        rate: r + body.omega,
+        acc: acc + body.alpha,
+    }
+}
+
+#[derive(Default)]
+struct Scratch {
+    nodes_plane: Vec<[f64; 2]>,
     nodes_mm: Vec<Vector>,
     cands: Vec<ColliderHandle>,
-    contacts: Vec<ContactGeom>,
-    forces: Vec<(ContactGeom, ContactForce, f64)>,
-    contact_load: Vec<(PointStencil, f64)>,
-    /// Obstacle forces of this coupled step: (body, force·h/dt [mN], point [mm]).
-    obstacle_loads: Vec<(RigidBodyHandle, Vector, Vector)>,
+    geoms: Vec<ContactGeom>,
+    contacts: Vec<WingContact>,
+    results: Vec<ContactResult>,
+    observed: Vec<SubstepContact>,
+    /// Reactions of this coupled step, each contact's force at the ends of its substep halved
+    /// (the trapezoidal rule the wing's Newmark step applies): (body, force·h/(2dt) [mN], point
+    /// in the body's frame [mm], displacement of the wing's energy frame over dt at it [m]).
+    obstacle_loads: Vec<ObstacleLoad>,
+    /// The last substep's reactions, whose second half falls in the next coupled step.
+    carried_loads: Vec<ObstacleLoad>,
+    /// The last substep's damping and friction powers [W] and total contact force on the
+    /// wing [N].
+    last_powers: (f64, f64),
+    last_substep_force: Vector,
     clamp_moment_sum: f64,
-    open: Vec<Option<OpenCollision>>,
-    pub collisions: Vec<Collision>,
-    pub energy: CouplingEnergy,
-    pub peak_stress: (f64, f64),
-    /// (t, M_base) at every FE substep, when `keep_moment_history` is set.
-    pub moment_history: Vec<(f64, f64)>,
-    pub keep_moment_history: bool,
-    /// Largest |w_tip| and |θ| of the run.
-    pub max_tip_deflection: f64,
-    pub max_hinge_angle: f64,
-    pub samples: Vec<Sample>,
-    /// Per obstacle: touched in this substep (scratch).
-    touched: Vec<bool>,
-    /// Per obstacle: last substep's bending force and x.
-    last_force: Vec<(f64, f64)>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct ObstacleLoad {
+    body: RigidBodyHandle,
+    force_mn: Vector,
+    local_point_mm: Vector,
+    frame_velocity: Vector,
+}
+
+/// The live sandbox: its model, the FE wing, the Rapier world, the body and the observers.
+pub struct Sandbox {
+    pub model: SandboxModel,
+    pub fe: CoupledWing,
+    pub world: ObstacleWorld,
+    pub body: BodyRotation,
+    pub t: f64,
+    pub steps_done: usize,
+    pub obs: Observers,
     /// Mean contact force on the wing over the last coupled step [N], and the force Rapier's
     /// obstacle bodies received for that step [N] (action = reaction: they sum to zero).
     pub last_wing_force: Vector,
@@ -218,29 +138,35 @@ pub struct Sandbox {
     /// A prescribed transverse force on the wing, (x [m], F·e_w [N]) at time t, applied through
     /// the same load path as the contact forces (for tests and for driving the wing by hand).
     pub prescribed_force: Option<PrescribedForce>,
+    scratch: Scratch,
 }
 
 impl Sandbox {
     pub fn new(scene: Scene) -> Result<Self> {
         let wing = scene.wing_params()?;
         let src = scene.source.clone();
-        let model = WingModel::with_damping(
-            &wing,
-            scene.wing.case,
-            DampingSpec::ModalRatio {
-                zeta: scene.wing.damping_ratio,
-                recompute_on_buckle: false,
-            },
-        )?;
+        let deflection = scene.deflection(&wing);
         let n_sub = scene.time.fe_substeps;
         let h_fe = scene.time.dt_s / n_sub as f64;
+        let plane = StrokePlane::new(
+            scene.body.root_position_m,
+            scene.kinematics.stroke_axis,
+            scene.wing.span_direction_at_zero,
+        );
+        let body = BodyRotation::default();
+        let fe = CoupledWing::new(
+            &wing,
+            scene.wing.case,
+            scene.wing.damping_ratio,
+            deflection,
+            h_fe,
+            scene.record.energy,
+            root_pose(&scene, &body, 0.0, 0.0),
+        )
+        .map_err(|e| Error::Other(format!("{src}: {e}")))?;
         // the contact acts on the vein locally: its mass is one element's, ρA·ℓ_e
         let k = scene.contact.normal_stiffness_n_per_m;
-        let m_el = model
-            .elements
-            .iter()
-            .map(|e| e.rho_a * e.length)
-            .fold(f64::INFINITY, f64::min);
+        let m_el = fe.min_element_mass_kg();
         // damping from restitution: ζ = −ln e / √(π² + ln² e) on that mass
         let c = match (
             scene.contact.normal_damping_ns_per_m,
@@ -253,16 +179,18 @@ impl Sandbox {
             }
             _ => unreachable!("validated"),
         };
-        let h_max = stable_step(m_el, k, c);
-        if h_fe > h_max {
-            return Err(Error::invalid(
-                &src,
-                "time.dt_s",
-                format!(
-                    "the FE step dt_s/fe_substeps = {h_fe:.3e} s is too large for contact.normal_stiffness_n_per_m = {k}: the largest stable FE step is {h_max:.3e} s (dt_s <= {:.3e} s with {n_sub} substeps)",
-                    h_max * n_sub as f64
-                ),
-            ));
+        if fe.contact_is_explicit() {
+            let h_max = stable_step(m_el, k, c);
+            if h_fe > h_max {
+                return Err(Error::invalid(
+                    &src,
+                    "time.dt_s",
+                    format!(
+                        "the FE step dt_s/fe_substeps = {h_fe:.3e} s is too large for contact.normal_stiffness_n_per_m = {k} with the small-deflection wing (explicit contact): the largest stable FE step is {h_max:.3e} s (dt_s <= {:.3e} s with {n_sub} substeps)",
+                        h_max * n_sub as f64
+                    ),
+                ));
+            }
         }
         let world = ObstacleWorld::build(&scene)?;
         let m_obst = world
@@ -278,83 +206,49 @@ impl Sandbox {
                 format!("{} s is too large for contact.normal_stiffness_n_per_m = {k} on the lightest obstacle body ({m_obst:.3e} kg): the largest stable step is {dt_max:.3e} s", scene.time.dt_s),
             ));
         }
-        let integ = Integrator::new(model, h_fe, NewmarkScheme::default(), SwitchMode::EndOfStep)?
-            .with_energy_tracking(scene.record.energy);
-        let m = integ.model();
-        let mut inertial_load = vec![0.0; m.n_dofs()];
-        // −ρA·x per unit root angular acceleration, along e_w
-        let rho_a_at = |x: f64| {
-            if x <= wing.beam1.length_m {
-                wing.beam1.rho_a()
-            } else {
-                wing.beam2.rho_a()
-            }
-        };
-        m.add_distributed_force(&mut inertial_load, |x| -rho_a_at(x) * x);
-        let state = integ.rest_state(&mut |_, _| {});
-        let nn = m.nodes_x.len();
-        let a = scene.kinematics.stroke_axis;
-        let axis = Vector::new(a[0], a[1], a[2]).normalize();
-        let s0 = scene.wing.span_direction_at_zero;
+        let radius_mm = m_to_mm(wing.beam1.diameter_m.min(wing.beam2.diameter_m) / 2.0);
         let n_obst = world.obstacles.len();
-        let mut sb = Sandbox {
+        let model = SandboxModel {
             law: ContactLaw {
                 stiffness_n_per_m: k,
                 damping_ns_per_m: c,
                 friction: scene.contact.friction,
                 slip_velocity_m_s: 1e-3,
             },
+            plane,
+            radius_mm,
+            chord_mm: m_to_mm(scene.wing.membrane_chord_m),
+            margin_mm: match deflection {
+                Deflection::Small => 0.0,
+                Deflection::Large => LARGE_CONTACT_MARGIN * radius_mm,
+            },
+            h_fe,
+            n_sub,
+            deflection,
+            wing,
+            scene,
+        };
+        let mut sb = Sandbox {
+            obs: Observers::new(n_obst, model.scene.contact.strike_gap_s),
+            model,
+            fe,
+            world,
+            body,
             t: 0.0,
             steps_done: 0,
-            axis,
-            span0: Vector::new(s0[0], s0[1], s0[2]).normalize(),
-            root_m: Vector::new(
-                scene.body.root_position_m[0],
-                scene.body.root_position_m[1],
-                scene.body.root_position_m[2],
-            ),
-            inertial_load,
-            radius_mm: m_to_mm(wing.beam1.diameter_m.min(wing.beam2.diameter_m) / 2.0),
-            chord_mm: m_to_mm(scene.wing.membrane_chord_m),
-            h_fe,
-            body_omega: 0.0,
-            body_omega_prev: 0.0,
-            body_angle: 0.0,
-            q_pred: vec![0.0; m.n_dofs()],
-            v_pred: vec![0.0; m.n_dofs()],
-            nodes_mm: vec![Vector::ZERO; nn],
-            cands: vec![],
-            contacts: vec![],
-            forces: vec![],
-            contact_load: vec![],
-            obstacle_loads: vec![],
-            clamp_moment_sum: 0.0,
-            open: vec![None; n_obst],
-            collisions: vec![],
-            energy: CouplingEnergy::default(),
-            peak_stress: (0.0, 0.0),
-            max_tip_deflection: 0.0,
-            max_hinge_angle: 0.0,
-            moment_history: vec![],
-            keep_moment_history: false,
-            samples: vec![],
-            last_force: vec![(0.0, f64::NAN); n_obst],
-            touched: vec![false; n_obst],
             last_wing_force: Vector::ZERO,
             last_obstacle_force: Vector::ZERO,
             prescribed_force: None,
-            wing,
-            world,
-            integ,
-            state,
-            scene,
+            scratch: Scratch::default(),
         };
         // no obstacle may overlap the wing at t = 0
-        sb.pose_wing(0.0, false);
+        let root = sb.root_pose(0.0);
+        sb.pose_proxies(&root, false, 0.0);
         let aabb = sb.wing_pose().aabb(0.0);
-        candidates(&sb.world, aabb, &mut sb.cands);
+        let mut cands = vec![];
+        candidates(&sb.world, aabb, &mut cands);
         let mut found = vec![];
-        detect(&sb.world, &sb.wing_pose(), &sb.cands, &mut found);
+        detect(&sb.world, &sb.wing_pose(), &cands, 0.0, &mut found);
         if let Some(c) = found.first() {
             let name = &sb.world.obstacles[c.obstacle].name;
             return Err(Error::invalid(&src, name, format!("overlaps the wing at t = 0 (depth {:.3e} m): move it or start the stroke elsewhere", mm_to_m(c.depth))));
@@ -362,175 +256,246 @@ impl Sandbox {
         Ok(sb)
     }
 
+    /// The scene and the wing of the sandbox.
+    pub fn scene(&self) -> &Scene {
+        &self.model.scene
+    }
+    pub fn wing(&self) -> &WingParams {
+        &self.model.wing
+    }
+
+    /// The proxies as posed last.
     fn wing_pose(&self) -> WingPose<'_> {
         WingPose {
-            nodes: &self.nodes_mm,
-            radius: self.radius_mm,
-            chord: self.chord_mm,
-            chord_dir: -self.axis,
-            e_w: self.e_w(self.total_angle(self.t)),
+            nodes: &self.scratch.nodes_mm,
+            radius: self.model.radius_mm,
+            chord: self.model.chord_mm,
+            chord_dir: -self.model.plane.axis,
         }
     }
 
-    /// Root angle in the world: the stroke angle plus the free body's rotation.
-    fn total_angle(&self, t: f64) -> f64 {
-        stroke(&self.scene, t).0 + self.body_angle
+    /// The root's pose at t (within the current coupled step).
+    pub fn root_pose(&self, t: f64) -> RootPose {
+        root_pose(&self.model.scene, &self.body, self.t, t)
     }
 
-    fn e_span(&self, angle: f64) -> Vector {
-        Rotation::from_axis_angle(self.axis, angle) * self.span0
-    }
-
-    fn e_w(&self, angle: f64) -> Vector {
-        self.axis.cross(self.e_span(angle))
-    }
-
-    /// Node positions [mm] at time t from the current (or predicted) deflection.
-    fn pose_wing(&mut self, t: f64, predicted: bool) {
-        let ang = self.total_angle(t);
-        let (es, ew) = (self.e_span(ang), self.e_w(ang));
-        let model = self.integ.model();
-        let q = if predicted {
-            &self.q_pred
-        } else {
-            &self.state.q
-        };
-        let root = self.root_m;
-        for (j, x) in model.nodes_x.iter().enumerate() {
-            let w = if j == 0 {
-                0.0
-            } else {
-                q[model.elements[j - 1].dofs[2]]
-            };
-            self.nodes_mm[j] = (root + es * *x + ew * w) * MM_PER_M;
-        }
+    /// Stage 2: the proxies' nodes [mm] from the current or the predicted FE configuration,
+    /// turned rigidly by `extra_angle` about the root (for the swept box).
+    fn pose_proxies(&mut self, root: &RootPose, predicted: bool, extra_angle: f64) {
+        let s = &mut self.scratch;
+        self.fe.node_positions(root, predicted, &mut s.nodes_plane);
+        let (c, sn) = (extra_angle.cos(), extra_angle.sin());
+        let plane = &self.model.plane;
+        s.nodes_mm.clear();
+        s.nodes_mm.extend(
+            s.nodes_plane
+                .iter()
+                .map(|p| plane.world_mm([p[0] * c - p[1] * sn, p[0] * sn + p[1] * c])),
+        );
     }
 
     /// Largest stable coupled step for this contact law (see `new`).
     pub fn stable_dt_s(&self) -> f64 {
-        let (k, c) = (self.law.stiffness_n_per_m, self.law.damping_ns_per_m);
-        let m_el = self
-            .integ
-            .model()
-            .elements
-            .iter()
-            .map(|e| e.rho_a * e.length)
-            .fold(f64::INFINITY, f64::min);
+        let (k, c) = (
+            self.model.law.stiffness_n_per_m,
+            self.model.law.damping_ns_per_m,
+        );
         let m_obst = self
             .world
             .obstacles
             .iter()
             .map(|o| o.min_mass_kg)
             .fold(f64::INFINITY, f64::min);
-        (stable_step(m_el, k, c) * self.scene.time.fe_substeps as f64)
-            .min(stable_step(m_obst, k, c))
+        let obstacle_side = stable_step(m_obst, k, c);
+        if self.fe.contact_is_explicit() {
+            let m_el = self.fe.min_element_mass_kg();
+            (stable_step(m_el, k, c) * self.model.n_sub as f64).min(obstacle_side)
+        } else {
+            obstacle_side
+        }
     }
 
-    /// One coupled step.
-    pub fn step(&mut self) {
-        let dt = self.scene.time.dt_s;
-        let n_sub = self.scene.time.fe_substeps;
-        let h = self.h_fe;
-        // candidates over the step: the wing's box now and at t + dt (rigid motion), loosened
-        self.pose_wing(self.t, false);
-        let mut aabb = self.wing_pose().aabb(0.05);
-        self.pose_wing(self.t + dt, false);
-        aabb.merge(&self.wing_pose().aabb(0.05));
-        candidates(&self.world, aabb, &mut self.cands);
-        self.obstacle_loads.clear();
-        self.clamp_moment_sum = 0.0;
+    /// One coupled step (see the module's stages). Fails only when the large wing's Newton
+    /// iterations fail even at h/64.
+    pub fn step(&mut self) -> Result<()> {
+        let dt = self.model.scene.time.dt_s;
+        self.find_candidates(dt);
+        self.scratch.obstacle_loads.clear();
+        self.scratch.clamp_moment_sum = 0.0;
         self.last_wing_force = Vector::ZERO;
-        let body_alpha = (self.body_omega - self.body_omega_prev) / dt;
-        for k in 0..n_sub {
+        let h = self.model.h_fe;
+        for k in 0..self.model.n_sub {
             let t0 = self.t + k as f64 * h;
             let t1 = t0 + h;
-            self.forces.clear();
-            self.contact_load.clear();
-            if !self.cands.is_empty() {
-                self.integ
-                    .predict(&self.state, &mut self.q_pred, &mut self.v_pred);
-                self.pose_wing(t1, true);
-                let mut contacts = std::mem::take(&mut self.contacts);
-                detect(&self.world, &self.wing_pose(), &self.cands, &mut contacts);
-                let ang = self.total_angle(t1);
-                let (_, rate, _) = stroke(&self.scene, t1);
-                let omega = self.axis * (rate + self.body_omega);
-                let (es, ew) = (self.e_span(ang), self.e_w(ang));
-                for c in &contacts {
-                    let p_m = c.point_wing / MM_PER_M;
-                    let x = (p_m - self.root_m)
-                        .dot(es)
-                        .clamp(0.0, self.wing.total_length_m());
-                    let stencil =
-                        PointStencil::at(self.integ.model(), x).expect("x clamped to the wing");
-                    let wdot = stencil.interpolate(&self.v_pred);
-                    let v_wing = omega.cross(p_m - self.root_m) + ew * wdot;
-                    let body = self.world.colliders[c.collider].parent().unwrap();
-                    let v_obst = self.world.bodies[body].velocity_at_point(c.point_obstacle);
-                    let f = self.law.force(mm_to_m(c.depth), c.normal, v_wing, v_obst);
-                    if f.normal_force > 0.0 {
-                        self.last_wing_force += f.on_wing * (h / dt);
-                        self.contact_load.push((stencil, f.on_wing.dot(ew)));
-                        self.forces.push((*c, f, x));
-                        // energy of the coupling, in the root's rotating frame
-                        let v_obst_rel =
-                            v_obst - omega.cross(c.point_obstacle / MM_PER_M - self.root_m);
-                        self.energy.contact_work_on_obstacles += h * (-f.on_wing).dot(v_obst_rel);
-                        self.energy.damping_dissipation +=
-                            h * self.law.damping_ns_per_m * f.depth_rate_m_s * f.depth_rate_m_s;
-                        self.energy.friction_dissipation += h * f.friction_power;
-                        self.obstacle_loads.push((
-                            body,
-                            force_n_to_mn(arr(-f.on_wing)) * (h / dt),
-                            c.point_obstacle,
-                        ));
-                    }
-                }
-                self.contacts = contacts;
-            }
-            if let Some(pf) = &self.prescribed_force {
-                let (x, fe) = pf(t1);
-                let stencil =
-                    PointStencil::at(self.integ.model(), x.clamp(0.0, self.wing.total_length_m()))
-                        .expect("x clamped to the wing");
-                self.contact_load.push((stencil, fe));
-            }
-            // FE step with contact and inertial loads
-            let (_, _, acc0) = stroke(&self.scene, t0);
-            let (_, _, acc1) = stroke(&self.scene, t1);
-            let (acc0, acc1) = (acc0 + body_alpha, acc1 + body_alpha);
-            // the inertial load's work, to separate the contact's share of the ledger
-            let track = self.scene.record.energy;
-            let g_q0 = if track {
-                dot(&self.inertial_load, &self.state.q)
-            } else {
-                0.0
-            };
-            let inertial = &self.inertial_load;
-            let cl = &self.contact_load;
-            let mut load = |_t: f64, f: &mut [f64]| {
-                for (fi, g) in f.iter_mut().zip(inertial) {
-                    *fi += acc1 * g;
-                }
-                for (s, fe) in cl {
-                    s.add(f, *fe);
-                }
-            };
-            let w_before = self.state.energy.work_of_loads;
-            self.integ.step(&mut self.state, &mut load);
-            if track {
-                let w_inertial =
-                    0.5 * (acc0 + acc1) * (dot(&self.inertial_load, &self.state.q) - g_q0);
-                self.energy.contact_work_on_wing +=
-                    self.state.energy.work_of_loads - w_before - w_inertial;
-            }
-            self.clamp_moment_sum += self.integ.clamp_moment(&self.state);
-            self.after_substep(t1);
+            let root = self.root_pose(t1);
+            self.pose_proxies(&root, true, 0.0);
+            self.detect_contacts();
+            self.fe_substep(t0, t1)?;
+            self.obstacle_reactions(root, h, dt);
+            self.observe_substep(root, t1);
         }
-        // obstacles: the opposite forces over the step
-        for (b, f, p) in &self.obstacle_loads {
-            self.world.bodies[*b].add_force_at_point(*f, *p, true);
+        self.rapier_step(dt);
+        self.t += dt;
+        self.steps_done += 1;
+        if self
+            .steps_done
+            .is_multiple_of(self.model.scene.record.every)
+        {
+            self.record();
         }
+        Ok(())
+    }
+
+    /// Stage 1: candidate colliders for the wing's box now and turned rigidly to t + dt.
+    fn find_candidates(&mut self, dt: f64) {
+        let r0 = self.root_pose(self.t);
+        let r1 = self.root_pose(self.t + dt);
+        let margin = 0.05 + self.model.margin_mm;
+        self.pose_proxies(&r0, false, 0.0);
+        let mut aabb = self.wing_pose().aabb(margin);
+        self.pose_proxies(&r0, false, r1.angle - r0.angle);
+        aabb.merge(&self.wing_pose().aabb(margin));
+        candidates(&self.world, aabb, &mut self.scratch.cands);
+    }
+
+    /// Stage 3: parry's contacts of the posed proxies, with the obstacle points' velocities.
+    fn detect_contacts(&mut self) {
+        let s = &mut self.scratch;
+        s.contacts.clear();
+        if s.cands.is_empty() {
+            return;
+        }
+        let pose = WingPose {
+            nodes: &s.nodes_mm,
+            radius: self.model.radius_mm,
+            chord: self.model.chord_mm,
+            chord_dir: -self.model.plane.axis,
+        };
+        let mut geoms = std::mem::take(&mut s.geoms);
+        let t_obstacles = self.t;
+        detect(
+            &self.world,
+            &pose,
+            &s.cands,
+            self.model.margin_mm,
+            &mut geoms,
+        );
+        s.contacts.extend(geoms.iter().map(|g| {
+            let body = self.world.colliders[g.collider].parent().unwrap();
+            WingContact {
+                geom: *g,
+                v_obstacle: self.world.bodies[body].velocity_at_point(g.point_obstacle),
+                obstacle_time_s: t_obstacles,
+            }
+        }));
+        s.geoms = geoms;
+    }
+
+    /// Stages 4–5: the contact (and prescribed) loads and one FE substep.
+    fn fe_substep(&mut self, t0: f64, t1: f64) -> Result<()> {
+        let prescribed = self.prescribed_force.as_ref().map(|pf| pf(t1));
+        let (scene, body, t_step) = (&self.model.scene, self.body, self.t);
+        let root = |t: f64| root_pose(scene, &body, t_step, t);
+        let s = &mut self.scratch;
+        let work = self
+            .fe
+            .substep(
+                &self.model.plane,
+                &self.model.law,
+                &root,
+                t0,
+                t1,
+                &s.contacts,
+                prescribed,
+                &mut s.results,
+            )
+            .map_err(|e| Error::Other(format!("{}: {e}", self.model.scene.source)))?;
+        self.obs.energy.contact_work_on_wing += work;
+        s.clamp_moment_sum += self.fe.clamp_moment();
+        Ok(())
+    }
+
+    /// Stage 6: the reactions on the obstacles (applied in the Rapier step) and the energy of
+    /// the contacts over the substep (trapezoidal, as the wing's step).
+    fn obstacle_reactions(&mut self, root: RootPose, h: f64, dt: f64) {
+        let s = &mut self.scratch;
+        let law = &self.model.law;
+        let e = &mut self.obs.energy;
+        let ew = self.model.plane.transverse_dir(root.angle);
+        s.observed.clear();
+        // the second halves of the last substep's forces, then the first of this one's
+        s.obstacle_loads.append(&mut s.carried_loads);
+        let (mut penalty, mut p_damp, mut p_fric) = (0.0, 0.0, 0.0);
+        let mut on_wing = Vector::ZERO;
+        for r in &s.results {
+            let c = &s.contacts[r.contact];
+            let f = &r.force;
+            on_wing += f.on_wing;
+            p_damp += law.damping_ns_per_m * f.depth_rate_m_s.powi(2);
+            p_fric += f.friction_power;
+            penalty += 0.5 * law.stiffness_n_per_m * f.depth_m * f.depth_m;
+            let body = self.world.colliders[c.geom.collider].parent().unwrap();
+            let load = ObstacleLoad {
+                body,
+                force_mn: force_n_to_mn(arr(-f.on_wing)) * (0.5 * h / dt),
+                local_point_mm: self.world.bodies[body]
+                    .position()
+                    .inverse_transform_point(c.geom.point_obstacle),
+                frame_velocity: r.frame_velocity,
+            };
+            s.obstacle_loads.push(load);
+            s.carried_loads.push(load);
+            s.observed.push(SubstepContact {
+                obstacle: c.geom.obstacle,
+                transverse_force: f.on_wing.dot(ew),
+                normal_force: f.normal_force,
+                x_m: r.x_m,
+            });
+        }
+        // the impulse the wing's step took: ½h(F₀ + F₁)
+        self.last_wing_force += (s.last_substep_force + on_wing) * (0.5 * h / dt);
+        s.last_substep_force = on_wing;
+        e.damping_dissipation += 0.5 * h * (s.last_powers.0 + p_damp);
+        e.friction_dissipation += 0.5 * h * (s.last_powers.1 + p_fric);
+        s.last_powers = (p_damp, p_fric);
+        e.penalty_energy = penalty;
+        e.track_scale();
+    }
+
+    /// Observers after each substep: strikes, peaks.
+    fn observe_substep(&mut self, root: RootPose, t1: f64) {
+        let out = WingOutputs {
+            base_moment: self.fe.base_moment(),
+            peak_stress: self.fe.peak_stress(),
+            hinge_angle: self.fe.hinge_angle(),
+            tip_deflection: self.fe.tip_deflection(root.angle),
+            buckled: self.fe.is_buckled(),
+        };
+        let names = |o: usize| self.world.obstacles[o].name.clone();
+        self.obs.after_substep(
+            t1,
+            self.model.h_fe,
+            &out,
+            &self.scratch.observed,
+            self.body.omega,
+            &names,
+        );
+    }
+
+    /// Stage 7: the reactions and the base torque into Rapier, one Rapier step, the body's
+    /// rotation.
+    fn rapier_step(&mut self, dt: f64) {
+        let s = &mut self.scratch;
+        for l in &s.obstacle_loads {
+            let b = &mut self.world.bodies[l.body];
+            let p = *b.position() * l.local_point_mm;
+            b.add_force_at_point(l.force_mn, p, true);
+        }
+        let before: Vec<Vector> = s
+            .obstacle_loads
+            .iter()
+            .map(|l| *self.world.bodies[l.body].position() * l.local_point_mm)
+            .collect();
         self.last_obstacle_force = self
             .world
             .obstacles
@@ -539,130 +504,39 @@ impl Sandbox {
             .map(|b| self.world.bodies[*b].user_force())
             .fold(Vector::ZERO, |a, b| a + b)
             / MN_PER_N;
+        let axis = self.model.plane.axis;
         if let Some(b) = self.world.insect_body {
             // the moment the wing exerts on the body is −M_clamp, about the stroke axis
-            let tau = -self.clamp_moment_sum / n_sub as f64;
-            self.world.bodies[b].add_torque(torque_nm_to_mnmm(arr(self.axis * tau)), true);
+            let tau = -self.scratch.clamp_moment_sum / self.model.n_sub as f64;
+            self.world.bodies[b].add_torque(torque_nm_to_mnmm(arr(axis * tau)), true);
         }
         self.world.step();
         self.world.reset_forces();
+        // the reactions' work on the obstacles: force × the displacement Rapier gave their
+        // points, relative to the wing's energy frame
+        let s = &self.scratch;
+        for (l, p0) in s.obstacle_loads.iter().zip(before) {
+            let p1 = *self.world.bodies[l.body].position() * l.local_point_mm;
+            let d_m = (p1 - p0) / MM_PER_M - l.frame_velocity * dt;
+            self.obs.energy.contact_work_on_obstacles += (l.force_mn / MN_PER_N).dot(d_m);
+        }
         if let Some(b) = self.world.insect_body {
-            self.body_omega_prev = self.body_omega;
+            // the angle the wing was turned through over the step, then the new rate
+            self.body.angle += self.body.omega * dt;
             let w = angvel_per_ms_to_per_s(self.world.bodies[b].angvel());
-            self.body_omega = Vector::new(w[0], w[1], w[2]).dot(self.axis);
-            self.body_angle += 0.5 * (self.body_omega + self.body_omega_prev) * dt;
+            let omega = Vector::new(w[0], w[1], w[2]).dot(axis);
+            self.body.alpha = (omega - self.body.omega) / dt;
+            self.body.omega = omega;
         }
-        self.t += dt;
-        self.steps_done += 1;
-        if self.steps_done.is_multiple_of(self.scene.record.every) {
-            self.record();
-        }
-    }
-
-    /// Collisions, peaks and the penalty energy after each FE substep.
-    fn after_substep(&mut self, t: f64) {
-        let m = self.integ.model();
-        let mb = m.base_moment(&self.state.q);
-        if self.keep_moment_history {
-            self.moment_history.push((t, mb));
-        }
-        let ps = m.peak_stress(&self.state.q);
-        if ps.0 > self.peak_stress.0 {
-            self.peak_stress = ps;
-        }
-        let theta = m.hinge_angle(&self.state.q).abs();
-        self.max_hinge_angle = self.max_hinge_angle.max(theta);
-        self.max_tip_deflection = self
-            .max_tip_deflection
-            .max(m.tip_deflection(&self.state.q).abs());
-        let buckled = self.state.hinge.is_buckled();
-        self.energy.penalty_energy = self
-            .forces
-            .iter()
-            .map(|(_, f, _)| 0.5 * self.law.stiffness_n_per_m * f.depth_m * f.depth_m)
-            .sum();
-        for v in self.last_force.iter_mut() {
-            *v = (0.0, f64::NAN);
-        }
-        let h = self.h_fe;
-        let mut touched = std::mem::take(&mut self.touched);
-        touched.clear();
-        touched.resize(self.open.len(), false);
-        for (c, f, x) in &self.forces {
-            let fe = f.on_wing.dot(self.e_w(self.total_angle(t)));
-            let o = c.obstacle;
-            touched[o] = true;
-            self.last_force[o] = (fe, *x);
-            let oc = self.open[o].get_or_insert_with(|| OpenCollision {
-                c: Collision {
-                    obstacle: self.world.obstacles[o].name.clone(),
-                    start: t - h,
-                    end: t,
-                    duration: 0.0,
-                    impulse: 0.0,
-                    normal_impulse: 0.0,
-                    peak_force: 0.0,
-                    angular_impulse: 0.0,
-                    peak_moment: 0.0,
-                    peak_stress: 0.0,
-                    peak_stress_x: 0.0,
-                    max_hinge_angle: 0.0,
-                    buckled: false,
-                    body_delta_omega: 0.0,
-                    mean_x: 0.0,
-                    force_history: vec![(t - h, 0.0)],
-                    moment_history: vec![],
-                },
-                body_omega_start: self.body_omega,
-                x_impulse: 0.0,
-                last_t: t - h,
-                last_m: mb,
-            });
-            let c = &mut oc.c;
-            c.end = t;
-            c.impulse += fe * h;
-            c.normal_impulse += f.normal_force * h;
-            oc.x_impulse += fe.abs() * h * x;
-            c.peak_force = c.peak_force.max(fe.abs());
-            c.angular_impulse += 0.5 * (oc.last_m + mb) * (t - oc.last_t);
-            oc.last_t = t;
-            oc.last_m = mb;
-            c.peak_moment = c.peak_moment.max(mb.abs());
-            if ps.0 > c.peak_stress {
-                c.peak_stress = ps.0;
-                c.peak_stress_x = ps.1;
-            }
-            c.max_hinge_angle = c.max_hinge_angle.max(theta);
-            c.buckled |= buckled;
-            c.force_history.push((t, fe));
-            c.moment_history.push((t, mb));
-        }
-        for (slot, touched) in self.open.iter_mut().zip(&touched) {
-            if !touched {
-                if let Some(oc) = slot.take() {
-                    self.collisions.push(oc.close(self.body_omega, Some(t)));
-                }
-            }
-        }
-        self.touched = touched;
     }
 
     fn record(&mut self) {
-        let m = self.integ.model();
+        let root = self.root_pose(self.t);
         let obstacle_pos = self
             .world
             .obstacles
             .iter()
             .map(|o| point_mm_to_m(self.world.bodies[*o.bodies.last().unwrap()].translation()))
-            .collect();
-        let wing_w = (0..m.nodes_x.len())
-            .map(|j| {
-                if j == 0 {
-                    0.0
-                } else {
-                    self.state.q[m.elements[j - 1].dofs[2]]
-                }
-            })
             .collect();
         let outlines = self
             .world
@@ -690,49 +564,51 @@ impl Sandbox {
                     .collect(),
             })
             .collect();
-        let contacts = self
-            .forces
+        let s = &self.scratch;
+        let contacts = s
+            .results
             .iter()
-            .map(|(c, f, _)| (c.obstacle, point_mm_to_m(c.point_obstacle), arr(-f.on_wing)))
+            .map(|r| {
+                let c = &s.contacts[r.contact];
+                (
+                    c.geom.obstacle,
+                    point_mm_to_m(c.geom.point_obstacle),
+                    arr(-r.force.on_wing),
+                )
+            })
             .collect();
-        self.samples.push(Sample {
-            wing_w,
+        self.obs.samples.push(Sample {
+            wing_nodes: self.fe.nodes_in_root_frame(root.angle),
             outlines,
             contacts,
             t: self.t,
-            stroke_angle: self.total_angle(self.t),
-            base_moment: m.base_moment(&self.state.q),
-            clamp_moment: self.integ.clamp_moment(&self.state),
-            hinge_angle: m.hinge_angle(&self.state.q),
-            hinge_buckled: self.state.hinge.code(),
-            tip_deflection: m.tip_deflection(&self.state.q),
-            peak_stress_so_far: self.peak_stress.0,
-            body_omega: self.body_omega,
-            obstacle_force: self.last_force.iter().map(|f| f.0).collect(),
-            obstacle_x: self.last_force.iter().map(|f| f.1).collect(),
+            stroke_angle: root.angle,
+            base_moment: self.fe.base_moment(),
+            clamp_moment: self.fe.clamp_moment(),
+            hinge_angle: self.fe.hinge_angle(),
+            hinge_buckled: self.fe.hinge_code(),
+            tip_deflection: self.fe.tip_deflection(root.angle),
+            peak_stress_so_far: self.obs.peak_stress.0,
+            body_omega: self.body.omega,
+            obstacle_force: self.obs.last_force.iter().map(|f| f.0).collect(),
+            obstacle_x: self.obs.last_force.iter().map(|f| f.1).collect(),
             obstacle_pos,
         });
     }
 
     /// Number of coupled steps of the scene's duration.
     pub fn total_steps(&self) -> usize {
-        (self.scene.duration_s() / self.scene.time.dt_s).round() as usize
+        (self.model.scene.duration_s() / self.model.scene.time.dt_s).round() as usize
     }
 
-    /// Closes collisions still open at the end of the run.
+    /// Closes strikes still open at the end of the run.
     pub fn finish(&mut self) {
-        for slot in self.open.iter_mut() {
-            if let Some(oc) = slot.take() {
-                self.collisions.push(oc.close(self.body_omega, None));
-            }
-        }
-        self.collisions
-            .sort_by(|a, b| a.start.partial_cmp(&b.start).unwrap());
+        self.obs.finish(self.body.omega);
     }
 
     /// Body type of the scene, for reports.
     pub fn body_is_free(&self) -> bool {
-        self.scene.body.kind == BodyKind::Free
+        self.model.scene.body.kind == BodyKind::Free
     }
 }
 
@@ -747,10 +623,6 @@ pub fn stable_step(m: f64, k: f64, c: f64) -> f64 {
     0.5 * 2.0 * ((1.0 + z * z).sqrt() - z) / w
 }
 
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
-
 fn arr(v: Vector) -> [f64; 3] {
     [v.x, v.y, v.z]
 }
@@ -759,15 +631,22 @@ fn arr(v: Vector) -> [f64; 3] {
 #[derive(Debug, Clone, Serialize)]
 pub struct RunSummary {
     pub scene: String,
+    /// The wing's beam theory: "small" or "large".
+    pub deflection: Deflection,
     pub duration: f64,
     pub steps: usize,
+    /// The strikes (contact episodes with one obstacle).
     pub collisions: Vec<Collision>,
     pub energy_error: f64,
     pub energy: CouplingEnergy,
     pub stable_dt: f64,
     pub max_tip_deflection: f64,
     pub max_hinge_angle: f64,
-    /// Where the run left the range in which the linear FE wing is honest.
+    /// Largest outer-fibre bending strain σ_peak/E of the run.
+    pub max_bending_strain: f64,
+    /// Newton iterations per FE step (1 for the small wing).
+    pub newton_iterations_per_step: f64,
+    /// Where the run left the range in which the FE wing is honest.
     pub warnings: Vec<String>,
 }
 
@@ -775,6 +654,10 @@ pub struct RunSummary {
 /// FE wing is no longer a faithful model.
 pub const SMALL_DEFLECTION_LIMIT: f64 = 0.10;
 pub const SMALL_HINGE_ANGLE_LIMIT_DEG: f64 = 20.0;
+/// Bending strain above which the linear elastic vein is doubtful (either wing), and hinge
+/// angle above which the costal break's linear spring is an extrapolation (large wing).
+pub const STRAIN_LIMIT: f64 = 0.02;
+pub const LARGE_HINGE_ANGLE_LIMIT_DEG: f64 = 60.0;
 
 /// Runs a scene to its end; `progress(done, total)` after each coupled step.
 pub fn run_scene(
@@ -784,36 +667,71 @@ pub fn run_scene(
     let mut sb = Sandbox::new(scene)?;
     let n = sb.total_steps();
     for i in 0..n {
-        sb.step();
+        sb.step()?;
         progress(i + 1, n);
     }
     sb.finish();
-    let summary = RunSummary {
-        scene: sb.scene.name.clone(),
-        duration: sb.t,
-        steps: sb.steps_done,
-        collisions: sb.collisions.clone(),
-        energy_error: sb.energy.error(),
-        energy: sb.energy,
-        stable_dt: sb.stable_dt_s(),
-        max_tip_deflection: sb.max_tip_deflection,
-        max_hinge_angle: sb.max_hinge_angle,
-        warnings: vec![],
-    };
-    let mut summary = summary;
-    let l = sb.wing.total_length_m();
-    if sb.max_tip_deflection > SMALL_DEFLECTION_LIMIT * l {
-        summary.warnings.push(format!(
-            "tip deflection reached {:.1} % of the span: beyond the small-deflection FE wing ({:.0} %)",
-            100.0 * sb.max_tip_deflection / l,
-            100.0 * SMALL_DEFLECTION_LIMIT
-        ));
-    }
-    if sb.max_hinge_angle.to_degrees() > SMALL_HINGE_ANGLE_LIMIT_DEG {
-        summary.warnings.push(format!(
-            "hinge angle reached {:.1} deg: beyond the small-angle FE wing ({SMALL_HINGE_ANGLE_LIMIT_DEG} deg); read the results after that as qualitative",
-            sb.max_hinge_angle.to_degrees()
-        ));
-    }
+    let summary = sb.summary();
     Ok((sb, summary))
+}
+
+impl Sandbox {
+    /// The run's summary so far, with its warnings.
+    pub fn summary(&self) -> RunSummary {
+        let w = &self.model.wing;
+        let (sigma, x) = self.obs.peak_stress;
+        let e = if x <= w.beam1.length_m {
+            w.beam1.youngs_modulus_pa
+        } else {
+            w.beam2.youngs_modulus_pa
+        };
+        let mut summary = RunSummary {
+            scene: self.model.scene.name.clone(),
+            deflection: self.model.deflection,
+            duration: self.t,
+            steps: self.steps_done,
+            collisions: self.obs.collisions.clone(),
+            energy_error: self.obs.energy.error(),
+            energy: self.obs.energy,
+            stable_dt: self.stable_dt_s(),
+            max_tip_deflection: self.obs.max_tip_deflection,
+            max_hinge_angle: self.obs.max_hinge_angle,
+            max_bending_strain: sigma / e,
+            newton_iterations_per_step: self.fe.newton_iterations_per_step(),
+            warnings: vec![],
+        };
+        let l = w.total_length_m();
+        let hinge_deg = self.obs.max_hinge_angle.to_degrees();
+        match self.model.deflection {
+            Deflection::Small => {
+                if summary.max_tip_deflection > SMALL_DEFLECTION_LIMIT * l {
+                    summary.warnings.push(format!(
+                        "tip deflection reached {:.1} % of the span: beyond the small-deflection FE wing ({:.0} %); run the scene with wing.deflection = \"large\"",
+                        100.0 * summary.max_tip_deflection / l,
+                        100.0 * SMALL_DEFLECTION_LIMIT
+                    ));
+                }
+                if hinge_deg > SMALL_HINGE_ANGLE_LIMIT_DEG {
+                    summary.warnings.push(format!(
+                        "hinge angle reached {hinge_deg:.1} deg: beyond the small-angle FE wing ({SMALL_HINGE_ANGLE_LIMIT_DEG} deg); read the results after that as qualitative"
+                    ));
+                }
+            }
+            Deflection::Large => {
+                if hinge_deg > LARGE_HINGE_ANGLE_LIMIT_DEG {
+                    summary.warnings.push(format!(
+                        "hinge angle reached {hinge_deg:.1} deg: the costal break's linear spring is extrapolated beyond {LARGE_HINGE_ANGLE_LIMIT_DEG} deg"
+                    ));
+                }
+            }
+        }
+        if summary.max_bending_strain > STRAIN_LIMIT {
+            summary.warnings.push(format!(
+                "bending strain reached {:.1} %: beyond the linear elastic vein ({:.0} %)",
+                100.0 * summary.max_bending_strain,
+                100.0 * STRAIN_LIMIT
+            ));
+        }
+        summary
+    }
 }

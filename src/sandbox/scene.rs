@@ -56,9 +56,12 @@ pub struct WingSpec {
     /// Chord of the optional membrane plates behind the vein [m] (0: vein capsules only).
     #[serde(default)]
     pub membrane_chord_m: f64,
-    /// Rigid wing angular velocity not used; the root is driven by `kinematics`.
+    /// Span direction at zero stroke angle (perpendicular to the stroke axis).
     #[serde(default = "default_span_dir")]
     pub span_direction_at_zero: [f64; 3],
+    /// Beam theory: `large` (co-rotational, the default for scenes) or `small` (the paper's);
+    /// unset: the wing file's `deflection`, else `large`.
+    pub deflection: Option<crate::fe::Deflection>,
 }
 
 fn default_case() -> WingCase {
@@ -282,6 +285,15 @@ pub struct ContactSpec {
     /// Coulomb friction coefficient.
     #[serde(default)]
     pub friction: f64,
+    /// Separations from an obstacle shorter than this are one strike [s].
+    #[serde(default = "default_strike_gap")]
+    pub strike_gap_s: f64,
+}
+
+/// 0.1 ms: merges contact chatter and quick re-contacts within one strike, and keeps the
+/// strikes of successive half-strokes (≥ 1/(2f) = 3.3 ms apart at 150 Hz) apart.
+pub fn default_strike_gap() -> f64 {
+    1.0e-4
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -448,6 +460,14 @@ impl Scene {
         }
         w.validate(src)?;
         Ok(w)
+    }
+
+    /// The beam theory of the scene's wing: the scene's, else the wing file's, else `large`.
+    pub fn deflection(&self, wing: &WingParams) -> crate::fe::Deflection {
+        self.wing
+            .deflection
+            .or(wing.deflection)
+            .unwrap_or(crate::fe::Deflection::Large)
     }
 
     pub fn duration_s(&self) -> f64 {
@@ -687,6 +707,12 @@ impl Scene {
             "contact.friction",
             c.friction.is_finite() && c.friction >= 0.0,
             "must be >= 0",
+        )?;
+        check(
+            src,
+            "contact.strike_gap_s",
+            c.strike_gap_s.is_finite() && c.strike_gap_s >= 0.0,
+            "must be a finite number >= 0",
         )?;
         let t = &self.time;
         positive(src, "time.dt_s", t.dt_s)?;

@@ -18,7 +18,10 @@ pub struct ViewFrame {
     pub t: f64,
     /// Root angle about the stroke axis [rad].
     pub angle: f64,
-    /// Nodal deflection w [m].
+    /// The nodes in the root frame: along the root's span direction s and across it w [m]
+    /// (the small wing's s is the material x).
+    #[serde(default)]
+    pub s: Vec<f32>,
     pub w: Vec<f32>,
     pub buckled: u8,
     pub hinge_angle: f64,
@@ -49,10 +52,10 @@ pub const MAX_FRAMES: usize = 1500;
 
 impl ViewData {
     pub fn from_run(sb: &Sandbox, summary: &RunSummary) -> Self {
-        let a = sb.scene.kinematics.stroke_axis;
+        let a = sb.scene().kinematics.stroke_axis;
         let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
         let axis = [a[0] / n, a[1] / n, a[2] / n];
-        let s = sb.scene.wing.span_direction_at_zero;
+        let s = sb.scene().wing.span_direction_at_zero;
         let ns = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt();
         let u = [s[0] / ns, s[1] / ns, s[2] / ns];
         let v = [
@@ -60,7 +63,7 @@ impl ViewData {
             axis[2] * u[0] - axis[0] * u[2],
             axis[0] * u[1] - axis[1] * u[0],
         ];
-        let root = sb.scene.body.root_position_m;
+        let root = sb.scene().body.root_position_m;
         let top = |p: [f64; 3]| -> [f32; 2] {
             let d = [p[0] - root[0], p[1] - root[1], p[2] - root[2]];
             [
@@ -74,15 +77,17 @@ impl ViewData {
                 (f[0] * v[0] + f[1] * v[1] + f[2] * v[2]) as f32,
             ]
         };
-        let stride = sb.samples.len().div_ceil(MAX_FRAMES).max(1);
+        let stride = sb.obs.samples.len().div_ceil(MAX_FRAMES).max(1);
         let frames = sb
+            .obs
             .samples
             .iter()
             .step_by(stride)
             .map(|smp| ViewFrame {
                 t: smp.t,
                 angle: smp.stroke_angle,
-                w: smp.wing_w.iter().map(|x| *x as f32).collect(),
+                s: smp.wing_nodes.iter().map(|p| p[0] as f32).collect(),
+                w: smp.wing_nodes.iter().map(|p| p[1] as f32).collect(),
                 buckled: smp.hinge_buckled,
                 hinge_angle: smp.hinge_angle,
                 base_moment: smp.base_moment,
@@ -99,7 +104,6 @@ impl ViewData {
                 forces: smp.obstacle_force.iter().map(|f| *f as f32).collect(),
             })
             .collect();
-        let model = sb.integ.model();
         let obstacles = sb
             .world
             .obstacles
@@ -133,9 +137,9 @@ impl ViewData {
         ViewData {
             scene: summary.scene.clone(),
             duration_s: summary.duration,
-            x_nodes_m: model.nodes_x.clone(),
-            hinge_node: model.hinge.map(|h| h.node),
-            vein_radius_m: sb.wing.beam1.diameter_m / 2.0,
+            x_nodes_m: sb.fe.nodes_x().to_vec(),
+            hinge_node: sb.fe.hinge_node(),
+            vein_radius_m: sb.wing().beam1.diameter_m / 2.0,
             obstacles,
             collisions: summary
                 .collisions
