@@ -121,8 +121,8 @@ struct Scratch {
     g1: Vec<f64>,
     ma: Vec<f64>,
     res: Vec<f64>,
-    /// q̈ of the step before, for the predictor (None after a restart).
-    a_prev: Option<(f64, Vec<f64>)>,
+    /// q of the two steps before, for the predictor: (h, q_{n−1}, q_{n−2}, how many are set).
+    q_hist: (f64, Vec<f64>, Vec<f64>, usize),
     frames1: Frames,
     locals: Vec<Local>,
     jac: Band5,
@@ -239,7 +239,7 @@ impl LargeIntegrator {
                 ma: z.clone(),
                 res: z.clone(),
                 frames1: frames.clone(),
-                a_prev: None,
+                q_hist: (0.0, z.clone(), z.clone(), 0),
                 locals: vec![Local::default(); self.model.elements.len()],
                 jac: Band5::zeros(n),
                 fact: None,
@@ -257,7 +257,6 @@ impl LargeIntegrator {
     /// q̈ consistent with the state: M(q) q̈ = F − f_int − f_d (free DOFs; root prescribed).
     fn restart(&self, st: &mut LargeState, load: &mut dyn LargeLoad) -> Result<()> {
         let m = &self.model;
-        st.s.a_prev = None;
         let i = WingModel::state_index(st.hinge);
         let k_h = m.law.stiffness(st.hinge);
         st.f.iter_mut().for_each(|x| *x = 0.0);
@@ -510,15 +509,20 @@ impl LargeIntegrator {
             s,
             ..
         } = st;
-        // predictors; prescribed root; the start a₁ extrapolated linearly from the last two
-        // accelerations (constant after a restart)
-        let extrapolate = s.a_prev.as_ref().map(|(hp, ap)| (h / hp, ap));
+        // predictors; prescribed root. The start q₁ is extrapolated quadratically from the last
+        // three positions (after two steps of this h; else a₁ = a): positions are free of the
+        // period-2 oscillation that the trapezoidal rule leaves in q̇ and q̈, which an
+        // extrapolation of q̈ or q̇ amplifies
+        let (hh, qm1, qm2, count) = &s.q_hist;
+        let from_positions = *count == 2 && (hh - h).abs() <= 1e-12 * h;
         for j in 0..n {
             let qs = fma(qa, a[j], fma(h, v[j], q[j]));
             let vs = fma(va, a[j], v[j]);
-            let a1 = match extrapolate {
-                Some((r, ap)) => fma(r, a[j] - ap[j], a[j]),
-                None => a[j],
+            let a1 = if from_positions {
+                let q_pred = 3.0 * (q[j] - qm1[j]) + qm2[j];
+                (q_pred - qs) / bh2
+            } else {
+                a[j]
             };
             s.a1[j] = a1;
             s.q1[j] = fma(bh2, a1, qs);
@@ -647,12 +651,15 @@ impl LargeIntegrator {
             st.energy.spring_work += (theta1 - theta0) * 0.5 * (st.spring_moment + m1);
         }
         let s = &mut st.s;
-        match &mut s.a_prev {
-            Some((hp, ap)) => {
-                *hp = h;
-                ap.copy_from_slice(&st.a);
-            }
-            None => s.a_prev = Some((h, st.a.clone())),
+        let (hh, qm1, qm2, count) = &mut s.q_hist;
+        if (*hh - h).abs() <= 1e-12 * h && *count > 0 {
+            std::mem::swap(qm1, qm2);
+            qm1.copy_from_slice(&st.q);
+            *count = 2;
+        } else {
+            *hh = h;
+            qm1.copy_from_slice(&st.q);
+            *count = 1;
         }
         std::mem::swap(&mut st.q, &mut s.q1);
         std::mem::swap(&mut st.v, &mut s.v1);
