@@ -104,12 +104,16 @@ pub enum Command {
         #[command(flatten)]
         wing: WingArgs,
         #[command(flatten)]
+        theory: TheoryArgs,
+        #[command(flatten)]
         output: OutputArgs,
     },
     /// Fig. 3: frequencies 1-4 against element count, and the dynamic convergence of a buckling run.
     Convergence {
         #[command(flatten)]
         wing: WingArgs,
+        #[command(flatten)]
+        theory: TheoryArgs,
         #[command(flatten)]
         output: OutputArgs,
     },
@@ -321,6 +325,7 @@ pub fn run(cli: Cli) -> Result<()> {
             elements,
             modes,
             wing,
+            theory,
             output: o,
         } => {
             let mut w = wing.load()?;
@@ -335,20 +340,26 @@ pub fn run(cli: Cli) -> Result<()> {
                 return Err(Error::invalid("--modes", "modes", "must be at least 1"));
             }
             w.elements = elements.unwrap_or(w.elements);
-            let m = modal::run_modal(&w, modes)?;
+            let m = modal::run_modal(&w, modes, theory.resolve(&w))?;
             if let Some(dir) = open_out(&o.out)? {
                 output::write_modal(&m, &dir)?;
                 figures::fig7(&m, &dir)?;
             }
             emit(o.json, &m, || output::modal_table(&m))?;
         }
-        Command::Convergence { wing, output: o } => {
+        Command::Convergence {
+            wing,
+            theory,
+            output: o,
+        } => {
             let w = wing.load()?;
-            let fc = convergence::frequency_convergence(&w, 4)?;
+            let deflection = theory.resolve(&w);
+            let fc = convergence::frequency_convergence(&w, 4, deflection)?;
             let dc = convergence::dynamic_convergence(
                 &w,
                 paper::FIG9_TD_FRAC,
                 paper::FIG9_THETA_C_DEG.to_radians(),
+                deflection,
             )?;
             if let Some(dir) = open_out(&o.out)? {
                 output::write_frequency_convergence(&fc, &dir)?;

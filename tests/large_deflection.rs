@@ -423,3 +423,31 @@ fn large_event_location_lands_on_the_critical_angle_and_loses_the_spring_energy(
     let (a, b) = (r.buckled_at_frac.unwrap(), r2.buckled_at_frac.unwrap());
     assert!(b >= a && b - a <= dt + 1e-12, "{a} {b}");
 }
+
+/// `modal --deflection large`: the linearised co-rotational wing has the Hermite wing's
+/// frequencies and transverse mode shapes, both near the exact values.
+#[test]
+fn modal_study_with_the_large_wing_equals_the_small_one() {
+    use wingstrike::study::modal::run_modal;
+    let w = wing();
+    let small = run_modal(&w, 4, Deflection::Small).unwrap();
+    let large = run_modal(&w, 4, Deflection::Large).unwrap();
+    for (s, l) in small.configurations.iter().zip(&large.configurations) {
+        for ((fs, fl), fx) in s.fe_hz.iter().zip(&l.fe_hz).zip(&s.exact_hz) {
+            assert!((fs - fl).abs() < 1e-8 * fs, "{}: {fs} vs {fl}", s.name);
+            assert!(
+                (fl - fx).abs() < 1e-6 * fx,
+                "{}: {fl} vs exact {fx}",
+                s.name
+            );
+        }
+        for (a, b) in s.shapes.iter().zip(&l.shapes) {
+            let d = a
+                .iter()
+                .zip(b)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max);
+            assert!(d < 1e-6, "{}: mode shapes differ by {d}", s.name);
+        }
+    }
+}

@@ -5,7 +5,7 @@
 use super::modal::{fe_frequencies_hz, Configuration};
 use super::pulse::{run_pulse, PulseResult, PulseSpec};
 use crate::error::Result;
-use crate::fe::{exact, SwitchMode, WingCase, WingParams};
+use crate::fe::{exact, Deflection, SwitchMode, WingCase, WingParams};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -26,7 +26,11 @@ pub fn frequency_element_counts(hinged: bool) -> Vec<usize> {
     ((if hinged { 2 } else { 1 })..=200).collect()
 }
 
-pub fn frequency_convergence(wing: &WingParams, modes: usize) -> Result<Vec<FrequencySeries>> {
+pub fn frequency_convergence(
+    wing: &WingParams,
+    modes: usize,
+    deflection: Deflection,
+) -> Result<Vec<FrequencySeries>> {
     Configuration::ALL
         .par_iter()
         .map(|&cfg| {
@@ -38,7 +42,7 @@ pub fn frequency_convergence(wing: &WingParams, modes: usize) -> Result<Vec<Freq
                 .map(|&n| {
                     let mut w = wing.clone();
                     w.elements = n;
-                    fe_frequencies_hz(&w, cfg, modes)
+                    fe_frequencies_hz(&w, cfg, modes, deflection)
                 })
                 .collect::<Result<Vec<_>>>()?;
             let observed_order = (0..modes)
@@ -131,9 +135,11 @@ pub fn dynamic_convergence(
     wing: &WingParams,
     td_frac: f64,
     theta_c_rad: f64,
+    deflection: Deflection,
 ) -> Result<DynamicConvergence> {
     let spec = |steps: usize, elements: usize, ev: bool, case: WingCase| {
         let mut s = PulseSpec::paper(case, td_frac);
+        s.deflection = deflection;
         s.theta_c_rad = Some(theta_c_rad);
         s.steps = steps;
         s.elements = Some(elements);

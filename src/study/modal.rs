@@ -2,8 +2,9 @@
 //! buckled-hinge configurations, FE beside the exact characteristic-determinant values.
 
 use crate::error::Result;
+use crate::fe::corot::{CorotModel, FIXED_LARGE};
 use crate::fe::model::FIXED;
-use crate::fe::{exact, modal, HingeState, WingCase, WingModel, WingParams};
+use crate::fe::{exact, modal, Deflection, HingeState, WingCase, WingModel, WingParams};
 use serde::Serialize;
 
 /// The three configurations of the paper.
@@ -60,6 +61,7 @@ pub struct ConfigurationModes {
 
 #[derive(Debug, Clone, Serialize)]
 pub struct ModalStudy {
+    pub deflection: Deflection,
     pub elements: usize,
     pub configurations: Vec<ConfigurationModes>,
 }
@@ -73,43 +75,65 @@ fn undamped_model(wing: &WingParams, case: WingCase) -> Result<WingModel> {
     )
 }
 
-/// FE frequencies of one configuration.
-pub fn fe_frequencies_hz(wing: &WingParams, cfg: Configuration, count: usize) -> Result<Vec<f64>> {
+/// FE frequencies of one configuration: of the Hermite wing, or of the co-rotational wing
+/// linearised about the undeformed state (whose modes also include the axial ones, far above
+/// the first bending modes).
+pub fn fe_frequencies_hz(
+    wing: &WingParams,
+    cfg: Configuration,
+    count: usize,
+    deflection: Deflection,
+) -> Result<Vec<f64>> {
     let (case, state) = cfg.case_and_state();
-    undamped_model(wing, case)?.natural_frequencies_hz(state, count)
+    match deflection {
+        Deflection::Small => undamped_model(wing, case)?.natural_frequencies_hz(state, count),
+        Deflection::Large => CorotModel::with_damping(
+            wing,
+            case,
+            crate::fe::DampingSpec::Coefficients(crate::fe::Rayleigh::NONE),
+        )?
+        .natural_frequencies_hz(state, count),
+    }
 }
 
-pub fn run_modal(wing: &WingParams, modes: usize) -> Result<ModalStudy> {
+pub fn run_modal(wing: &WingParams, modes: usize, deflection: Deflection) -> Result<ModalStudy> {
     let mut configurations = vec![];
     for cfg in Configuration::ALL {
         let (case, state) = cfg.case_and_state();
         let m = undamped_model(wing, case)?;
-        let md = modal::lowest_modes(
-            &m.stiffness(state).trailing(FIXED),
-            &m.mass.trailing(FIXED),
-            modes,
-        )?;
-        let w_dofs: Vec<usize> = (0..m.nodes_x.len())
-            .map(|j| {
-                if j == 0 {
-                    usize::MAX
-                } else {
-                    m.elements[j - 1].dofs[2]
-                }
-            })
-            .collect();
+        // the transverse DOF of each node, in the free block (None at the root)
+        let (md, w_dofs): (_, Vec<Option<usize>>) = match deflection {
+            Deflection::Small => (
+                modal::lowest_modes(
+                    &m.stiffness(state).trailing(FIXED),
+                    &m.mass.trailing(FIXED),
+                    modes,
+                )?,
+                (0..m.nodes_x.len())
+                    .map(|j| (j > 0).then(|| m.elements[j - 1].dofs[2] - FIXED))
+                    .collect(),
+            ),
+            Deflection::Large => {
+                let c = CorotModel::with_damping(
+                    wing,
+                    case,
+                    crate::fe::DampingSpec::Coefficients(crate::fe::Rayleigh::NONE),
+                )?;
+                let (k, mm) = c.linearized(state);
+                (
+                    modal::lowest_modes(&k, &mm, modes)?,
+                    (0..c.nodes_x.len())
+                        .map(|j| (j > 0).then(|| c.node_uw[j][1] - FIXED_LARGE))
+                        .collect(),
+                )
+            }
+        };
         let shapes = md
             .iter()
             .map(|mode| {
                 let w: Vec<f64> = w_dofs
                     .iter()
-                    .map(|&d| {
-                        if d == usize::MAX {
-                            0.0
-                        } else {
-                            mode.shape[d - FIXED]
-                        }
-                    })
+                    .map(|d| d.map_or(0.0, |d| mode.shape[d]))
                     .collect();
                 let tip = *w.last().unwrap();
                 w.iter().map(|v| v / tip).collect()
@@ -124,6 +148,7 @@ pub fn run_modal(wing: &WingParams, modes: usize) -> Result<ModalStudy> {
         });
     }
     Ok(ModalStudy {
+        deflection,
         elements: wing.elements,
         configurations,
     })

@@ -91,13 +91,20 @@ pub const FIG9_THETA_C_DEG: f64 = 5.0;
 
 pub fn run_paper(wing: &WingParams) -> Result<PaperReport> {
     let (modal, (fc, (dc, (hist, (lin, sweep))))) = rayon::join(
-        || run_modal(wing, 4),
+        || run_modal(wing, 4, Deflection::Small),
         || {
             rayon::join(
-                || frequency_convergence(wing, 4),
+                || frequency_convergence(wing, 4, Deflection::Small),
                 || {
                     rayon::join(
-                        || dynamic_convergence(wing, FIG9_TD_FRAC, FIG9_THETA_C_DEG.to_radians()),
+                        || {
+                            dynamic_convergence(
+                                wing,
+                                FIG9_TD_FRAC,
+                                FIG9_THETA_C_DEG.to_radians(),
+                                Deflection::Small,
+                            )
+                        },
                         || {
                             rayon::join(
                                 || time_histories(wing),
