@@ -451,3 +451,40 @@ fn modal_study_with_the_large_wing_equals_the_small_one() {
         }
     }
 }
+
+/// M_base and σ_peak read from the step's element locals equal those recomputed from (q, frames).
+#[test]
+fn outputs_from_the_step_locals_equal_the_recomputed_ones() {
+    use wingstrike::fe::large::{HhtAlpha, LargeIntegrator};
+    let w = wing();
+    let model = CorotModel::new(&w, WingCase::Buckle).unwrap();
+    let integ = LargeIntegrator::new(
+        model,
+        1e-7,
+        HhtAlpha::AVERAGE_ACCELERATION,
+        SwitchMode::EndOfStep,
+    )
+    .unwrap();
+    let l = w.total_length_m();
+    let m = integ.model();
+    let tip = m.tip_dofs();
+    let mut load = |t: f64, f: &mut [f64]| f[tip[1]] += -0.05 * (t / 2e-5).min(1.0);
+    let root = |_t: f64| [0.0, 0.0, 0.0];
+    let mut st = integ.rest_state(&root, &mut load).unwrap();
+    for _ in 0..300 {
+        integ.step(&mut st, &root, &mut load).unwrap();
+    }
+    let m = integ.model();
+    let (mb, ps) = integ.base_moment_and_peak_stress(&st);
+    let (mb0, ps0) = (
+        m.base_moment(&st.q, &st.frames),
+        m.peak_stress(&st.q, &st.frames),
+    );
+    let tipw = st.q[tip[1]].abs() / l;
+    assert!(tipw > 0.05, "the tip must bend: {tipw}");
+    assert!((mb - mb0).abs() <= 1e-12 * mb0.abs(), "{mb} vs {mb0}");
+    assert!(
+        (ps.0 - ps0.0).abs() <= 1e-12 * ps0.0 && ps.1 == ps0.1,
+        "{ps:?} vs {ps0:?}"
+    );
+}

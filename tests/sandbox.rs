@@ -688,3 +688,35 @@ fn sustained_contact_does_not_chatter_and_the_coupling_balances_energy() {
         assert!(d2 < 0.05 * peak, "{name}: chatter {d2:e} of {peak:e}");
     }
 }
+
+/// The scenes' looser Newton tolerance (1e-6) against the studies' 1e-8 on single-stem: the
+/// strikes' impulse, peak moment and peak stress agree to 1e-6 relative.
+#[test]
+fn the_scene_newton_tolerance_does_not_change_the_strikes() {
+    use wingstrike::sandbox::wing::CoupledWing;
+    let run = |tol: Option<f64>| {
+        let mut sc = Scene::from_file(std::path::Path::new("scenes/single-stem.toml")).unwrap();
+        sc.time.duration_wingbeats = Some(0.5);
+        let mut sb = Sandbox::new(sc).unwrap();
+        if let (Some(t), CoupledWing::Large(l)) = (tol, &mut sb.fe) {
+            l.integ.tolerance = t;
+        }
+        for _ in 0..sb.total_steps() {
+            sb.step().unwrap();
+        }
+        sb.finish();
+        sb.summary()
+    };
+    let (loose, tight) = (run(None), run(Some(1e-8)));
+    assert!(!loose.collisions.is_empty());
+    assert!(loose.newton_iterations_per_step < tight.newton_iterations_per_step);
+    for (a, b) in loose.collisions.iter().zip(&tight.collisions) {
+        for (x, y) in [
+            (a.impulse, b.impulse),
+            (a.peak_moment, b.peak_moment),
+            (a.peak_stress, b.peak_stress),
+        ] {
+            assert!((x - y).abs() <= 1e-6 * y.abs(), "{x} vs {y}");
+        }
+    }
+}

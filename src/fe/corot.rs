@@ -604,9 +604,13 @@ impl CorotModel {
 
     /// Largest outer-fibre bending |σ| = |M|·(d/2)/I over all element ends: (|σ|, x).
     pub fn peak_stress(&self, q: &[f64], frames: &Frames) -> (f64, f64) {
+        self.peak_stress_of((0..self.elements.len()).map(|e| self.local(e, q, frames)))
+    }
+
+    /// The same from element locals already at hand (one per element, in order).
+    pub fn peak_stress_of(&self, locals: impl IntoIterator<Item = Local>) -> (f64, f64) {
         let mut best = (0.0f64, 0.0f64);
-        for (e, el) in self.elements.iter().enumerate() {
-            let loc = self.local(e, q, frames);
+        for ((e, el), loc) in self.elements.iter().enumerate().zip(locals) {
             let [_, ma, mb] = self.local_forces(e, &loc);
             let sa = (ma * el.stress_per_moment).abs();
             let sb = (mb * el.stress_per_moment).abs();

@@ -676,6 +676,27 @@ impl LargeIntegrator {
         st.steps += 1;
     }
 
+    /// The element locals of the accepted state (None before the first step).
+    pub fn locals<'a>(&self, st: &'a LargeState) -> Option<&'a [Local]> {
+        (st.steps > 0).then_some(st.s.locals.as_slice())
+    }
+
+    /// M_base and the peak bending stress (|σ|, x) of the state, from the step's element locals
+    /// when there are any.
+    pub fn base_moment_and_peak_stress(&self, st: &LargeState) -> (f64, (f64, f64)) {
+        let m = &self.model;
+        match self.locals(st) {
+            Some(l) => (
+                -m.local_forces(0, &l[0])[1],
+                m.peak_stress_of(l.iter().copied()),
+            ),
+            None => (
+                m.base_moment(&st.q, &st.frames),
+                m.peak_stress(&st.q, &st.frames),
+            ),
+        }
+    }
+
     /// Clamp moment M_clamp: the θ₀ row of M q̈ + f_int + f_d − F (SPEC §6).
     pub fn clamp_moment(&self, st: &LargeState) -> f64 {
         st.clamp_reaction[ROOT_ROTATION_LARGE]

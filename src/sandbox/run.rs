@@ -464,9 +464,10 @@ impl Sandbox {
 
     /// Observers after each substep: strikes, peaks.
     fn observe_substep(&mut self, root: RootPose, t1: f64) {
+        let (base_moment, peak_stress) = self.fe.base_moment_and_peak_stress();
         let out = WingOutputs {
-            base_moment: self.fe.base_moment(),
-            peak_stress: self.fe.peak_stress(),
+            base_moment,
+            peak_stress,
             hinge_angle: self.fe.hinge_angle(),
             tip_deflection: self.fe.tip_deflection(root.angle),
             buckled: self.fe.is_buckled(),

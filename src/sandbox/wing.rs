@@ -97,6 +97,11 @@ pub struct ContactResult {
 /// large wing's Newton step, which switches them on and off by the linearised gap.
 pub const LARGE_CONTACT_MARGIN: f64 = 0.5;
 
+/// Newton tolerance of the large wing in scenes, on the residual relative to the largest force
+/// term (the studies use 1e-8): on single-stem it changes strike impulses, peak moments and
+/// stresses by less than 1e-8 relative against 1e-8, for 1.8 instead of 2.8 iterations per step.
+pub const SANDBOX_NEWTON_TOLERANCE: f64 = 1e-6;
+
 /// The FE wing of a sandbox.
 #[allow(clippy::large_enum_variant)]
 pub enum CoupledWing {
@@ -182,6 +187,8 @@ impl CoupledWing {
                     SwitchMode::EndOfStep,
                 )?
                 .with_energy_tracking(track_energy);
+                let mut integ = integ;
+                integ.tolerance = SANDBOX_NEWTON_TOLERANCE;
                 let root = move |_t: f64| [root0.angle, root0.rate, root0.acc];
                 let mut none = SegmentContacts::default();
                 let state = integ.rest_state(&root, &mut none)?;
@@ -339,6 +346,18 @@ impl CoupledWing {
         match self {
             CoupledWing::Small(s) => s.substep(plane, law, root, t0, t1, contacts, prescribed, out),
             CoupledWing::Large(l) => l.substep(plane, law, root, t1, contacts, prescribed, out),
+        }
+    }
+
+    /// M_base and the peak bending stress (|σ| [Pa], x [m]) together (one pass over the
+    /// elements).
+    pub fn base_moment_and_peak_stress(&self) -> (f64, (f64, f64)) {
+        match self {
+            CoupledWing::Small(s) => {
+                let m = s.integ.model();
+                (m.base_moment(&s.state.q), m.peak_stress(&s.state.q))
+            }
+            CoupledWing::Large(l) => l.integ.base_moment_and_peak_stress(&l.state),
         }
     }
 
