@@ -497,13 +497,6 @@ pub fn run(cli: Cli) -> Result<()> {
                 }
                 return emit(o.json, &r, || r.table());
             }
-            if deflection == Deflection::Large {
-                return Err(Error::invalid(
-                    "--deflection",
-                    "deflection",
-                    "the Fig. 6 load-cell protocol runs on the small-deflection wing only (use --test tip-load for large deflection)",
-                ));
-            }
             let load_cell_x = load_cell_x.ok_or_else(|| {
                 Error::invalid(
                     "--load-cell-x",
@@ -521,7 +514,10 @@ pub fn run(cli: Cli) -> Result<()> {
                 max_angle_deg,
                 step_deg,
             };
-            let r = static_test::run_static(&w, &spec)?;
+            let r = match deflection {
+                Deflection::Small => static_test::run_static(&w, &spec)?,
+                Deflection::Large => crate::study::static_large::run_static_large(&w, &spec)?,
+            };
             if let Some(dir) = open_out(&o.out)? {
                 r.write_csv(&dir, "static.csv")?;
                 figures::fig6(&[&r], &dir, "force_vs_base_angle")?;

@@ -402,11 +402,11 @@ fn large_deflection_inputs_are_refused_with_the_field() {
             "--test",
             "intact",
             "--load-cell-x",
-            "5e-3",
+            "9e-3",
             "--deflection",
             "large",
         ],
-        "deflection",
+        "load_cell_x",
     );
     assert_refused(&["static", "--test", "intact"], "load_cell_x");
     assert_refused(

@@ -488,3 +488,64 @@ fn outputs_from_the_step_locals_equal_the_recomputed_ones() {
         "{ps:?} vs {ps0:?}"
     );
 }
+
+/// The Fig. 6 load-cell protocol on the co-rotational wing: at small base angles it gives the
+/// small-angle forces (trimmed: F = 3EIψ/X²), and the cell's force falls below the linear one as
+/// the wing bends and slides along it; the intact test ends where the wing slips past the cell.
+#[test]
+fn load_cell_protocol_with_the_large_wing() {
+    use wingstrike::study::static_large::run_static_large;
+    use wingstrike::study::static_test::{run_static, StaticSpec, StaticTest};
+    let w = wing();
+    for (test, x) in [(StaticTest::Trimmed, 2.5e-3), (StaticTest::Intact, 5.0e-3)] {
+        let spec = StaticSpec {
+            test,
+            load_cell_x_m: x,
+            max_angle_deg: 30.0,
+            step_deg: 0.5,
+        };
+        let (small, large) = (
+            run_static(&w, &spec).unwrap(),
+            run_static_large(&w, &spec).unwrap(),
+        );
+        let (s1, l1) = (&small.steps[0], &large.steps[0]);
+        assert!(
+            (l1.force_n / s1.force_n - 1.0).abs() < 1e-4,
+            "{test:?} at 0.5 deg: {} vs {}",
+            l1.force_n,
+            s1.force_n
+        );
+        let at = |r: &wingstrike::study::static_test::StaticResult, deg: f64| {
+            r.steps
+                .iter()
+                .find(|s| s.base_angle_deg == deg)
+                .unwrap()
+                .force_n
+        };
+        assert!(at(&large, 30.0) < at(&small, 30.0), "{test:?}");
+    }
+    let e = w.beam1.youngs_modulus_pa * w.beam1.second_moment_m4();
+    let spec = StaticSpec {
+        test: StaticTest::Trimmed,
+        load_cell_x_m: 2.5e-3,
+        max_angle_deg: 1.0,
+        step_deg: 0.1,
+    };
+    let f = run_static_large(&w, &spec).unwrap().steps[0].force_n;
+    let exact = 3.0 * e * 0.1f64.to_radians() / (2.5e-3f64).powi(2);
+    assert!((f / exact - 1.0).abs() < 1e-5, "{f} vs {exact}");
+    let spec = StaticSpec {
+        test: StaticTest::Intact,
+        load_cell_x_m: 5.0e-3,
+        max_angle_deg: 89.0,
+        step_deg: 1.0,
+    };
+    let r = run_static_large(&w, &spec).unwrap();
+    let slip = r
+        .slipped_off_at_base_angle_deg
+        .expect("the wing slips past the cell");
+    assert!(
+        r.buckled_at_base_angle_deg.is_none() && slip < 83.0,
+        "{slip}"
+    );
+}

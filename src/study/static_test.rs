@@ -73,6 +73,10 @@ pub struct StaticResult {
     pub load_cell_x_m: f64,
     pub steps: Vec<StaticStep>,
     pub buckled_at_base_angle_deg: Option<f64>,
+    /// Large deflection: the base angle at which the wing slid off the cell past its tip (the
+    /// test ends there; the unloading rows then carry no force).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub slipped_off_at_base_angle_deg: Option<f64>,
     /// Compliance of the clamped wing at X [m/N], intact and buckled hinge.
     pub compliance_intact: f64,
     pub compliance_buckled: f64,
@@ -80,21 +84,31 @@ pub struct StaticResult {
     pub beyond_small_angle: bool,
 }
 
-/// The wing of a test: the trimmed wing is beam 1 alone (two halves of its section, no hinge).
-pub fn test_model(wing: &WingParams, test: StaticTest) -> Result<WingModel> {
+/// The wing of a test and its case: the trimmed wing is beam 1 alone (two halves of its section,
+/// no hinge).
+pub fn test_wing(wing: &WingParams, test: StaticTest) -> (WingParams, WingCase) {
     match test {
-        StaticTest::Intact => WingModel::new(wing, WingCase::Buckle),
+        StaticTest::Intact => (wing.clone(), WingCase::Buckle),
         StaticTest::Trimmed => {
             let mut w = wing.clone();
             w.beam1.length_m = wing.beam1.length_m / 2.0;
             w.beam2 = w.beam1;
             w.elements = (wing.element_split().0).max(2);
-            WingModel::with_damping(
-                &w,
-                WingCase::Homog,
-                crate::fe::DampingSpec::Coefficients(crate::fe::Rayleigh::NONE),
-            )
+            (w, WingCase::Homog)
         }
+    }
+}
+
+/// The FE model of a test (undamped for the trimmed wing; statics do not see damping).
+pub fn test_model(wing: &WingParams, test: StaticTest) -> Result<WingModel> {
+    let (w, case) = test_wing(wing, test);
+    match test {
+        StaticTest::Intact => WingModel::new(&w, case),
+        StaticTest::Trimmed => WingModel::with_damping(
+            &w,
+            case,
+            crate::fe::DampingSpec::Coefficients(crate::fe::Rayleigh::NONE),
+        ),
     }
 }
 
@@ -211,6 +225,7 @@ pub fn run_static(wing: &WingParams, spec: &StaticSpec) -> Result<StaticResult> 
         beyond_small_angle: steps.iter().any(|s| !s.small_angle_ok),
         steps,
         buckled_at_base_angle_deg: buckled_at,
+        slipped_off_at_base_angle_deg: None,
         compliance_intact: intact.0,
         compliance_buckled: buckled.0,
     })
