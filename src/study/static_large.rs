@@ -6,7 +6,9 @@
 //! force is what it measures. The hinge law is applied after each equilibrium, as in the
 //! small-angle protocol (`static_test.rs`), whose steps, phases and outputs this shares.
 
-use super::static_test::{test_wing, validate, Phase, StaticResult, StaticSpec, StaticStep};
+use super::static_test::{
+    protocol, test_wing, validate, Phase, StaticResult, StaticSpec, StaticStep,
+};
 use crate::error::{Error, Result};
 use crate::fe::corot::{Band5, CorotModel, Frames, FIXED_LARGE, ROOT_ROTATION_LARGE};
 use crate::fe::{DampingSpec, HingeState, Rayleigh, WingParams};
@@ -187,16 +189,7 @@ pub fn run_static_large(wing: &WingParams, spec: &StaticSpec) -> Result<StaticRe
             }
         }
     };
-    let n_max = (spec.max_angle_deg / spec.step_deg + 1e-9).floor() as usize;
-    let mut angles: Vec<(f64, Phase)> = (1..=n_max)
-        .map(|k| (k as f64 * spec.step_deg, Phase::Loading))
-        .collect();
-    let mut k_top = n_max;
-    let mut steps = vec![];
-    let mut buckled_at = None;
-    let mut i = 0;
-    while i < angles.len() {
-        let (psi_deg, phase) = angles[i];
+    let steps = protocol(spec, |psi_deg, phase| {
         let psi = psi_deg.to_radians();
         let mut f = 0.0;
         let mut changed = false;
@@ -215,7 +208,7 @@ pub fn run_static_large(wing: &WingParams, spec: &StaticSpec) -> Result<StaticRe
             }
         }
         let buckled_here = changed && state.is_buckled();
-        steps.push(StaticStep {
+        let step = StaticStep {
             base_angle_deg: psi_deg,
             phase,
             force_n: f,
@@ -224,22 +217,13 @@ pub fn run_static_large(wing: &WingParams, spec: &StaticSpec) -> Result<StaticRe
             buckled_here,
             lift_off: f == 0.0,
             small_angle_ok: true,
-        });
-        let stop = slipped_at == Some(psi_deg) || buckled_here;
-        if buckled_here && buckled_at.is_none() {
-            buckled_at = Some(psi_deg);
-        }
-        if stop && phase == Phase::Loading {
-            angles.truncate(i + 1);
-            k_top = i + 1;
-        }
-        if i + 1 == angles.len() && phase == Phase::Loading {
-            for k in (0..k_top).rev() {
-                angles.push((k as f64 * spec.step_deg, Phase::Unloading));
-            }
-        }
-        i += 1;
-    }
+        };
+        Ok((step, buckled_here || slipped_at == Some(psi_deg)))
+    })?;
+    let buckled_at = steps
+        .iter()
+        .find(|s| s.buckled_here && s.phase == Phase::Loading)
+        .map(|s| s.base_angle_deg);
     Ok(StaticResult {
         test: spec.test,
         load_cell_x_m: x,

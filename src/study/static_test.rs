@@ -168,17 +168,7 @@ pub fn run_static(wing: &WingParams, spec: &StaticSpec) -> Result<StaticResult> 
     let buckled = response(HingeState::Buckled { positive: true })?;
     let law = model.law;
     let mut state = HingeState::Intact;
-    let mut steps = vec![];
-    let mut buckled_at = None;
-    let n_max = (spec.max_angle_deg / spec.step_deg + 1e-9).floor() as usize;
-    let mut angles: Vec<(f64, Phase)> = vec![];
-    for k in 1..=n_max {
-        angles.push((k as f64 * spec.step_deg, Phase::Loading));
-    }
-    let mut k_top = n_max;
-    let mut i = 0;
-    while i < angles.len() {
-        let (psi_deg, phase) = angles[i];
+    let steps = protocol(spec, |psi_deg, phase| {
         let psi = psi_deg.to_radians();
         let solve = |s: HingeState| {
             let (c, th) = if s.is_buckled() { buckled } else { intact };
@@ -196,7 +186,7 @@ pub fn run_static(wing: &WingParams, spec: &StaticSpec) -> Result<StaticResult> 
             (f, th, lift) = solve(state);
         }
         let buckled_here = changed && state.is_buckled();
-        steps.push(StaticStep {
+        let step = StaticStep {
             base_angle_deg: psi_deg,
             phase,
             force_n: f,
@@ -205,20 +195,13 @@ pub fn run_static(wing: &WingParams, spec: &StaticSpec) -> Result<StaticResult> 
             buckled_here,
             lift_off: lift,
             small_angle_ok: psi_deg <= SMALL_ANGLE_LIMIT_DEG,
-        });
-        if buckled_here && phase == Phase::Loading && buckled_at.is_none() {
-            buckled_at = Some(psi_deg);
-            // loading stops at the first step that buckles
-            angles.truncate(i + 1);
-            k_top = i + 1;
-        }
-        if i + 1 == angles.len() && phase == Phase::Loading {
-            for k in (0..k_top).rev() {
-                angles.push((k as f64 * spec.step_deg, Phase::Unloading));
-            }
-        }
-        i += 1;
-    }
+        };
+        Ok((step, buckled_here))
+    })?;
+    let buckled_at = steps
+        .iter()
+        .find(|s| s.buckled_here && s.phase == Phase::Loading)
+        .map(|s| s.base_angle_deg);
     Ok(StaticResult {
         test: spec.test,
         load_cell_x_m: x,
@@ -229,6 +212,30 @@ pub fn run_static(wing: &WingParams, spec: &StaticSpec) -> Result<StaticResult> 
         compliance_intact: intact.0,
         compliance_buckled: buckled.0,
     })
+}
+
+/// The protocol's schedule: loading in steps of `step_deg` up to `max_angle_deg`, ending early at
+/// the first step for which `step` says stop (it buckled, or the wing slipped off), then
+/// unloading in the same steps back to 0. `step(ψ [deg], phase)` → (the step, stop).
+pub fn protocol(
+    spec: &StaticSpec,
+    mut step: impl FnMut(f64, Phase) -> Result<(StaticStep, bool)>,
+) -> Result<Vec<StaticStep>> {
+    let n_max = (spec.max_angle_deg / spec.step_deg + 1e-9).floor() as usize;
+    let mut steps = vec![];
+    let mut k_top = n_max;
+    for k in 1..=n_max {
+        let (s, stop) = step(k as f64 * spec.step_deg, Phase::Loading)?;
+        steps.push(s);
+        if stop {
+            k_top = k;
+            break;
+        }
+    }
+    for k in (0..k_top).rev() {
+        steps.push(step(k as f64 * spec.step_deg, Phase::Unloading)?.0);
+    }
+    Ok(steps)
 }
 
 /// Base angle [deg] at which the hinge would buckle in the intact test (θ = θc on the intact branch).
