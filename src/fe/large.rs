@@ -464,14 +464,18 @@ impl LargeIntegrator {
             m.evaluate(locals, q1, v1, a1, psi_dot, k_h, i, g1, fd1, ma, None);
             load.add(t1, m, q1, v1, f1, None);
         }
-        let mut scale = 0.0f64;
+        // the largest term, as four independent running maxima (no NaN-aware max chain: a NaN
+        // is caught on the residual)
+        let mut sc = [0.0f64; 4];
         for j in FIXED_LARGE..g1.len() {
-            scale = scale
-                .max(g1[j].abs())
-                .max(ma[j].abs())
-                .max(f1[j].abs())
-                .max(fd1[j].abs());
+            for (m, x) in sc.iter_mut().zip([g1[j], ma[j], f1[j], fd1[j]]) {
+                let a = x.abs();
+                if a > *m {
+                    *m = a;
+                }
+            }
         }
+        let scale = sc[0].max(sc[1]).max(sc[2]).max(sc[3]);
         for j in 0..g1.len() {
             g1[j] += fd1[j] - f1[j];
         }
@@ -553,6 +557,7 @@ impl LargeIntegrator {
                 first.then_some([1.0, oma * bh2, oma * gh]),
             );
             let mut worst = 0.0f64;
+            let mut finite = true;
             for (((res, ma), g1), g0) in s
                 .res
                 .iter_mut()
@@ -563,9 +568,14 @@ impl LargeIntegrator {
             {
                 let r = ma + (1.0 - alpha) * g1 + alpha * g0;
                 *res = -r;
-                worst = worst.max(r.abs());
+                // f64::max would pass over a NaN: test finiteness on its own
+                finite &= r.is_finite();
+                let a = r.abs();
+                if a > worst {
+                    worst = a;
+                }
             }
-            if !worst.is_finite() {
+            if !finite {
                 return Err(Error::Other(format!(
                     "large-deflection step at t = {t1:.6e} s diverged (non-finite residual)"
                 )));
@@ -606,7 +616,11 @@ impl LargeIntegrator {
                 s.a1[j] += da;
                 s.q1[j] = fma(bh2, da, s.q1[j]);
                 s.v1[j] = fma(gh, da, s.v1[j]);
-                dq = dq.max((bh2 * da).abs());
+                let a = (bh2 * da).abs();
+                if !(a <= dq) {
+                    // a NaN correction must never look converged
+                    dq = if a.is_nan() { f64::INFINITY } else { a };
+                }
             }
             iterations += 1;
             // a correction at the round-off level of the positions: converged (the residual
@@ -813,7 +827,10 @@ pub fn static_equilibrium(
             for j in FIXED_LARGE..n {
                 scale = scale.max(f[j].abs()).max(fe[j].abs());
                 f[j] = fe[j] - f[j];
-                worst = worst.max(f[j].abs());
+                let a = f[j].abs();
+                if !(a <= worst) {
+                    worst = if a.is_nan() { f64::INFINITY } else { a };
+                }
             }
             if !worst.is_finite() {
                 return Err(Error::Other(
@@ -834,7 +851,10 @@ pub fn static_equilibrium(
             let mut dq = 0.0f64;
             for j in FIXED_LARGE..n {
                 q[j] += f[j];
-                dq = dq.max(f[j].abs());
+                let a = f[j].abs();
+                if !(a <= dq) {
+                    dq = if a.is_nan() { f64::INFINITY } else { a };
+                }
             }
             model.frames_of(&q, &frames, &mut fr1);
             std::mem::swap(&mut frames, &mut fr1);

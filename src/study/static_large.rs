@@ -98,7 +98,16 @@ fn equilibrium(
                 }
             }
         }
-        let worst = f[FIXED_LARGE..].iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        // not f64::max, which would pass over a NaN
+        let worst = f[FIXED_LARGE..].iter().fold(0.0f64, |a, x| {
+            if x.abs() <= a {
+                a
+            } else if x.is_nan() {
+                f64::INFINITY
+            } else {
+                x.abs()
+            }
+        });
         if !worst.is_finite() {
             return Err(Error::Other("static load-cell solve diverged".into()));
         }
@@ -112,7 +121,10 @@ fn equilibrium(
         let mut dq = 0.0f64;
         for j in FIXED_LARGE..n {
             q[j] += f[j];
-            dq = dq.max(f[j].abs());
+            let a = f[j].abs();
+            if !(a <= dq) {
+                dq = if a.is_nan() { f64::INFINITY } else { a };
+            }
         }
         m.frames_of(q, frames, &mut fr1);
         std::mem::swap(frames, &mut fr1);
