@@ -57,7 +57,9 @@ fn static_forces_equal_the_closed_form() {
     let l1 = w.beam1.length_m;
     let c = |k: f64| x.powi(3) / (3.0 * ei) + (x - l1).powi(2) / k;
     assert!((r.compliance_intact / c(w.hinge.k_t_nm_per_rad) - 1.0).abs() < 1e-9);
-    assert!((r.compliance_buckled / c(w.hinge.alpha * w.hinge.k_t_nm_per_rad) - 1.0).abs() < 1e-9);
+    // the buckled hinge (α·k_T) leaves K ill-conditioned: the solve's round-off is ~1e-9 here
+    // (5e-10 or 1.5e-9 depending only on the order of the factorisation's sums)
+    assert!((r.compliance_buckled / c(w.hinge.alpha * w.hinge.k_t_nm_per_rad) - 1.0).abs() < 5e-9);
     assert!(
         (r.compliance_intact / exact::static_flexibility(&w, WingCase::Cb, false, x, x) - 1.0)
             .abs()

@@ -233,18 +233,20 @@ impl<const W: usize> BandLdltW<W> {
         // d holds the pivots until the end
         for i in 0..n {
             let j0 = i.saturating_sub(W);
+            // u_j = L[i][j]·d[j] = A[i][j] − Σ_{m<j} u_m L[j][m], then L[i][j] = u_j / d[j]:
+            // the sums run on u, so no division sits in their dependency chain
+            let mut u = [0.0; W];
             for j in j0..i {
-                // L[i][j] = (A[i][j] − Σ_{m<j} L[i][m] d[m] L[j][m]) / d[j]
                 let mut s = a.diag[i - j][i + off];
-                for m in j0.max(j.saturating_sub(W))..j {
-                    s -= l_row[i][i - m - 1] * d[m] * l_row[j][j - m - 1];
+                for m in j0..j {
+                    s -= u[i - m - 1] * l_row[j][j - m - 1];
                 }
+                u[i - j - 1] = s;
                 l_row[i][i - j - 1] = s / d[j];
             }
             let mut s = a.diag[0][i + off];
             for m in j0..i {
-                let l = l_row[i][i - m - 1];
-                s -= l * l * d[m];
+                s -= u[i - m - 1] * l_row[i][i - m - 1];
             }
             if s == 0.0 || !s.is_finite() {
                 return Err(SingularPivot { row: i });
