@@ -616,11 +616,8 @@ impl LargeIntegrator {
                 s.a1[j] += da;
                 s.q1[j] = fma(bh2, da, s.q1[j]);
                 s.v1[j] = fma(gh, da, s.v1[j]);
-                let a = (bh2 * da).abs();
-                if !(a <= dq) {
-                    // a NaN correction must never look converged
-                    dq = if a.is_nan() { f64::INFINITY } else { a };
-                }
+                // a NaN correction must never look converged
+                dq = max_abs(dq, bh2 * da);
             }
             iterations += 1;
             // a correction at the round-off level of the positions: converged (the residual
@@ -827,10 +824,7 @@ pub fn static_equilibrium(
             for j in FIXED_LARGE..n {
                 scale = scale.max(f[j].abs()).max(fe[j].abs());
                 f[j] = fe[j] - f[j];
-                let a = f[j].abs();
-                if !(a <= worst) {
-                    worst = if a.is_nan() { f64::INFINITY } else { a };
-                }
+                worst = max_abs(worst, f[j]);
             }
             if !worst.is_finite() {
                 return Err(Error::Other(
@@ -846,24 +840,48 @@ pub fn static_equilibrium(
                     "static large-deflection Newton did not converge at load fraction {lam}: residual {worst:.3e} of {scale:.3e}; use more increments"
                 )));
             }
-            let fact = CorotModel::factor_free(&kt)?;
-            fact.solve_in_place(&mut f[FIXED_LARGE..]);
-            let mut dq = 0.0f64;
-            for j in FIXED_LARGE..n {
-                q[j] += f[j];
-                let a = f[j].abs();
-                if !(a <= dq) {
-                    dq = if a.is_nan() { f64::INFINITY } else { a };
-                }
-            }
-            model.frames_of(&q, &frames, &mut fr1);
-            std::mem::swap(&mut frames, &mut fr1);
+            let dq = static_newton_update(model, &kt, &mut f, &mut q, &mut frames, &mut fr1)?;
             if dq <= 1e-14 * model.params.total_length_m() {
                 break;
             }
         }
     }
     Ok((q, frames))
+}
+
+/// One static Newton update: solves K_t Δq = r (free block, `r` overwritten), q += Δq, frames
+/// advanced; returns max |Δq| (+∞ for a NaN).
+pub fn static_newton_update(
+    model: &CorotModel,
+    kt: &Band5,
+    r: &mut [f64],
+    q: &mut [f64],
+    frames: &mut Frames,
+    scratch: &mut Frames,
+) -> Result<f64> {
+    let fact = CorotModel::factor_free(kt)?;
+    fact.solve_in_place(&mut r[FIXED_LARGE..]);
+    let mut dq = 0.0f64;
+    for j in FIXED_LARGE..q.len() {
+        q[j] += r[j];
+        dq = max_abs(dq, r[j]);
+    }
+    model.frames_of(q, frames, scratch);
+    std::mem::swap(frames, scratch);
+    Ok(dq)
+}
+
+/// max(acc, |x|), with a NaN x giving +∞ (`f64::max` would pass over it).
+#[inline]
+pub fn max_abs(acc: f64, x: f64) -> f64 {
+    let a = x.abs();
+    if a.is_nan() {
+        f64::INFINITY
+    } else if a > acc {
+        a
+    } else {
+        acc
+    }
 }
 
 /// Newton's stop: ‖R‖∞ below `tol` of the force scale, or stagnant (no longer falling by 4×)

@@ -11,6 +11,7 @@ use super::static_test::{
 };
 use crate::error::{Error, Result};
 use crate::fe::corot::{Band5, CorotModel, Frames, FIXED_LARGE, ROOT_ROTATION_LARGE};
+use crate::fe::large::{max_abs, static_newton_update};
 use crate::fe::{DampingSpec, HingeState, Rayleigh, WingParams};
 
 /// Penalty stiffness of the cell, in units of the clamped wing's stiffness at X (1/c(X)): the
@@ -98,16 +99,7 @@ fn equilibrium(
                 }
             }
         }
-        // not f64::max, which would pass over a NaN
-        let worst = f[FIXED_LARGE..].iter().fold(0.0f64, |a, x| {
-            if x.abs() <= a {
-                a
-            } else if x.is_nan() {
-                f64::INFINITY
-            } else {
-                x.abs()
-            }
-        });
+        let worst = f[FIXED_LARGE..].iter().fold(0.0, |a, x| max_abs(a, *x));
         if !worst.is_finite() {
             return Err(Error::Other("static load-cell solve diverged".into()));
         }
@@ -116,18 +108,7 @@ fn equilibrium(
             return Ok((force, x_contact));
         }
         prev = worst;
-        let fact = CorotModel::factor_free(&kt)?;
-        fact.solve_in_place(&mut f[FIXED_LARGE..]);
-        let mut dq = 0.0f64;
-        for j in FIXED_LARGE..n {
-            q[j] += f[j];
-            let a = f[j].abs();
-            if !(a <= dq) {
-                dq = if a.is_nan() { f64::INFINITY } else { a };
-            }
-        }
-        m.frames_of(q, frames, &mut fr1);
-        std::mem::swap(frames, &mut fr1);
+        let dq = static_newton_update(m, &kt, &mut f, q, frames, &mut fr1)?;
         if dq <= 1e-15 * m.params.total_length_m() {
             return Ok((force, x_contact));
         }
