@@ -328,8 +328,12 @@ impl Sandbox {
             let t0 = self.t + k as f64 * h;
             let t1 = t0 + h;
             let root = self.root_pose(t1);
-            self.pose_proxies(&root, true, 0.0);
-            self.detect_contacts();
+            if self.scratch.cands.is_empty() {
+                self.scratch.contacts.clear();
+            } else {
+                self.pose_proxies(&root, true, 0.0);
+                self.detect_contacts();
+            }
             self.fe_substep(t0, t1)?;
             self.obstacle_reactions(root, h, dt);
             self.observe_substep(root, t1);
@@ -362,9 +366,6 @@ impl Sandbox {
     fn detect_contacts(&mut self) {
         let s = &mut self.scratch;
         s.contacts.clear();
-        if s.cands.is_empty() {
-            return;
-        }
         let pose = WingPose {
             nodes: &s.nodes_mm,
             radius: self.model.radius_mm,
