@@ -364,23 +364,17 @@ impl Sandbox {
 
     /// Stage 3: parry's contacts of the posed proxies, with the obstacle points' velocities.
     fn detect_contacts(&mut self) {
-        let s = &mut self.scratch;
-        s.contacts.clear();
-        let pose = WingPose {
-            nodes: &s.nodes_mm,
-            radius: self.model.radius_mm,
-            chord: self.model.chord_mm,
-            chord_dir: -self.model.plane.axis,
-        };
-        let mut geoms = std::mem::take(&mut s.geoms);
+        let mut geoms = std::mem::take(&mut self.scratch.geoms);
         let t_obstacles = self.t;
         detect(
             &self.world,
-            &pose,
-            &s.cands,
+            &self.wing_pose(),
+            &self.scratch.cands,
             self.model.margin_mm,
             &mut geoms,
         );
+        let s = &mut self.scratch;
+        s.contacts.clear();
         s.contacts.extend(geoms.iter().map(|g| {
             let body = self.world.colliders[g.collider].parent().unwrap();
             WingContact {

@@ -409,14 +409,6 @@ impl CoupledWing {
         }
     }
 
-    /// Largest outer-fibre bending stress and where: (|σ| [Pa], x [m]).
-    pub fn peak_stress(&self) -> (f64, f64) {
-        match self {
-            CoupledWing::Small(s) => s.integ.model().peak_stress(&s.state.q),
-            CoupledWing::Large(l) => l.integ.model().peak_stress(&l.state.q, &l.state.frames),
-        }
-    }
-
     /// Newton iterations per FE step so far (1 for the small wing's single solve).
     pub fn newton_iterations_per_step(&self) -> f64 {
         match self {

@@ -122,12 +122,13 @@ fn equilibrium(
 /// The protocol of [`super::static_test::run_static`] on the co-rotational wing.
 pub fn run_static_large(wing: &WingParams, spec: &StaticSpec) -> Result<StaticResult> {
     validate(wing, spec)?;
-    let small = super::static_test::run_static(wing, spec)?;
+    let [(c_intact, _), (c_buckled, _)] =
+        super::static_test::unit_response(wing, spec.test, spec.load_cell_x_m)?;
     let (w, case) = test_wing(wing, spec.test);
     let m = CorotModel::with_damping(&w, case, DampingSpec::Coefficients(Rayleigh::NONE))?;
     let x = spec.load_cell_x_m;
     let cell = (x, 0.0);
-    let k_cell = CELL_STIFFNESS_OVER_WING / small.compliance_intact;
+    let k_cell = CELL_STIFFNESS_OVER_WING / c_intact;
     let law = m.law;
     let mut state = HingeState::Intact;
     let mut q = m.rigidly_turned(0.0);
@@ -224,7 +225,7 @@ pub fn run_static_large(wing: &WingParams, spec: &StaticSpec) -> Result<StaticRe
         steps,
         buckled_at_base_angle_deg: buckled_at,
         slipped_off_at_base_angle_deg: slipped_at,
-        compliance_intact: small.compliance_intact,
-        compliance_buckled: small.compliance_buckled,
+        compliance_intact: c_intact,
+        compliance_buckled: c_buckled,
     })
 }

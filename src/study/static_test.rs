@@ -152,21 +152,28 @@ pub fn validate(wing: &WingParams, spec: &StaticSpec) -> Result<()> {
     Ok(())
 }
 
-pub fn run_static(wing: &WingParams, spec: &StaticSpec) -> Result<StaticResult> {
-    validate(wing, spec)?;
-    let model = test_model(wing, spec.test)?;
-    let x = spec.load_cell_x_m;
+/// The clamped (small-deflection) test wing's response to a unit +w force at X, intact and
+/// buckled: (compliance at X [m/N], hinge angle [rad/N]) each.
+pub fn unit_response(wing: &WingParams, test: StaticTest, x: f64) -> Result<[(f64, f64); 2]> {
+    let model = test_model(wing, test)?;
     let cell = PointStencil::at(&model, x)?;
     let mut unit = vec![0.0; model.n_dofs()];
     cell.add(&mut unit, 1.0);
-    // per hinge state: compliance at X and hinge angle per unit +w force
     let response = |s: HingeState| -> Result<(f64, f64)> {
         let q = model.static_solve(s, &unit)?;
         Ok((cell.interpolate(&q), model.hinge_angle(&q)))
     };
-    let intact = response(HingeState::Intact)?;
-    let buckled = response(HingeState::Buckled { positive: true })?;
-    let law = model.law;
+    Ok([
+        response(HingeState::Intact)?,
+        response(HingeState::Buckled { positive: true })?,
+    ])
+}
+
+pub fn run_static(wing: &WingParams, spec: &StaticSpec) -> Result<StaticResult> {
+    validate(wing, spec)?;
+    let x = spec.load_cell_x_m;
+    let [intact, buckled] = unit_response(wing, spec.test, x)?;
+    let law = test_model(wing, spec.test)?.law;
     let mut state = HingeState::Intact;
     let steps = protocol(spec, |psi_deg, phase| {
         let psi = psi_deg.to_radians();
