@@ -1,6 +1,6 @@
 //! The co-rotational (large-deflection) wing against exact and independent results.
 
-use wingstrike::fe::corot::{Band5, CorotModel, FIXED_LARGE};
+use wingstrike::fe::corot::{Band5Full, CorotModel, Local, FIXED_LARGE};
 use wingstrike::fe::exact::elastica_tip_load;
 use wingstrike::fe::large::static_equilibrium;
 use wingstrike::fe::*;
@@ -144,7 +144,7 @@ fn tangent_is_the_derivative_of_the_internal_force() {
     let mut fr = fr0.clone();
     m.frames_of(&q, &fr0, &mut fr);
     let k = 3e-6;
-    let mut kt = Band5::zeros(n);
+    let mut kt = Band5Full::zeros(n);
     let mut f0 = vec![0.0; n];
     m.internal_force(&q, &fr, k, &mut f0, Some((&mut kt, 1.0)));
     for j in FIXED_LARGE..n {
@@ -166,6 +166,136 @@ fn tangent_is_the_derivative_of_the_internal_force() {
             );
         }
     }
+}
+
+/// The Newton Jacobian of the step is the derivative of the residual: column j of
+/// c_m·∂(Mq̈)/∂q̈ + c_k·∂(f_int + f_d)/∂q + c_c·∂f_d/∂q̇ + c_mq·∂(M(q)q̈)/∂q against central
+/// differences, in a deformed, moving, turning configuration with damping (the terms that are
+/// not symmetric: frames turning under the mass and the strain rates).
+#[test]
+fn newton_jacobian_is_the_derivative_of_the_residual() {
+    let mut w = wing();
+    w.elements = 6;
+    let m = CorotModel::new(&w, WingCase::Buckle).unwrap();
+    let n = m.n_dofs();
+    let l = w.total_length_m();
+    let (mut q, mut v, mut acc) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    for (j, uw) in m.node_uw.iter().enumerate().skip(1) {
+        let x = m.nodes_x[j] / l;
+        q[uw[0]] = -0.2 * x * x * l;
+        q[uw[1]] = (0.5 * x + 0.3 * x * x) * l;
+        v[uw[0]] = 0.3 * x;
+        v[uw[1]] = -1.1 * x + 0.4 * x * x;
+        acc[uw[0]] = 2e3 * x * x;
+        acc[uw[1]] = -5e3 * x;
+    }
+    for (e, el) in m.elements.iter().enumerate() {
+        for (k, dof) in [el.dofs[2], el.dofs[5]].into_iter().enumerate() {
+            q[dof] = 0.4 + 0.1 * e as f64 + 0.05 * k as f64;
+            v[dof] = 30.0 - 4.0 * e as f64 + k as f64;
+            acc[dof] = 1e5 * (1.0 + 0.3 * e as f64);
+        }
+    }
+    let psi_dot = 40.0;
+    let (k_h, state) = (3e-6, 1);
+    let fr0 = m.initial_frames();
+    let mut fr = fr0.clone();
+    m.frames_of(&q, &fr0, &mut fr);
+    // (f_int, f_d, M q̈) at (q, v, a)
+    let eval = |q: &[f64], v: &[f64], a: &[f64], jac: Option<(&mut Band5Full, [f64; 4])>| {
+        let mut locals = vec![Local::default(); m.elements.len()];
+        m.locals_of(q, &fr, &mut locals);
+        let (mut fi, mut fd, mut ma) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        m.evaluate(
+            &locals, q, v, a, psi_dot, k_h, state, &mut fi, &mut fd, &mut ma, jac,
+        );
+        (fi, fd, ma)
+    };
+    let mut asymmetry = 0.0f64;
+    // each term on its own, then all four together
+    for c in [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.7, 1.3, 0.9, 1.1],
+    ] {
+        let mut jac = Band5Full::zeros(n);
+        eval(&q, &v, &acc, Some((&mut jac, c)));
+        let mut worst = 0.0f64;
+        for j in FIXED_LARGE..n {
+            // fourth-order central differences: (8(f(h) − f(−h)) − (f(2h) − f(−2h)))/12h
+            let hq = 1e-5 * if j % 3 == 2 { 1.0 } else { l };
+            let diff = |x: &[f64], h: f64, part: &dyn Fn(&[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>)| {
+                let at = |k: f64| {
+                    let mut y = x.to_vec();
+                    y[j] += k * h;
+                    part(&y)
+                };
+                let (p1, m1, p2, m2) = (at(1.0), at(-1.0), at(2.0), at(-2.0));
+                let d = |f: fn(&(Vec<f64>, Vec<f64>, Vec<f64>)) -> &Vec<f64>| -> Vec<f64> {
+                    (0..n)
+                        .map(|i| {
+                            (8.0 * (f(&p1)[i] - f(&m1)[i]) - (f(&p2)[i] - f(&m2)[i])) / (12.0 * h)
+                        })
+                        .collect()
+                };
+                (d(|t| &t.0), d(|t| &t.1), d(|t| &t.2))
+            };
+            let dq = diff(&q, hq, &|y| eval(y, &v, &acc, None));
+            let dv = diff(&v, 1e-2, &|y| eval(&q, y, &acc, None));
+            let da = diff(&acc, 10.0, &|y| eval(&q, &v, y, None));
+            let col: Vec<f64> = (0..n)
+                .map(|i| {
+                    c[0] * da.2[i] + c[1] * (dq.0[i] + dq.1[i]) + c[2] * dv.1[i] + c[3] * dq.2[i]
+                })
+                .collect();
+            let scale = col[FIXED_LARGE..]
+                .iter()
+                .fold(0.0f64, |a, x| a.max(x.abs()));
+            assert!(scale.is_finite(), "column {j}, {c:?}");
+            if scale == 0.0 {
+                // M(q) does not depend on the rotations: those columns of ∂(Mq̈)/∂q are zero
+                assert!((FIXED_LARGE..n).all(|i| jac.get(i, j) == 0.0), "column {j}, {c:?}");
+                continue;
+            }
+            for i in FIXED_LARGE..n {
+                worst = worst.max((col[i] - jac.get(i, j)).abs() / scale);
+                asymmetry = asymmetry.max((jac.get(i, j) - jac.get(j, i)).abs() / scale);
+            }
+        }
+        println!("{c:?}: largest error {worst:.2e} of the column's largest entry");
+        assert!(worst < 1e-6, "{c:?}: error {worst:.2e}");
+    }
+    // the terms checked are really there: the Jacobian is not symmetric here
+    assert!(asymmetry > 1e-3, "asymmetry {asymmetry}");
+    // the damping force's own q-derivative (far below the stiffness in the columns above):
+    // J(c_k = 1) − K_t against differences of f_d alone
+    let mut jk = Band5Full::zeros(n);
+    eval(&q, &v, &acc, Some((&mut jk, [0.0, 1.0, 0.0, 0.0])));
+    let mut kt = Band5Full::zeros(n);
+    let mut f0 = vec![0.0; n];
+    m.internal_force(&q, &fr, k_h, &mut f0, Some((&mut kt, 1.0)));
+    let mut worst = 0.0f64;
+    for j in FIXED_LARGE..n {
+        let h = 1e-5 * if j % 3 == 2 { 1.0 } else { l };
+        let at = |k: f64| {
+            let mut y = q.clone();
+            y[j] += k * h;
+            eval(&y, &v, &acc, None).1
+        };
+        let (p1, m1, p2, m2) = (at(1.0), at(-1.0), at(2.0), at(-2.0));
+        let col: Vec<f64> = (0..n)
+            .map(|i| (8.0 * (p1[i] - m1[i]) - (p2[i] - m2[i])) / (12.0 * h))
+            .collect();
+        let scale = col[FIXED_LARGE..].iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        for i in FIXED_LARGE..n {
+            let jd = jk.get(i, j) - kt.get(i, j);
+            worst = worst.max((col[i] - jd).abs() / scale);
+        }
+    }
+    println!("∂f_d/∂q: largest error {worst:.2e} of the column's largest entry");
+    assert!(worst < 1e-6, "∂f_d/∂q: error {worst:.2e}");
 }
 
 #[test]

@@ -1,4 +1,5 @@
-//! Symmetric banded matrices of half-bandwidth `W` and their LDLᵀ factorisation
+//! Banded matrices of half-bandwidth `W`: symmetric ones with their LDLᵀ factorisation, and
+//! general ones with their LU factorisation
 //! (`W` = 4 for the Hermite wing, 5 for the co-rotational wing).
 //!
 //! Storage is by diagonals, `diag[k][i] = A[i][i−k]`, so mat-vecs run one diagonal at a time
@@ -310,6 +311,255 @@ impl<const W: usize> BandLdltW<W> {
     }
 }
 
+/// General (non-symmetric) band matrix of order n, `W` diagonals below and above, stored by
+/// rows: `rows[i·(2W+1) + W + j − i] = A[i][j]`. The co-rotational wing's consistent Newton
+/// Jacobian (inertia and damping turn with the element frames, so it is not symmetric).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BandW<const W: usize> {
+    n: usize,
+    rows: Vec<f64>,
+}
+
+impl<const W: usize> BandW<W> {
+    const STRIDE: usize = 2 * W + 1;
+
+    pub fn zeros(n: usize) -> Self {
+        BandW {
+            n,
+            rows: vec![0.0; n * Self::STRIDE],
+        }
+    }
+
+    pub fn order(&self) -> usize {
+        self.n
+    }
+
+    /// Sets every entry to zero (keeps the storage).
+    pub fn clear(&mut self) {
+        self.rows.fill(0.0);
+    }
+
+    /// A[i][j] (zero outside the band).
+    pub fn get(&self, i: usize, j: usize) -> f64 {
+        if i.abs_diff(j) > W || i >= self.n || j >= self.n {
+            0.0
+        } else {
+            self.rows[i * Self::STRIDE + W + j - i]
+        }
+    }
+
+    /// A[i][j] += v for an entry in the band.
+    #[inline(always)]
+    pub fn add(&mut self, i: usize, j: usize, v: f64) {
+        debug_assert!(i.abs_diff(j) <= W, "entry ({i},{j}) is outside the band");
+        self.rows[i * Self::STRIDE + W + j - i] += v;
+    }
+
+    /// A[d[p]][d[r]] += row[p][r] for an element's dense block on DOFs `d`: one range check for
+    /// the block, then plain indexing (the element scatter of the Newton Jacobian).
+    #[inline(always)]
+    pub fn add_block<const N: usize>(&mut self, d: &[usize; N], block: &[[f64; N]; N]) {
+        let (lo, hi) = d
+            .iter()
+            .fold((usize::MAX, 0), |(lo, hi), &x| (lo.min(x), hi.max(x)));
+        assert!(hi < self.n && hi - lo <= W, "block {d:?} is outside the band");
+        // entry (i, j) sits at i·(2W+1) + W + j − i = i·2W + W + j; relative to lo·(2W+1):
+        // (i − lo)·2W + W + (j − lo)
+        let base = &mut self.rows[lo * (2 * W + 1)..hi * 2 * W + W + hi + 1];
+        for (p, row) in block.iter().enumerate() {
+            let off = (d[p] - lo) * 2 * W + W;
+            for (r, v) in row.iter().enumerate() {
+                base[off + d[r] - lo] += v;
+            }
+        }
+    }
+
+    /// A[i][j] += v and A[j][i] += v (once on the diagonal): a symmetric contribution.
+    #[inline(always)]
+    pub fn add_sym(&mut self, i: usize, j: usize, v: f64) {
+        self.add(i, j, v);
+        if i != j {
+            self.add(j, i, v);
+        }
+    }
+
+    /// The symmetric part ½(A + Aᵀ).
+    pub fn symmetric_part(&self) -> SymBandW<W> {
+        let mut s = SymBandW::zeros(self.n);
+        for i in 0..self.n {
+            for j in i.saturating_sub(W)..=i {
+                s.diag[i - j][i] = 0.5 * (self.get(i, j) + self.get(j, i));
+            }
+        }
+        s
+    }
+
+    /// y += A·x.
+    pub fn mul_acc(&self, x: &[f64], y: &mut [f64]) {
+        assert!(x.len() == self.n && y.len() == self.n);
+        for (i, yi) in y.iter_mut().enumerate() {
+            let j0 = i.saturating_sub(W);
+            let j1 = (i + W).min(self.n - 1);
+            let row = &self.rows[i * Self::STRIDE + W - (i - j0)..];
+            for (a, xj) in row.iter().zip(&x[j0..=j1]) {
+                *yi = fma(*a, *xj, *yi);
+            }
+        }
+    }
+
+    /// Dense copy (for tests).
+    pub fn to_dense(&self) -> nalgebra::DMatrix<f64> {
+        nalgebra::DMatrix::from_fn(self.n, self.n, |i, j| self.get(i, j))
+    }
+}
+
+/// A = L·U of a band matrix (Doolittle, no pivoting: for the wing's Jacobians, which are the
+/// mass matrix plus small terms, the pivots stay those of a definite matrix).
+#[derive(Debug, Clone)]
+pub struct BandLuW<const W: usize> {
+    n: usize,
+    /// `l_row[i][k-1] = L[i][i−k]` (unit diagonal), zero where i−k < 0.
+    l_row: Vec<[f64; W]>,
+    /// `u_row[i][k-1] = U[i][i+k]`, zero where i+k ≥ n.
+    u_row: Vec<[f64; W]>,
+    u_inv: Vec<f64>,
+}
+
+impl<const W: usize> BandLuW<W> {
+    pub fn empty() -> Self {
+        BandLuW {
+            n: 0,
+            l_row: vec![],
+            u_row: vec![],
+            u_inv: vec![],
+        }
+    }
+
+    pub fn factor(a: &BandW<W>) -> Result<Self, SingularPivot> {
+        let mut f = Self::empty();
+        f.refactor(a, 0)?;
+        Ok(f)
+    }
+
+    pub fn order(&self) -> usize {
+        self.n
+    }
+
+    /// Factorises the trailing block A[off.., off..] into this storage.
+    pub fn refactor(&mut self, a: &BandW<W>, off: usize) -> Result<(), SingularPivot> {
+        let n = a.n - off;
+        self.n = n;
+        self.l_row.clear();
+        self.l_row.resize(n, [0.0; W]);
+        self.u_row.clear();
+        self.u_row.resize(n, [0.0; W]);
+        self.u_inv.clear();
+        self.u_inv.resize(n, 0.0);
+        let stride = BandW::<W>::STRIDE;
+        for i in 0..n {
+            let row = &a.rows[(i + off) * stride..(i + off + 1) * stride];
+            if i >= W && i + W < n {
+                // interior row: every loop has constant bounds (unrolled); m = i − W + mm
+                let prev = &self.u_row[i - W..i];
+                let u_inv = &self.u_inv[i - W..i];
+                let mut l = [0.0; W];
+                for jj in 0..W {
+                    let mut s = row[jj];
+                    for mm in 0..jj {
+                        s -= l[W - 1 - mm] * prev[mm][jj - mm - 1];
+                    }
+                    l[W - 1 - jj] = s * u_inv[jj];
+                }
+                let mut s0 = row[W];
+                for mm in 0..W {
+                    s0 -= l[W - 1 - mm] * prev[mm][W - mm - 1];
+                }
+                if s0 == 0.0 || !s0.is_finite() {
+                    return Err(SingularPivot { row: i });
+                }
+                let mut u = [0.0; W];
+                for kk in 1..=W {
+                    let mut s = row[W + kk];
+                    for mm in kk..W {
+                        s -= l[W - 1 - mm] * prev[mm][kk + W - mm - 1];
+                    }
+                    u[kk - 1] = s;
+                }
+                self.l_row[i] = l;
+                self.u_row[i] = u;
+                self.u_inv[i] = 1.0 / s0;
+                continue;
+            }
+            let j0 = i.saturating_sub(W);
+            // L[i][j] = (A[i][j] − Σ_{m<j} L[i][m] U[m][j]) / U[j][j], j = j0..i
+            let mut l = [0.0; W];
+            for j in j0..i {
+                let mut s = row[W + j - i];
+                for m in j0..j {
+                    s -= l[i - m - 1] * self.u_row[m][j - m - 1];
+                }
+                l[i - j - 1] = s * self.u_inv[j];
+            }
+            // U[i][j] = A[i][j] − Σ_{m<i} L[i][m] U[m][j], j = i..i+W
+            let mut s0 = row[W];
+            for m in j0..i {
+                s0 -= l[i - m - 1] * self.u_row[m][i - m - 1];
+            }
+            if s0 == 0.0 || !s0.is_finite() {
+                return Err(SingularPivot { row: i });
+            }
+            let mut u = [0.0; W];
+            for k in 1..=W {
+                let j = i + k;
+                if j >= n {
+                    break;
+                }
+                let mut s = row[W + k];
+                for m in j.saturating_sub(W).max(j0)..i {
+                    s -= l[i - m - 1] * self.u_row[m][j - m - 1];
+                }
+                u[k - 1] = s;
+            }
+            self.l_row[i] = l;
+            self.u_row[i] = u;
+            self.u_inv[i] = 1.0 / s0;
+        }
+        Ok(())
+    }
+
+    /// Solves A·x = b in place.
+    #[inline]
+    pub fn solve_in_place(&self, b: &mut [f64]) {
+        assert_eq!(b.len(), self.n);
+        let mut y = [0.0; W];
+        for (bi, l) in b.iter_mut().zip(&self.l_row) {
+            let mut t = *bi;
+            for k in (1..W).rev() {
+                t = fma(-l[k], y[k], t);
+            }
+            let yi = fma(-l[0], y[0], t);
+            *bi = yi;
+            for k in (1..W).rev() {
+                y[k] = y[k - 1];
+            }
+            y[0] = yi;
+        }
+        let mut x = [0.0; W];
+        for ((bi, u), ui) in b.iter_mut().zip(&self.u_row).zip(&self.u_inv).rev() {
+            let mut t = *bi;
+            for k in (1..W).rev() {
+                t = fma(-u[k], x[k], t);
+            }
+            let xi = fma(-u[0], x[0], t) * ui;
+            *bi = xi;
+            for k in (1..W).rev() {
+                x[k] = x[k - 1];
+            }
+            x[0] = xi;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -390,6 +640,51 @@ mod tests {
                 below,
                 "σ = {sigma}"
             );
+        }
+    }
+
+    #[test]
+    fn band_lu_solves_against_dense() {
+        for n in [1, 2, 5, 9, 40] {
+            let mut seed = 11 + n as u64;
+            let mut rnd = || {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((seed >> 11) as f64) / ((1u64 << 53) as f64) - 0.5
+            };
+            let mut a = BandW::<5>::zeros(n + 2);
+            for i in 0..n + 2 {
+                for j in i.saturating_sub(5)..=(i + 5).min(n + 1) {
+                    a.add(i, j, rnd());
+                }
+                a.add(i, i, 12.0);
+            }
+            let f = BandLuW::factor(&a).unwrap();
+            let x_true: Vec<f64> = (0..n + 2).map(|i| (i as f64 * 0.7).sin() + 0.1).collect();
+            let mut b = vec![0.0; n + 2];
+            a.mul_acc(&x_true, &mut b);
+            let dense = a.to_dense() * nalgebra::DVector::from_vec(x_true.clone());
+            for i in 0..n + 2 {
+                assert!((b[i] - dense[i]).abs() < 1e-12);
+            }
+            f.solve_in_place(&mut b);
+            for i in 0..n + 2 {
+                assert!((b[i] - x_true[i]).abs() < 1e-12, "n = {n}");
+            }
+            // the trailing block, as the wing factorises it past the clamp
+            let mut f2 = BandLuW::empty();
+            f2.refactor(&a, 2).unwrap();
+            let t = a.to_dense().view((2, 2), (n, n)).clone_owned();
+            let xt: Vec<f64> = (0..n).map(|i| 1.0 + i as f64).collect();
+            let mut bt: Vec<f64> = (&t * nalgebra::DVector::from_vec(xt.clone()))
+                .iter()
+                .copied()
+                .collect();
+            f2.solve_in_place(&mut bt);
+            for i in 0..n {
+                assert!((bt[i] - xt[i]).abs() < 1e-11);
+            }
         }
     }
 }

@@ -19,7 +19,7 @@
 //! on the velocity relative to the root's rigid rotation, so a rigidly turning wing feels none;
 //! in the small-deflection limit this is the paper's C = a·M + b·K.
 
-use super::band::{BandLdltW, SymBandW};
+use super::band::{BandLdltW, BandLuW, BandW, SymBandW};
 use super::hinge::{HingeLaw, HingeState, WingCase};
 use super::model::{DampingSpec, HingeDofs, Rayleigh, WingModel};
 use super::params::WingParams;
@@ -29,6 +29,9 @@ use crate::error::{Error, Result};
 pub const BW_LARGE: usize = 5;
 pub type Band5 = SymBandW<BW_LARGE>;
 pub type Band5Ldlt = BandLdltW<BW_LARGE>;
+/// The consistent (non-symmetric) Newton Jacobian of the co-rotational wing, and its LU.
+pub type Band5Full = BandW<BW_LARGE>;
+pub type Band5Lu = BandLuW<BW_LARGE>;
 
 /// Clamped DOFs (u₀, w₀, θ₀), numbered first.
 pub const FIXED_LARGE: usize = 3;
@@ -224,7 +227,7 @@ impl CorotModel {
     }
 
     /// Frame and local strains of element e, its rotation found as an increment from `frames`.
-    #[inline]
+    #[inline(always)]
     pub fn local(&self, e: usize, q: &[f64], frames: &Frames) -> Local {
         let el = &self.elements[e];
         let d = &el.dofs;
@@ -286,12 +289,12 @@ impl CorotModel {
         frames: &Frames,
         k_hinge: f64,
         f: &mut [f64],
-        tangent: Option<(&mut Band5, f64)>,
+        tangent: Option<(&mut Band5Full, f64)>,
     ) -> f64 {
         let z = vec![0.0; q.len()];
         let (mut fd, mut ma) = (z.clone(), z.clone());
         let locals = self.locals(q, frames);
-        let jac = tangent.map(|(t, sc)| (t, [0.0, sc, 0.0]));
+        let jac = tangent.map(|(t, sc)| (t, [0.0, sc, 0.0, 0.0]));
         self.evaluate(
             &locals, q, &z, &z, 0.0, k_hinge, 0, f, &mut fd, &mut ma, jac,
         )
@@ -341,7 +344,7 @@ impl CorotModel {
     }
 
     /// out += scale·M(q) (assembled in the band).
-    pub fn add_mass(&self, q: &[f64], frames: &Frames, scale: f64, out: &mut Band5) {
+    pub fn add_mass(&self, q: &[f64], frames: &Frames, scale: f64, out: &mut Band5Full) {
         let z = vec![0.0; q.len()];
         let (mut fi, mut fd, mut ma) = (z.clone(), z.clone(), z.clone());
         let locals = self.locals(q, frames);
@@ -356,7 +359,7 @@ impl CorotModel {
             &mut fi,
             &mut fd,
             &mut ma,
-            Some((out, [scale, 0.0, 0.0])),
+            Some((out, [scale, 0.0, 0.0, 0.0])),
         );
     }
 
@@ -415,12 +418,12 @@ impl CorotModel {
         v: &[f64],
         psi_dot: f64,
         f: &mut [f64],
-        tangent: Option<(&mut Band5, f64)>,
+        tangent: Option<(&mut Band5Full, f64)>,
     ) {
         let z = vec![0.0; q.len()];
         let (mut fi, mut ma) = (z.clone(), z.clone());
         let locals = self.locals(q, frames);
-        let jac = tangent.map(|(t, sc)| (t, [0.0, 0.0, sc]));
+        let jac = tangent.map(|(t, sc)| (t, [0.0, 0.0, sc, 0.0]));
         self.evaluate(&locals, q, v, &z, psi_dot, 0.0, i, &mut fi, f, &mut ma, jac);
     }
 
@@ -442,8 +445,10 @@ impl CorotModel {
 
     /// The one element kernel of a Newton iteration, in one pass over the elements:
     /// f_int(q) into `fint`, the damping force f_d(q, v) (state index i) into `fd`, M(q)·acc
-    /// into `ma` (all added), and, with `jac = (J, [c_m, c_k, c_c])`, the element matrices
-    /// c_m·M + c_k·K_t + c_c·C_t added into J. Returns the beams' strain energy.
+    /// into `ma` (all added), and, with `jac = (J, [c_m, c_k, c_c, c_mq])`, the consistent
+    /// derivative c_m·M + c_k·∂(f_int + f_d)/∂q + c_c·∂f_d/∂q̇ + c_mq·∂(M(q)·acc)/∂q added into J
+    /// (not symmetric: the mass and the damping turn with the element frames). Returns the
+    /// beams' strain energy.
     #[allow(clippy::too_many_arguments)]
     pub fn evaluate(
         &self,
@@ -457,7 +462,7 @@ impl CorotModel {
         fint: &mut [f64],
         fd: &mut [f64],
         ma: &mut [f64],
-        mut jac: Option<(&mut Band5, [f64; 3])>,
+        mut jac: Option<(&mut Band5Full, [f64; 4])>,
     ) -> f64 {
         let Rayleigh {
             mass_coeff: ar,
@@ -512,26 +517,57 @@ impl CorotModel {
             let ae = [
                 acc[d[0]], acc[d[1]], acc[d[2]], acc[d[3]], acc[d[4]], acc[d[5]],
             ];
-            let mass_apply = |x: &[f64; 6]| -> [f64; 6] {
-                let ua = c * x[0] + s * x[1];
-                let wa = -s * x[0] + c * x[1];
-                let ub = c * x[3] + s * x[4];
-                let wb = -s * x[3] + c * x[4];
-                let fu_a = mu[0] * ua + mu[1] * ub;
-                let fu_b = mu[1] * ua + mu[0] * ub;
-                let w4 = [wa, x[2], wb, x[5]];
+            // M_l on local (u, w, θ) of both nodes; T x = local components, Tᵀ back
+            let m_local = |y: [f64; 6]| -> [f64; 6] {
+                let w4 = [y[1], y[2], y[4], y[5]];
                 let mut fw = [0.0; 4];
                 for (p, row) in mw.iter().enumerate() {
                     fw[p] = row[0] * w4[0] + row[1] * w4[1] + row[2] * w4[2] + row[3] * w4[3];
                 }
                 [
-                    c * fu_a - s * fw[0],
-                    s * fu_a + c * fw[0],
+                    mu[0] * y[0] + mu[1] * y[3],
+                    fw[0],
                     fw[1],
-                    c * fu_b - s * fw[2],
-                    s * fu_b + c * fw[2],
+                    mu[1] * y[0] + mu[0] * y[3],
+                    fw[2],
                     fw[3],
                 ]
+            };
+            let to_local = |x: &[f64; 6]| -> [f64; 6] {
+                [
+                    c * x[0] + s * x[1],
+                    -s * x[0] + c * x[1],
+                    x[2],
+                    c * x[3] + s * x[4],
+                    -s * x[3] + c * x[4],
+                    x[5],
+                ]
+            };
+            let to_global = |f: [f64; 6]| -> [f64; 6] {
+                [
+                    c * f[0] - s * f[1],
+                    s * f[0] + c * f[1],
+                    f[2],
+                    c * f[3] - s * f[4],
+                    s * f[3] + c * f[4],
+                    f[5],
+                ]
+            };
+            // M(β)·x = Tᵀ M_l T x
+            let mass_apply = |x: &[f64; 6]| to_global(m_local(to_local(x)));
+            // ∂(M(β)·x)/∂β = Tᵀ(M_l Ĵ + Ĵᵀ M_l)T x, Ĵ = ∂T/∂β·Tᵀ: (u, w, θ) ↦ (w, −u, 0) per node
+            let mass_dbeta = |x: &[f64; 6]| -> [f64; 6] {
+                let y = to_local(x);
+                let p1 = m_local([y[1], -y[0], 0.0, y[4], -y[3], 0.0]);
+                let p2 = m_local(y);
+                to_global([
+                    p1[0] - p2[1],
+                    p1[1] + p2[0],
+                    p1[2],
+                    p1[3] - p2[4],
+                    p1[4] + p2[3],
+                    p1[5],
+                ])
             };
             let fa = mass_apply(&ae);
             for m in 0..6 {
@@ -543,27 +579,56 @@ impl CorotModel {
                     fd[d[m]] += ar * fr[m];
                 }
             }
-            if let Some((jm, [cm, ck, cc])) = jac.as_mut() {
-                let c_mass = *cm + *cc * ar;
-                let c_mat = *ck + *cc * br;
-                let g1 = *ck * n * il;
-                let g2 = *ck * (ma_ + mb_) * il * il;
+            if let Some((jm, [cm, ck, cc, cmq])) = jac.as_mut() {
+                let (cm, ck, cc, cmq) = (*cm, *ck, *cc, *cmq);
+                let c_mass = cm + cc * ar;
+                let c_mat = ck + cc * br;
+                // geometric terms of f_int and of the strain-rate damping Bᵀ(N_d, M_ad, M_bd)
+                let g1 = ck * (n + nd) * il;
+                let g2 = ck * (ma_ + mb_ + mad + mbd) * il * il;
                 let z = [s, -c, 0.0, -s, c, 0.0];
                 let mg = Self::element_mass_global(el, c, s);
+                // the frame turning under the mass: ∂(M(β)x)/∂q = (∂M/∂β·x) ⊗ z/l, for x = q̈
+                // (coefficient c_mq) and x = q̇ − q̇_rig (damping, c_k·a); and the strain rates
+                // B q̇ changing with q: ∂(r·q̇) = (z·q̇) z/l, ∂(θ̄̇) = ((r·q̇) z + (z·q̇) r)/l²
+                let (rv, zv) = (ud, (0..6).map(|m| z[m] * ve[m]).sum::<f64>());
+                let ga = mass_dbeta(&ae);
+                let gr = if ar != 0.0 { mass_dbeta(&rel) } else { [0.0; 6] };
+                let cd = ck * br;
+                let mut col_z = [0.0; 6];
+                let mut col_r = [0.0; 6];
                 for p in 0..6 {
-                    for qq in 0..=p {
-                        let material = ka * r[p] * r[qq]
-                            + k * (4.0 * ba[p] * ba[qq]
-                                + 2.0 * (ba[p] * bb[qq] + bb[p] * ba[qq])
-                                + 4.0 * bb[p] * bb[qq]);
-                        let geometric = g1 * z[p] * z[qq] + g2 * (r[p] * z[qq] + z[p] * r[qq]);
-                        jm.add_ordered(
-                            d[p],
-                            d[qq],
-                            c_mass * mg[p][qq] + c_mat * material + geometric,
-                        );
-                    }
+                    let bsum = 6.0 * k * (ba[p] + bb[p]);
+                    col_z[p] = cmq * ga[p]
+                        + ck * ar * gr[p]
+                        + cd * (ka * zv * r[p] + bsum * rv * il);
+                    col_r[p] = cd * bsum * zv * il * il;
                 }
+                let cp = ck * ar * psi_dot;
+                let mut block = [[0.0; 6]; 6];
+                // every term is a sum of outer products: row p = c_mass·M_g[p] + cr·r + cba·b_a
+                // + cbb·b_b + cz·z (the material part ka r rᵀ + k(4b_a + 2b_b) b_aᵀ
+                // + k(2b_a + 4b_b) b_bᵀ)
+                for p in 0..6 {
+                    let cr = c_mat * ka * r[p] + g2 * z[p] + col_r[p];
+                    let cba = c_mat * k * (4.0 * ba[p] + 2.0 * bb[p]);
+                    let cbb = c_mat * k * (2.0 * ba[p] + 4.0 * bb[p]);
+                    let cz = g1 * z[p] + g2 * r[p] + col_z[p] * il;
+                    let row = &mut block[p];
+                    for qq in 0..6 {
+                        row[qq] = c_mass * mg[p][qq]
+                            + cr * r[qq]
+                            + cba * ba[qq]
+                            + cbb * bb[qq]
+                            + cz * z[qq];
+                    }
+                    // q̇_rig = ψ̇ e₃ × x moves with the nodes
+                    row[1] += cp * mg[p][0];
+                    row[0] -= cp * mg[p][1];
+                    row[4] += cp * mg[p][3];
+                    row[3] -= cp * mg[p][4];
+                }
+                jm.add_block(d, &block);
             }
         }
         if let Some(h) = self.hinge {
@@ -575,11 +640,11 @@ impl CorotModel {
             let md = br * kc * (v[tm] - v[tp]);
             fd[tm] += md;
             fd[tp] -= md;
-            if let Some((jm, [_, ck, cc])) = jac.as_mut() {
+            if let Some((jm, [_, ck, cc, _])) = jac.as_mut() {
                 let ks = *ck * k_hinge + *cc * br * kc;
                 jm.add(tm, tm, ks);
                 jm.add(tp, tp, ks);
-                jm.add(tm, tp, -ks);
+                jm.add_sym(tm, tp, -ks);
             }
         }
         energy
@@ -662,8 +727,8 @@ impl CorotModel {
         let n = self.n_dofs;
         let q = vec![0.0; n];
         let fr = self.initial_frames();
-        let mut k = Band5::zeros(n);
-        let mut m = Band5::zeros(n);
+        let mut k = Band5Full::zeros(n);
+        let mut m = Band5Full::zeros(n);
         let mut f = vec![0.0; n];
         let kh = if self.hinge.is_some() {
             self.law.stiffness(s)
@@ -672,7 +737,11 @@ impl CorotModel {
         };
         self.internal_force(&q, &fr, kh, &mut f, Some((&mut k, 1.0)));
         self.add_mass(&q, &fr, 1.0, &mut m);
-        (k.trailing(FIXED_LARGE), m.trailing(FIXED_LARGE))
+        // at rest the tangent and the mass are symmetric
+        (
+            k.symmetric_part().trailing(FIXED_LARGE),
+            m.symmetric_part().trailing(FIXED_LARGE),
+        )
     }
 
     /// The lowest natural frequencies [Hz] of small vibration about the undeformed wing
@@ -685,13 +754,15 @@ impl CorotModel {
             .collect())
     }
 
-    /// Factorises the free block of a band matrix.
-    pub fn factor_free(m: &Band5) -> Result<Band5Ldlt> {
-        Band5Ldlt::factor(&m.trailing(FIXED_LARGE)).map_err(|p| {
+    /// Factorises the free block (past the clamp) of a band matrix.
+    pub fn factor_free(m: &Band5Full) -> Result<Band5Lu> {
+        let mut f = Band5Lu::empty();
+        f.refactor(m, FIXED_LARGE).map_err(|p| {
             Error::Other(format!(
-                "large-deflection Jacobian singular at free row {}",
+                "co-rotational matrix singular at free row {}",
                 p.row
             ))
-        })
+        })?;
+        Ok(f)
     }
 }

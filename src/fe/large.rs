@@ -5,13 +5,16 @@
 //!   q₁ = q* + βh² a₁,  v₁ = v* + γh a₁,  q* = q + h v + h²(½ − β) a,  v* = v + h(1 − γ) a,
 //!   R(a₁) = M(q₁) a₁ + (1 − α)·g(q₁, v₁, t₁) + α·g(q, v, t) = 0,  g = f_int + f_damp − F,
 //!   β = (1 + α)²/4, γ = ½ + α.
-//! Newton on a₁ from the constant-acceleration predictor a₁ = a, with the Jacobian
-//! J = M + (1 − α)(γh C_t + βh² K_t − ∂F/∂q·βh² − ∂F/∂v·γh) factorised once per step (the
-//! symmetric part of the damping tangent). The root is a clamp with prescribed rotation ψ(t):
+//! Newton on a₁ from a predictor (q₁ extrapolated from the last three positions), with
+//! the consistent Jacobian J = M + βh²·∂(M(q)a)/∂q + (1 − α)(γh C_t + βh² K_t − ∂F/∂q·βh²
+//! − ∂F/∂v·γh) (not symmetric: inertia and damping turn with the element frames), LU-factorised
+//! once per step. The root is a clamp with prescribed rotation ψ(t):
 //! its inertial, centrifugal and Coriolis effects come from the kinematics through M(q₁) a₁.
 
 use super::band::fma;
-use super::corot::{Band5, Band5Ldlt, CorotModel, Frames, Local, FIXED_LARGE, ROOT_ROTATION_LARGE};
+use super::corot::{
+    Band5Full, Band5Lu, CorotModel, Frames, Local, FIXED_LARGE, ROOT_ROTATION_LARGE,
+};
 use super::hinge::{locate_crossing, HingeState};
 use super::model::WingModel;
 use super::newmark::{HingeEvent, StepReport, SwitchMode};
@@ -36,7 +39,7 @@ pub trait LargeLoad {
         q: &[f64],
         v: &[f64],
         f: &mut [f64],
-        jac: Option<(&mut Band5, f64, f64)>,
+        jac: Option<(&mut Band5Full, f64, f64)>,
     );
 }
 
@@ -49,7 +52,7 @@ impl<F: FnMut(f64, &mut [f64])> LargeLoad for F {
         _: &[f64],
         _: &[f64],
         f: &mut [f64],
-        _: Option<(&mut Band5, f64, f64)>,
+        _: Option<(&mut Band5Full, f64, f64)>,
     ) {
         self(t, f)
     }
@@ -125,8 +128,8 @@ struct Scratch {
     q_hist: (f64, Vec<f64>, Vec<f64>, usize),
     frames1: Frames,
     locals: Vec<Local>,
-    jac: Band5,
-    fact: Option<Band5Ldlt>,
+    jac: Band5Full,
+    fact: Option<Band5Lu>,
 }
 
 /// The immutable integrator of the co-rotational wing.
@@ -241,7 +244,7 @@ impl LargeIntegrator {
                 frames1: frames.clone(),
                 q_hist: (0.0, z.clone(), z.clone(), 0),
                 locals: vec![Local::default(); self.model.elements.len()],
-                jac: Band5::zeros(n),
+                jac: Band5Full::zeros(n),
                 fact: None,
             },
             frames,
@@ -314,14 +317,33 @@ impl LargeIntegrator {
         root: RootMotion,
         load: &mut dyn LargeLoad,
     ) -> Result<StepReport> {
-        match self.step_of(st, h, root, load) {
-            Ok(r) => Ok(r),
+        let mut report = StepReport::default();
+        self.advance_into(st, h, t_end, depth, root, load, &mut report)?;
+        Ok(report)
+    }
+
+    /// Advances to t_end (steps of h, halved where Newton fails), events into `report`. A
+    /// failure after part of the interval was committed (at a hinge event) continues from there.
+    #[allow(clippy::too_many_arguments)]
+    fn advance_into(
+        &self,
+        st: &mut LargeState,
+        h: f64,
+        t_end: f64,
+        depth: u32,
+        root: RootMotion,
+        load: &mut dyn LargeLoad,
+        report: &mut StepReport,
+    ) -> Result<()> {
+        let t_start = st.t;
+        match self.step_of(st, h, root, load, report) {
+            Ok(()) => Ok(()),
             Err(e) if depth < 6 && e.to_string().contains("did not converge") => {
-                let mut r = self.advance(st, 0.5 * h, st.t + 0.5 * h, depth + 1, root, load)?;
+                if st.t == t_start {
+                    self.advance_into(st, 0.5 * h, st.t + 0.5 * h, depth + 1, root, load, report)?;
+                }
                 let rest = t_end - st.t;
-                let r2 = self.advance(st, rest, t_end, depth + 1, root, load)?;
-                r.events.extend(r2.events);
-                Ok(r)
+                self.advance_into(st, rest, t_end, depth + 1, root, load, report)
             }
             Err(e) => Err(e),
         }
@@ -333,8 +355,8 @@ impl LargeIntegrator {
         h: f64,
         root: RootMotion,
         load: &mut dyn LargeLoad,
-    ) -> Result<StepReport> {
-        let mut report = StepReport::default();
+        report: &mut StepReport,
+    ) -> Result<()> {
         let s = st.hinge;
         let t1 = st.t + h;
         self.trial(st, h, s, root, load)?;
@@ -344,7 +366,7 @@ impl LargeIntegrator {
             .next_state(s, self.model.hinge_angle(&st.s.q1));
         if next == s {
             self.commit(st, s, h);
-            return Ok(report);
+            return Ok(());
         }
         match self.switch {
             SwitchMode::EndOfStep => {
@@ -394,7 +416,7 @@ impl LargeIntegrator {
                 }
             }
         }
-        Ok(report)
+        Ok(())
     }
 
     fn event_at(&self, st: &LargeState, from: HingeState, to: HingeState) -> HingeEvent {
@@ -414,7 +436,7 @@ impl LargeIntegrator {
     }
 
     /// g = f_int + f_d − F and M a at the trial point (into g1, fd1, f1, ma), from the element
-    /// locals of q₁; with `jac = [c_m, c_k, c_c]`, also the Jacobian (unfactored) into s.jac.
+    /// locals of q₁; with `jac = [c_m, c_k, c_c, c_mq]`, also the Jacobian (unfactored) into s.jac.
     /// Returns the force scale for convergence.
     #[allow(clippy::too_many_arguments)]
     fn forces(
@@ -425,7 +447,7 @@ impl LargeIntegrator {
         k_h: f64,
         psi_dot: f64,
         load: &mut dyn LargeLoad,
-        jac: Option<[f64; 3]>,
+        jac: Option<[f64; 4]>,
     ) -> f64 {
         let m = &self.model;
         s.f1.iter_mut().for_each(|x| *x = 0.0);
@@ -514,11 +536,16 @@ impl LargeIntegrator {
             ..
         } = st;
         // predictors; prescribed root. The start q₁ is extrapolated quadratically from the last
-        // three positions (after two steps of this h; else a₁ = a): positions are free of the
+        // three positions (after two steps of this h): positions are free of the
         // period-2 oscillation that the trapezoidal rule leaves in q̇ and q̈, which an
         // extrapolation of q̈ or q̇ amplifies
+        // Without that history (at the start, after a hinge switch or a change of step) q₁ =
+        // q + h q̇ (constant velocity): a switch makes the hinge DOFs' q̈ jump (by up to 1e14
+        // rad/s² here) and the trapezoidal rule answers with q̈₁ ≈ −q̈, which a₁ = q̈ would start
+        // far from
         let (hh, qm1, qm2, count) = &s.q_hist;
         let from_positions = *count == 2 && (hh - h).abs() <= 1e-12 * h;
+        let constant_velocity = -(0.5 - beta) / beta;
         for j in 0..n {
             let qs = fma(qa, a[j], fma(h, v[j], q[j]));
             let vs = fma(va, a[j], v[j]);
@@ -526,7 +553,7 @@ impl LargeIntegrator {
                 let q_pred = 3.0 * (q[j] - qm1[j]) + qm2[j];
                 (q_pred - qs) / bh2
             } else {
-                a[j]
+                constant_velocity * a[j]
             };
             s.a1[j] = a1;
             s.q1[j] = fma(bh2, a1, qs);
@@ -554,7 +581,7 @@ impl LargeIntegrator {
                 k_h,
                 r1[1],
                 load,
-                first.then_some([1.0, oma * bh2, oma * gh]),
+                first.then_some([1.0, oma * bh2, oma * gh, bh2]),
             );
             let mut worst = 0.0f64;
             let mut finite = true;
@@ -594,10 +621,10 @@ impl LargeIntegrator {
                 )));
             }
             if stalled {
-                self.forces(s, t1, i, k_h, r1[1], load, Some([1.0, oma * bh2, oma * gh]));
+                self.forces(s, t1, i, k_h, r1[1], load, Some([1.0, oma * bh2, oma * gh, bh2]));
             }
             if first || stalled {
-                let f = s.fact.get_or_insert_with(Band5Ldlt::empty);
+                let f = s.fact.get_or_insert_with(Band5Lu::empty);
                 f.refactor(&s.jac, FIXED_LARGE).map_err(|p| {
                     Error::Other(format!(
                         "large-deflection Jacobian singular at free row {}",
@@ -808,7 +835,7 @@ pub fn static_equilibrium(
     std::mem::swap(&mut frames, &mut fr1);
     let mut f = vec![0.0; n];
     let mut fe = vec![0.0; n];
-    let mut kt = Band5::zeros(n);
+    let mut kt = Band5Full::zeros(n);
     let increments = increments.max(1);
     for inc in 1..=increments {
         let lam = inc as f64 / increments as f64;
@@ -853,7 +880,7 @@ pub fn static_equilibrium(
 /// advanced; returns max |Δq| (+∞ for a NaN).
 pub fn static_newton_update(
     model: &CorotModel,
-    kt: &Band5,
+    kt: &Band5Full,
     r: &mut [f64],
     q: &mut [f64],
     frames: &mut Frames,

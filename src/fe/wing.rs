@@ -387,7 +387,7 @@ impl super::large::LargeLoad for LargePointLoad<'_> {
         f: &mut [f64],
         // a follower force turns with θ: ∂F/∂θ = F·(−cos θ, −sin θ); its (non-symmetric)
         // tangent is left to the Newton iterations
-        _jac: Option<(&mut super::corot::Band5, f64, f64)>,
+        _jac: Option<(&mut super::corot::Band5Full, f64, f64)>,
     ) {
         let force = (self.force)(t);
         self.point.add(q, f, force);

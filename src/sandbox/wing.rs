@@ -11,7 +11,7 @@
 use super::contact::{ContactForce, ContactGeom, ContactLaw};
 use super::units::*;
 use crate::error::{Error, Result};
-use crate::fe::corot::{Band5, CorotModel};
+use crate::fe::corot::{Band5Full, CorotModel};
 use crate::fe::large::{HhtAlpha, LargeIntegrator, LargeLoad, LargeState};
 use crate::fe::newmark::{NewmarkScheme, SwitchMode};
 use crate::fe::{
@@ -633,7 +633,7 @@ impl LargeLoad for SegmentContacts {
         q: &[f64],
         v: &[f64],
         f: &mut [f64],
-        mut jac: Option<(&mut Band5, f64, f64)>,
+        mut jac: Option<(&mut Band5Full, f64, f64)>,
     ) {
         let [e1, e2] = self.e;
         if let Some(p) = &self.prescribed {
@@ -713,7 +713,7 @@ impl LargeLoad for SegmentContacts {
                     for r in 0..=p {
                         let v = wts[p] * wts[r] * sym[p % 2][r % 2];
                         if p == r || dofs[p] != dofs[r] {
-                            jm.add_ordered(dofs[p], dofs[r], v);
+                            jm.add_sym(dofs[p], dofs[r], v);
                         }
                     }
                 }

@@ -14,7 +14,7 @@
 //! between nodes, l²/8R, is below 3 % of the vein radius for the defaults.
 
 use crate::error::{Error, Result};
-use crate::fe::corot::{Band5, CorotModel, ROOT_ROTATION_LARGE};
+use crate::fe::corot::{Band5Full, CorotModel, ROOT_ROTATION_LARGE};
 use crate::fe::large::{HhtAlpha, LargeIntegrator, LargeLoad};
 use crate::fe::newmark::SwitchMode;
 use crate::fe::{Deflection, WingCase, WingParams};
@@ -199,7 +199,7 @@ impl LargeLoad for PostContact {
         q: &[f64],
         v: &[f64],
         f: &mut [f64],
-        mut jac: Option<(&mut Band5, f64, f64)>,
+        mut jac: Option<(&mut Band5Full, f64, f64)>,
     ) {
         self.normal_force = 0.0;
         self.any = false;
@@ -241,9 +241,9 @@ impl LargeLoad for PostContact {
                     let id = if p == 1 { 0.0 } else { 1.0 };
                     *cq * (kn * nn[p] - a * (id - nn[p])) + *cv * (cn * nn[p] + kt * tt[p])
                 };
-                jm.add_ordered(uw[0], uw[0], blk(0));
-                jm.add_ordered(uw[1], uw[0], blk(1));
-                jm.add_ordered(uw[1], uw[1], blk(2));
+                jm.add_sym(uw[0], uw[0], blk(0));
+                jm.add_sym(uw[1], uw[0], blk(1));
+                jm.add_sym(uw[1], uw[1], blk(2));
             }
             self.touching[j] = true;
         }

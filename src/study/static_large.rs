@@ -10,7 +10,7 @@ use super::static_test::{
     protocol, test_wing, validate, Phase, StaticResult, StaticSpec, StaticStep,
 };
 use crate::error::{Error, Result};
-use crate::fe::corot::{Band5, CorotModel, Frames, FIXED_LARGE, ROOT_ROTATION_LARGE};
+use crate::fe::corot::{Band5Full, CorotModel, Frames, FIXED_LARGE, ROOT_ROTATION_LARGE};
 use crate::fe::large::{max_abs, static_newton_update};
 use crate::fe::{DampingSpec, HingeState, Rayleigh, WingParams};
 
@@ -62,7 +62,7 @@ fn equilibrium(
 ) -> Result<(f64, f64)> {
     let n = q.len();
     let mut f = vec![0.0; n];
-    let mut kt = Band5::zeros(n);
+    let mut kt = Band5Full::zeros(n);
     let mut fr1 = frames.clone();
     q[ROOT_ROTATION_LARGE] = psi;
     let mut prev = f64::INFINITY;
@@ -89,7 +89,7 @@ fn equilibrium(
                 for p in 0..4 {
                     for r in 0..=p {
                         if p == r || dofs[p] != dofs[r] {
-                            kt.add_ordered(
+                            kt.add_sym(
                                 dofs[p],
                                 dofs[r],
                                 k_cell * wts[p] * wts[r] * comp[p] * comp[r],
