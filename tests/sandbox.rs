@@ -720,3 +720,39 @@ fn the_scene_newton_tolerance_does_not_change_the_strikes() {
         }
     }
 }
+
+/// A coupling energy balance beyond 0.5 % is never silent: the leaf scene (a 0.075 mg blade
+/// whose side of the coupling is explicit) reports it and names the light obstacle, and its
+/// balance closes as the coupled step falls; single-stem stays inside and reports nothing.
+#[test]
+fn a_coupling_balance_beyond_its_limit_is_reported_and_falls_with_the_step() {
+    let leaf = Scene::from_file(std::path::Path::new("scenes/leaf.toml")).unwrap();
+    let mut errs = vec![];
+    for dt in [1e-6, 0.5e-6] {
+        let mut sc = leaf.clone();
+        sc.time.dt_s = dt;
+        let (_, s) = run_scene(sc, &mut |_, _| {}).unwrap();
+        let balance: Vec<&String> = s
+            .warnings
+            .iter()
+            .filter(|w| w.contains("coupling energy balance"))
+            .collect();
+        assert_eq!(
+            balance.is_empty(),
+            s.energy_error.abs() <= 5e-3,
+            "{:.2e}: {:?}",
+            s.energy_error,
+            s.warnings
+        );
+        errs.push(s.energy_error.abs());
+    }
+    assert!(errs[0] > 5e-3, "{errs:?}");
+    assert!(errs[1] < 0.85 * errs[0], "{errs:?}");
+    let stem = Scene::from_file(std::path::Path::new("scenes/single-stem.toml")).unwrap();
+    let (_, s) = run_scene(stem, &mut |_, _| {}).unwrap();
+    assert!(
+        !s.warnings.iter().any(|w| w.contains("energy balance")),
+        "{:?}",
+        s.warnings
+    );
+}

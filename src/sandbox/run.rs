@@ -653,6 +653,10 @@ pub const SMALL_HINGE_ANGLE_LIMIT_DEG: f64 = 20.0;
 /// Bending strain above which the linear elastic vein is doubtful (either wing), and hinge
 /// angle above which the costal break's linear spring is an extrapolation (large wing).
 pub const STRAIN_LIMIT: f64 = 0.02;
+/// A coupling energy balance off by more than this fraction of its largest term is reported.
+pub const ENERGY_BALANCE_LIMIT: f64 = 0.005;
+/// √(k/m)·dt above which an obstacle's explicit side is named as the likely cause.
+pub const OBSTACLE_RESOLUTION: f64 = 0.01;
 pub const LARGE_HINGE_ANGLE_LIMIT_DEG: f64 = 60.0;
 
 /// Runs a scene to its end; `progress(done, total)` after each coupled step.
@@ -720,6 +724,31 @@ impl Sandbox {
                     ));
                 }
             }
+        }
+        if summary.energy_error.abs() > ENERGY_BALANCE_LIMIT {
+            // the usual cause: a light obstacle whose side of the coupling (explicit, the force
+            // of the step held in Rapier's step) is resolved coarsely
+            let k = self.model.scene.contact.normal_stiffness_n_per_m;
+            let m_obst = self
+                .world
+                .obstacles
+                .iter()
+                .map(|o| o.min_mass_kg)
+                .fold(f64::INFINITY, f64::min);
+            let dt = self.model.scene.time.dt_s;
+            let wdt = (k / m_obst).sqrt() * dt;
+            let hint = if wdt > OBSTACLE_RESOLUTION {
+                format!(
+                    "; the lightest obstacle ({m_obst:.3e} kg) has sqrt(k/m)*dt_s = {wdt:.3} and its side of the coupling is explicit: the balance closes as time.dt_s falls"
+                )
+            } else {
+                String::new()
+            };
+            summary.warnings.push(format!(
+                "coupling energy balance is off by {:.2} % of its largest term (limit {:.1} %){hint}",
+                100.0 * summary.energy_error,
+                100.0 * ENERGY_BALANCE_LIMIT
+            ));
         }
         if summary.max_bending_strain > STRAIN_LIMIT {
             summary.warnings.push(format!(

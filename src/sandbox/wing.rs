@@ -702,19 +702,12 @@ impl LargeLoad for SegmentContacts {
                         *x = -(*cq * dq + *cv * dv);
                     }
                 }
-                // the symmetric part (the band store is symmetric)
-                let sym = [
-                    [blk[0][0], 0.5 * (blk[0][1] + blk[1][0])],
-                    [0.5 * (blk[0][1] + blk[1][0]), blk[1][1]],
-                ];
+                // the whole block, friction's non-symmetric part included
                 let dofs = [ua[0], ua[1], ub[0], ub[1]];
                 let wts = [wa, wa, wb, wb];
                 for p in 0..4 {
-                    for r in 0..=p {
-                        let v = wts[p] * wts[r] * sym[p % 2][r % 2];
-                        if p == r || dofs[p] != dofs[r] {
-                            jm.add_sym(dofs[p], dofs[r], v);
-                        }
+                    for r in 0..4 {
+                        jm.add(dofs[p], dofs[r], wts[p] * wts[r] * blk[p % 2][r % 2]);
                     }
                 }
             }
