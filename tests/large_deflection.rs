@@ -202,6 +202,7 @@ fn newton_jacobian_is_the_derivative_of_the_residual() {
     let mut fr = fr0.clone();
     m.frames_of(&q, &fr0, &mut fr);
     // (f_int, f_d, M q̈) at (q, v, a)
+    type Forces = (Vec<f64>, Vec<f64>, Vec<f64>);
     let eval = |q: &[f64], v: &[f64], a: &[f64], jac: Option<(&mut Band5Full, [f64; 4])>| {
         let mut locals = vec![Local::default(); m.elements.len()];
         m.locals_of(q, &fr, &mut locals);
@@ -226,14 +227,14 @@ fn newton_jacobian_is_the_derivative_of_the_residual() {
         for j in FIXED_LARGE..n {
             // fourth-order central differences: (8(f(h) − f(−h)) − (f(2h) − f(−2h)))/12h
             let hq = 1e-5 * if j % 3 == 2 { 1.0 } else { l };
-            let diff = |x: &[f64], h: f64, part: &dyn Fn(&[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>)| {
+            let diff = |x: &[f64], h: f64, part: &dyn Fn(&[f64]) -> Forces| {
                 let at = |k: f64| {
                     let mut y = x.to_vec();
                     y[j] += k * h;
                     part(&y)
                 };
                 let (p1, m1, p2, m2) = (at(1.0), at(-1.0), at(2.0), at(-2.0));
-                let d = |f: fn(&(Vec<f64>, Vec<f64>, Vec<f64>)) -> &Vec<f64>| -> Vec<f64> {
+                let d = |f: fn(&Forces) -> &Vec<f64>| -> Vec<f64> {
                     (0..n)
                         .map(|i| {
                             (8.0 * (f(&p1)[i] - f(&m1)[i]) - (f(&p2)[i] - f(&m2)[i])) / (12.0 * h)
@@ -256,11 +257,14 @@ fn newton_jacobian_is_the_derivative_of_the_residual() {
             assert!(scale.is_finite(), "column {j}, {c:?}");
             if scale == 0.0 {
                 // M(q) does not depend on the rotations: those columns of ∂(Mq̈)/∂q are zero
-                assert!((FIXED_LARGE..n).all(|i| jac.get(i, j) == 0.0), "column {j}, {c:?}");
+                assert!(
+                    (FIXED_LARGE..n).all(|i| jac.get(i, j) == 0.0),
+                    "column {j}, {c:?}"
+                );
                 continue;
             }
-            for i in FIXED_LARGE..n {
-                worst = worst.max((col[i] - jac.get(i, j)).abs() / scale);
+            for (i, ci) in col.iter().enumerate().skip(FIXED_LARGE) {
+                worst = worst.max((ci - jac.get(i, j)).abs() / scale);
                 asymmetry = asymmetry.max((jac.get(i, j) - jac.get(j, i)).abs() / scale);
             }
         }
@@ -288,10 +292,12 @@ fn newton_jacobian_is_the_derivative_of_the_residual() {
         let col: Vec<f64> = (0..n)
             .map(|i| (8.0 * (p1[i] - m1[i]) - (p2[i] - m2[i])) / (12.0 * h))
             .collect();
-        let scale = col[FIXED_LARGE..].iter().fold(0.0f64, |a, x| a.max(x.abs()));
-        for i in FIXED_LARGE..n {
+        let scale = col[FIXED_LARGE..]
+            .iter()
+            .fold(0.0f64, |a, x| a.max(x.abs()));
+        for (i, ci) in col.iter().enumerate().skip(FIXED_LARGE) {
             let jd = jk.get(i, j) - kt.get(i, j);
-            worst = worst.max((col[i] - jd).abs() / scale);
+            worst = worst.max((ci - jd).abs() / scale);
         }
     }
     println!("∂f_d/∂q: largest error {worst:.2e} of the column's largest entry");

@@ -362,7 +362,10 @@ impl<const W: usize> BandW<W> {
         let (lo, hi) = d
             .iter()
             .fold((usize::MAX, 0), |(lo, hi), &x| (lo.min(x), hi.max(x)));
-        assert!(hi < self.n && hi - lo <= W, "block {d:?} is outside the band");
+        assert!(
+            hi < self.n && hi - lo <= W,
+            "block {d:?} is outside the band"
+        );
         // entry (i, j) sits at i·(2W+1) + W + j − i = i·2W + W + j; relative to lo·(2W+1):
         // (i − lo)·2W + W + (j − lo)
         let base = &mut self.rows[lo * (2 * W + 1)..hi * 2 * W + W + hi + 1];

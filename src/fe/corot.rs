@@ -593,15 +593,18 @@ impl CorotModel {
                 // B q̇ changing with q: ∂(r·q̇) = (z·q̇) z/l, ∂(θ̄̇) = ((r·q̇) z + (z·q̇) r)/l²
                 let (rv, zv) = (ud, (0..6).map(|m| z[m] * ve[m]).sum::<f64>());
                 let ga = mass_dbeta(&ae);
-                let gr = if ar != 0.0 { mass_dbeta(&rel) } else { [0.0; 6] };
+                let gr = if ar != 0.0 {
+                    mass_dbeta(&rel)
+                } else {
+                    [0.0; 6]
+                };
                 let cd = ck * br;
                 let mut col_z = [0.0; 6];
                 let mut col_r = [0.0; 6];
                 for p in 0..6 {
                     let bsum = 6.0 * k * (ba[p] + bb[p]);
-                    col_z[p] = cmq * ga[p]
-                        + ck * ar * gr[p]
-                        + cd * (ka * zv * r[p] + bsum * rv * il);
+                    col_z[p] =
+                        cmq * ga[p] + ck * ar * gr[p] + cd * (ka * zv * r[p] + bsum * rv * il);
                     col_r[p] = cd * bsum * zv * il * il;
                 }
                 let cp = ck * ar * psi_dot;

@@ -621,7 +621,15 @@ impl LargeIntegrator {
                 )));
             }
             if stalled {
-                self.forces(s, t1, i, k_h, r1[1], load, Some([1.0, oma * bh2, oma * gh, bh2]));
+                self.forces(
+                    s,
+                    t1,
+                    i,
+                    k_h,
+                    r1[1],
+                    load,
+                    Some([1.0, oma * bh2, oma * gh, bh2]),
+                );
             }
             if first || stalled {
                 let f = s.fact.get_or_insert_with(Band5Lu::empty);
