@@ -305,20 +305,8 @@ impl LargeIntegrator {
         load: &mut dyn LargeLoad,
     ) -> Result<StepReport> {
         let t_end = st.t + self.h;
-        self.advance(st, self.h, t_end, 0, root, load)
-    }
-
-    fn advance(
-        &self,
-        st: &mut LargeState,
-        h: f64,
-        t_end: f64,
-        depth: u32,
-        root: RootMotion,
-        load: &mut dyn LargeLoad,
-    ) -> Result<StepReport> {
         let mut report = StepReport::default();
-        self.advance_into(st, h, t_end, depth, root, load, &mut report)?;
+        self.advance_into(st, self.h, t_end, 0, root, load, &mut report)?;
         Ok(report)
     }
 

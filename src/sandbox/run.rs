@@ -294,19 +294,22 @@ impl Sandbox {
         );
     }
 
+    /// Mass of the lightest obstacle body [kg] (∞ without movable obstacles).
+    fn lightest_obstacle_kg(&self) -> f64 {
+        self.world
+            .obstacles
+            .iter()
+            .map(|o| o.min_mass_kg)
+            .fold(f64::INFINITY, f64::min)
+    }
+
     /// Largest stable coupled step for this contact law (see `new`).
     pub fn stable_dt_s(&self) -> f64 {
         let (k, c) = (
             self.model.law.stiffness_n_per_m,
             self.model.law.damping_ns_per_m,
         );
-        let m_obst = self
-            .world
-            .obstacles
-            .iter()
-            .map(|o| o.min_mass_kg)
-            .fold(f64::INFINITY, f64::min);
-        let obstacle_side = stable_step(m_obst, k, c);
+        let obstacle_side = stable_step(self.lightest_obstacle_kg(), k, c);
         if self.fe.contact_is_explicit() {
             let m_el = self.fe.min_element_mass_kg();
             (stable_step(m_el, k, c) * self.model.n_sub as f64).min(obstacle_side)
@@ -728,13 +731,8 @@ impl Sandbox {
         if summary.energy_error.abs() > ENERGY_BALANCE_LIMIT {
             // the usual cause: a light obstacle whose side of the coupling (explicit, the force
             // of the step held in Rapier's step) is resolved coarsely
-            let k = self.model.scene.contact.normal_stiffness_n_per_m;
-            let m_obst = self
-                .world
-                .obstacles
-                .iter()
-                .map(|o| o.min_mass_kg)
-                .fold(f64::INFINITY, f64::min);
+            let k = self.model.law.stiffness_n_per_m;
+            let m_obst = self.lightest_obstacle_kg();
             let dt = self.model.scene.time.dt_s;
             let wdt = (k / m_obst).sqrt() * dt;
             let hint = if wdt > OBSTACLE_RESOLUTION {
