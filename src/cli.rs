@@ -301,17 +301,27 @@ fn emit(json: bool, v: &impl serde::Serialize, table: impl FnOnce() -> String) -
     if json {
         print_json(v)
     } else {
-        print!("{}", table());
-        Ok(())
+        say(&table())
     }
 }
 
 fn print_json(v: &impl serde::Serialize) -> Result<()> {
-    println!(
-        "{}",
-        serde_json::to_string(v).map_err(|e| Error::Other(e.to_string()))?
-    );
-    Ok(())
+    let mut text = serde_json::to_string(v).map_err(|e| Error::Other(e.to_string()))?;
+    text.push('\n');
+    say(&text)
+}
+
+/// Writes `text` to stdout and flushes: a reader that went away is [`Error::BrokenPipe`] (a quiet
+/// exit), any other failure (a full disk, a closed descriptor) an error naming stdout.
+fn say(text: &str) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|_| out.flush())
+        .map_err(|e| match e.kind() {
+            std::io::ErrorKind::BrokenPipe => Error::BrokenPipe,
+            _ => Error::Other(format!("cannot write to stdout: {e}")),
+        })
 }
 
 fn open_out(o: &Option<PathBuf>) -> Result<Option<OutDir>> {
@@ -696,7 +706,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 .map_err(|e| Error::file(&p, format!("not viewer data: {e}")))?;
             let out = run_dir.join("view.html");
             crate::report::viewer::write(&out, &vd)?;
-            println!("viewer written to {}", out.display());
+            say(&format!("viewer written to {}\n", out.display()))?;
         }
         Command::Compare { scene, json, out } => {
             let sc = Scene::from_file(&scene)?;
@@ -750,12 +760,12 @@ pub fn run(cli: Cli) -> Result<()> {
             if json {
                 print_json(&rep)?;
             } else {
-                println!("{}", rep.text());
-                println!(
-                    "report written to {} in {:.2} s",
+                say(&format!(
+                    "{}\nreport written to {} in {:.2} s\n",
+                    rep.text(),
                     dir.path.display(),
                     t0.elapsed().as_secs_f64()
-                );
+                ))?;
             }
         }
     }
@@ -788,6 +798,8 @@ pub fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     match run(cli) {
         Ok(()) => std::process::ExitCode::SUCCESS,
+        // 128 + SIGPIPE, what a shell reports for a tool stopped by a closed pipe
+        Err(Error::BrokenPipe) => std::process::ExitCode::from(141),
         Err(e) => {
             eprintln!("error: {e}");
             std::process::ExitCode::FAILURE

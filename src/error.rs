@@ -15,6 +15,9 @@ pub enum Error {
     File { path: PathBuf, reason: String },
     #[error("{0}")]
     Other(String),
+    /// The reader of stdout went away (`… | head`): a quiet exit, as Unix tools make.
+    #[error("stdout closed by its reader")]
+    BrokenPipe,
 }
 
 impl Error {

@@ -529,3 +529,39 @@ fn clearance_json_has_every_case() {
         }
     }
 }
+
+/// stdout faults: a full device is an error naming stdout (non-zero, no panic); a reader that
+/// goes away (`… | head -c 1`) is a quiet exit with 141, as a tool stopped by SIGPIPE.
+#[test]
+fn stdout_faults_exit_cleanly() {
+    use std::io::Read;
+    use std::process::Stdio;
+    let full = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_wingstrike"))
+        .args(["pulse", "--case", "buckle", "--td-frac", "0.02", "--json"])
+        .stdout(full)
+        .output()
+        .unwrap();
+    let err = stderr(&o);
+    assert!(!o.status.success() && !err.contains("panicked"), "{err}");
+    assert!(err.contains("cannot write to stdout"), "{err}");
+    // far more than a pipe buffer (the paper report, 3 MB), read one byte and close
+    let dir = tmp();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_wingstrike"))
+        .args(["paper", "--json", "--out"])
+        .arg(dir.path().join("s"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = [0u8; 1];
+    child.stdout.take().unwrap().read_exact(&mut first).unwrap();
+    let o = child.wait_with_output().unwrap();
+    let err = stderr(&o);
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(err.is_empty(), "quiet: {err}");
+    assert_eq!(o.status.code(), Some(141), "{err}");
+}
