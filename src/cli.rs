@@ -671,7 +671,9 @@ pub fn run(cli: Cli) -> Result<()> {
             output: o,
         } => {
             let sc = Scene::from_file(&scene)?;
-            let (sb, summary) = run_with_progress(sc)?;
+            // a failed run still writes what it had (summary status "failed"), then exits
+            // non-zero with its error
+            let (sb, summary, failure) = run_keeping_with_progress(sc)?;
             let vd = sandbox::view::ViewData::from_run(&sb, &summary);
             if let Some(dir) = open_out(&o.out)? {
                 sandbox::output::write_run(&sb, &summary, &dir)?;
@@ -690,6 +692,9 @@ pub fn run(cli: Cli) -> Result<()> {
                 )?;
             }
             emit(o.json, &summary, || sandbox::output::run_table(&summary))?;
+            if let Some(e) = failure {
+                return Err(e);
+            }
         }
         Command::View { run_dir } => {
             let p = run_dir.join("view_data.json");
@@ -773,6 +778,21 @@ pub fn run(cli: Cli) -> Result<()> {
 }
 
 fn run_with_progress(sc: Scene) -> Result<(sandbox::run::Sandbox, sandbox::run::RunSummary)> {
+    let (sb, summary, failure) = run_keeping_with_progress(sc)?;
+    match failure {
+        Some(e) => Err(e),
+        None => Ok((sb, summary)),
+    }
+}
+
+/// A scene run with a progress bar on a terminal; see [`sandbox::run::run_scene_keeping`].
+fn run_keeping_with_progress(
+    sc: Scene,
+) -> Result<(
+    sandbox::run::Sandbox,
+    sandbox::run::RunSummary,
+    Option<Error>,
+)> {
     let bar = std::io::stderr()
         .is_terminal()
         .then(|| indicatif::ProgressBar::new(0));
@@ -786,7 +806,7 @@ fn run_with_progress(sc: Scene) -> Result<(sandbox::run::Sandbox, sandbox::run::
             }
         }
     };
-    let r = sandbox::run::run_scene(sc, &mut tick);
+    let r = sandbox::run::run_scene_keeping(sc, &mut tick);
     if let Some(b) = bar {
         b.finish_and_clear();
     }

@@ -186,8 +186,9 @@ impl Sandbox {
                     &src,
                     "time.dt_s",
                     format!(
-                        "the FE step dt_s/fe_substeps = {h_fe:.3e} s is too large for contact.normal_stiffness_n_per_m = {k} with the small-deflection wing (explicit contact): the largest stable FE step is {h_max:.3e} s (dt_s <= {:.3e} s with {n_sub} substeps)",
-                        h_max * n_sub as f64
+                        "the FE step dt_s/fe_substeps = {h_fe:.3e} s is too large for contact.normal_stiffness_n_per_m = {k} with the small-deflection wing (explicit contact): the largest stable FE step is {:.3e} s (dt_s <= {:.3e} s with {n_sub} substeps)",
+                        floor_4(h_max),
+                        floor_4(h_max * n_sub as f64)
                     ),
                 ));
             }
@@ -203,7 +204,7 @@ impl Sandbox {
             return Err(Error::invalid(
                 &src,
                 "time.dt_s",
-                format!("{} s is too large for contact.normal_stiffness_n_per_m = {k} on the lightest obstacle body ({m_obst:.3e} kg): the largest stable step is {dt_max:.3e} s", scene.time.dt_s),
+                format!("{} s is too large for contact.normal_stiffness_n_per_m = {k} on the lightest obstacle body ({m_obst:.3e} kg): the largest stable step is {:.3e} s", scene.time.dt_s, floor_4(dt_max)),
             ));
         }
         let radius_mm = m_to_mm(wing.beam1.diameter_m.min(wing.beam2.diameter_m) / 2.0);
@@ -350,7 +351,60 @@ impl Sandbox {
         {
             self.record();
         }
-        Ok(())
+        self.guard()
+    }
+
+    /// Stage 9: the run has not blown up: the wing's state is finite and within reach of its
+    /// span, the body's rate finite, and the coupling's energy balance within 50 % of its
+    /// largest term. Else an error naming the time, the step, what diverged and the likely cause.
+    fn guard(&self) -> Result<()> {
+        let l = self.model.wing.total_length_m();
+        let root = self.root_pose(self.t);
+        let tip = self.fe.tip_deflection(root.angle);
+        let m_base = self.fe.base_moment();
+        // the balance once the contacts have done measurable work (its first substeps are
+        // ratios of round-off)
+        let e = &self.obs.energy;
+        let balance = if e.largest_term > GUARD_ENERGY_FLOOR_J || !e.largest_term.is_finite() {
+            e.error()
+        } else {
+            0.0
+        };
+        let what = if !(tip.is_finite() && m_base.is_finite() && self.fe.hinge_angle().is_finite())
+        {
+            Some("the wing's state is not finite".to_string())
+        } else if tip.abs() > DIVERGED_TIP_SPANS * l {
+            Some(format!(
+                "the tip is {:.3e} m across the root's span direction, {:.1} spans",
+                tip,
+                tip.abs() / l
+            ))
+        } else if !self.body.omega.is_finite() {
+            Some("the body's rate is not finite".to_string())
+        } else if !balance.is_finite() || balance.abs() > DIVERGED_ENERGY_BALANCE {
+            Some(format!(
+                "the coupling energy balance is off by {:.3e} of its largest term",
+                balance
+            ))
+        } else {
+            None
+        };
+        match what {
+            None => Ok(()),
+            Some(w) => {
+                let sc = &self.model.scene;
+                Err(Error::Other(format!(
+                    "{}: the run diverged at t = {:.6e} s (coupled step {}): {w}; likely cause: the contact (contact.normal_stiffness_n_per_m = {}, contact.friction = {}) too stiff for time.dt_s = {:e} s with {} FE substeps: reduce dt_s, raise fe_substeps, or soften the contact",
+                    sc.source,
+                    self.t,
+                    self.steps_done,
+                    sc.contact.normal_stiffness_n_per_m,
+                    sc.contact.friction,
+                    sc.time.dt_s,
+                    sc.time.fe_substeps
+                )))
+            }
+        }
     }
 
     /// Stage 1: candidate colliders for the wing's box now and turned rigidly to t + dt.
@@ -611,6 +665,21 @@ impl Sandbox {
     }
 }
 
+/// x rounded down to 4 significant digits (a bound quoted in a message is then accepted).
+pub fn floor_4(x: f64) -> f64 {
+    if !(x.is_finite() && x > 0.0) {
+        return x;
+    }
+    let e = 10f64.powi(x.log10().floor() as i32 - 3);
+    let y = (x / e).floor() * e;
+    if y > x {
+        // round-off of the product
+        y - e
+    } else {
+        y
+    }
+}
+
 /// Largest step for an explicitly integrated spring–damper (k, c) on mass m:
 /// h·ω ≤ 2(√(1+ζ²) − ζ), ω = √(k/m), ζ = c/(2√(km)), with a safety factor ½.
 pub fn stable_step(m: f64, k: f64, c: f64) -> f64 {
@@ -647,6 +716,9 @@ pub struct RunSummary {
     pub newton_iterations_per_step: f64,
     /// Where the run left the range in which the FE wing is honest.
     pub warnings: Vec<String>,
+    /// `ok`, or `failed` with the `error` that stopped the run.
+    pub status: RunStatus,
+    pub error: Option<String>,
 }
 
 /// Tip deflection (fraction of the span) and hinge angle above which the small-deflection
@@ -656,6 +728,13 @@ pub const SMALL_HINGE_ANGLE_LIMIT_DEG: f64 = 20.0;
 /// Bending strain above which the linear elastic vein is doubtful (either wing), and hinge
 /// angle above which the costal break's linear spring is an extrapolation (large wing).
 pub const STRAIN_LIMIT: f64 = 0.02;
+/// A tip this many spans across the root's span direction has diverged (the large wing cannot
+/// reach one; the small wing's theory ends far below).
+pub const DIVERGED_TIP_SPANS: f64 = 2.0;
+/// A coupling energy balance off by more than this fraction of its largest term has diverged
+/// (checked once the largest term exceeds `GUARD_ENERGY_FLOOR_J`).
+pub const DIVERGED_ENERGY_BALANCE: f64 = 0.5;
+pub const GUARD_ENERGY_FLOOR_J: f64 = 1e-12;
 /// A coupling energy balance off by more than this fraction of its largest term is reported.
 pub const ENERGY_BALANCE_LIMIT: f64 = 0.005;
 /// √(k/m)·dt above which an obstacle's explicit side is named as the likely cause.
@@ -667,15 +746,46 @@ pub fn run_scene(
     scene: Scene,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<(Sandbox, RunSummary)> {
+    let (sb, summary, failure) = run_scene_keeping(scene, progress)?;
+    match failure {
+        Some(e) => Err(e),
+        None => Ok((sb, summary)),
+    }
+}
+
+/// Runs a scene and keeps what a failed run had: the sandbox and its summary up to the failure
+/// (`status = "failed"`, `error` set), and the error. Err only when the scene cannot start.
+pub fn run_scene_keeping(
+    scene: Scene,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<(Sandbox, RunSummary, Option<Error>)> {
     let mut sb = Sandbox::new(scene)?;
     let n = sb.total_steps();
+    let mut failure = None;
     for i in 0..n {
-        sb.step()?;
+        if let Err(e) = sb.step() {
+            failure = Some(e);
+            break;
+        }
         progress(i + 1, n);
     }
     sb.finish();
-    let summary = sb.summary();
-    Ok((sb, summary))
+    let mut summary = sb.summary();
+    if let Some(e) = &failure {
+        summary.status = RunStatus::Failed;
+        summary.error = Some(e.to_string());
+    }
+    Ok((sb, summary, failure))
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RunStatus {
+    Ok,
+    /// Stopped early (a blow-up or a step that could not be solved): the results cover the run
+    /// up to `duration`.
+    Failed,
 }
 
 impl Sandbox {
@@ -702,6 +812,8 @@ impl Sandbox {
             max_bending_strain: sigma / e,
             newton_iterations_per_step: self.fe.newton_iterations_per_step(),
             warnings: vec![],
+            status: RunStatus::Ok,
+            error: None,
         };
         let l = w.total_length_m();
         let hinge_deg = self.obs.max_hinge_angle.to_degrees();

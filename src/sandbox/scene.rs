@@ -309,6 +309,10 @@ pub struct TimeSpec {
     /// Rapier solver iterations per step.
     #[serde(default = "default_iterations")]
     pub solver_iterations: usize,
+    /// Lifts the size limits (FE substeps, stem links, stems, wing elements) for runs that
+    /// really need them.
+    #[serde(default)]
+    pub allow_large: bool,
 }
 
 fn default_substeps() -> usize {
@@ -346,6 +350,18 @@ impl Default for RecordSpec {
     }
 }
 
+/// Size limits of an ordinary run (lifted by `time.allow_large`).
+pub const MAX_ELEMENTS: usize = 2000;
+pub const MAX_LINKS: usize = 200;
+pub const MAX_STEMS: usize = 2000;
+pub const MAX_SUBSTEPS: usize = 1000;
+/// FE steps of a run (coupled steps × substeps): about an hour of the large wing.
+pub const MAX_FE_STEPS: f64 = 1e8;
+/// Bound on coordinates [m].
+pub const MAX_COORD_M: f64 = 100.0;
+/// Bound on a constant root rate [rad/s] (10⁴: 1600 turns per second).
+pub const MAX_RATE_RAD_PER_S: f64 = 1e4;
+
 fn check(source: &str, field: &str, ok: bool, reason: impl Into<String>) -> Result<()> {
     if ok {
         Ok(())
@@ -354,13 +370,55 @@ fn check(source: &str, field: &str, ok: bool, reason: impl Into<String>) -> Resu
     }
 }
 
-fn positive(source: &str, field: &str, v: f64) -> Result<()> {
+/// A finite v in [lo, hi] (the physically meaningful range, stated in the message).
+fn within(source: &str, field: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
     check(
         source,
         field,
-        v.is_finite() && v > 0.0,
-        format!("must be a positive finite number, got {v}"),
+        v.is_finite() && v >= lo && v <= hi,
+        format!("must be a finite number in [{lo:e}, {hi:e}], got {v}"),
     )
+}
+
+/// A count n in [lo, hi]; above `hi` only with `time.allow_large = true`.
+fn count_within(
+    source: &str,
+    field: &str,
+    n: usize,
+    lo: usize,
+    hi: usize,
+    allow_large: bool,
+) -> Result<()> {
+    check(
+        source,
+        field,
+        n >= lo,
+        format!("must be at least {lo}, got {n}"),
+    )?;
+    check(
+        source,
+        field,
+        n <= hi || allow_large,
+        format!("{n} is more than {hi}, the limit for an ordinary run (set time.allow_large = true to run it)"),
+    )
+}
+
+/// Three finite coordinates, each within ±`bound`.
+fn point_within(source: &str, field: &str, v: &[f64; 3], bound: f64) -> Result<()> {
+    check(
+        source,
+        field,
+        v.iter().all(|x| x.is_finite() && x.abs() <= bound),
+        format!("must be three finite numbers within ±{bound} m, got {v:?}"),
+    )
+}
+
+/// A direction scaled to unit length without overflow (components up to f64::MAX).
+pub fn unit(v: [f64; 3]) -> [f64; 3] {
+    let m = v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    let w = [v[0] / m, v[1] / m, v[2] / m];
+    let n = norm(w);
+    [w[0] / n, w[1] / n, w[2] / n]
 }
 
 fn finite3(source: &str, field: &str, v: &[f64; 3]) -> Result<()> {
@@ -408,11 +466,21 @@ impl Scene {
         }
         if let Some(rs) = &s.random_stems {
             let src = source;
-            check(
+            count_within(
                 src,
                 "random_stems.count",
-                rs.count >= 1,
-                "must be at least 1",
+                rs.count,
+                1,
+                MAX_STEMS,
+                s.time.allow_large,
+            )?;
+            count_within(
+                src,
+                "random_stems.links",
+                rs.links,
+                1,
+                MAX_LINKS,
+                s.time.allow_large,
             )?;
             check(
                 src,
@@ -430,6 +498,9 @@ impl Scene {
             s.stems.extend(extra);
         }
         s.validate()?;
+        // directions to unit length (a scale of 1e200 would overflow later)
+        s.kinematics.stroke_axis = unit(s.kinematics.stroke_axis);
+        s.wing.span_direction_at_zero = unit(s.wing.span_direction_at_zero);
         Ok(s)
     }
 
@@ -491,25 +562,24 @@ impl Scene {
 
     fn validate(&self) -> Result<()> {
         let src = self.source.as_str();
+        let big = self.time.allow_large;
         let w = &self.wing;
         if let Some(t) = w.theta_c_deg {
-            positive(src, "wing.theta_c_deg", t)?;
+            within(src, "wing.theta_c_deg", t, 1e-6, 90.0)?;
         }
         if let Some(n) = w.elements {
-            check(src, "wing.elements", n >= 2, "must be at least 2")?;
+            count_within(src, "wing.elements", n, 2, MAX_ELEMENTS, big)?;
         }
         check(
             src,
             "wing.damping_ratio",
-            w.damping_ratio.is_finite() && w.damping_ratio >= 0.0,
-            "must be >= 0",
+            w.damping_ratio.is_finite() && (0.0..1.0).contains(&w.damping_ratio),
+            format!(
+                "must satisfy 0 <= damping_ratio < 1, got {}",
+                w.damping_ratio
+            ),
         )?;
-        check(
-            src,
-            "wing.membrane_chord_m",
-            w.membrane_chord_m.is_finite() && w.membrane_chord_m >= 0.0,
-            "must be >= 0",
-        )?;
+        within(src, "wing.membrane_chord_m", w.membrane_chord_m, 0.0, 0.1)?;
         finite3(
             src,
             "wing.span_direction_at_zero",
@@ -518,17 +588,25 @@ impl Scene {
         check(
             src,
             "wing.span_direction_at_zero",
-            norm(w.span_direction_at_zero) > 0.0,
+            w.span_direction_at_zero.iter().any(|x| *x != 0.0),
             "must not be zero",
         )?;
         let b = &self.body;
-        finite3(src, "body.root_position_m", &b.root_position_m)?;
+        point_within(src, "body.root_position_m", &b.root_position_m, MAX_COORD_M)?;
         if b.kind == BodyKind::Free {
-            positive(src, "body.mass_kg", b.mass_kg.unwrap_or(f64::NAN))?;
-            positive(
+            within(
+                src,
+                "body.mass_kg",
+                b.mass_kg.unwrap_or(f64::NAN),
+                1e-9,
+                10.0,
+            )?;
+            within(
                 src,
                 "body.inertia_kg_m2",
                 b.inertia_kg_m2.unwrap_or(f64::NAN),
+                1e-20,
+                1e-2,
             )?;
         }
         let k = &self.kinematics;
@@ -536,11 +614,11 @@ impl Scene {
         check(
             src,
             "kinematics.stroke_axis",
-            norm(k.stroke_axis) > 0.0,
+            k.stroke_axis.iter().any(|x| *x != 0.0),
             "must not be zero",
         )?;
-        let (a, s) = (k.stroke_axis, w.span_direction_at_zero);
-        let cos = (a[0] * s[0] + a[1] * s[1] + a[2] * s[2]) / (norm(a) * norm(s));
+        let (a, s) = (unit(k.stroke_axis), unit(w.span_direction_at_zero));
+        let cos = a[0] * s[0] + a[1] * s[1] + a[2] * s[2];
         check(
             src,
             "wing.span_direction_at_zero",
@@ -549,18 +627,29 @@ impl Scene {
         )?;
         match k.kind {
             KinematicsKind::Sinusoidal => {
-                positive(src, "kinematics.amplitude_deg", k.amplitude_deg)?;
-                positive(src, "kinematics.frequency_hz", k.frequency_hz)?;
+                within(
+                    src,
+                    "kinematics.amplitude_deg",
+                    k.amplitude_deg,
+                    1e-6,
+                    180.0,
+                )?;
+                within(src, "kinematics.frequency_hz", k.frequency_hz, 1e-3, 1e4)?;
             }
             KinematicsKind::ConstantRate | KinematicsKind::Ramp => {
                 check(
                     src,
                     "kinematics.rate_rad_per_s",
-                    k.rate_rad_per_s.is_finite() && k.rate_rad_per_s != 0.0,
-                    "must be non-zero",
+                    k.rate_rad_per_s.is_finite()
+                        && k.rate_rad_per_s != 0.0
+                        && k.rate_rad_per_s.abs() <= MAX_RATE_RAD_PER_S,
+                    format!(
+                        "must be non-zero and within ±{MAX_RATE_RAD_PER_S:e} rad/s, got {}",
+                        k.rate_rad_per_s
+                    ),
                 )?;
                 if k.kind == KinematicsKind::Ramp {
-                    positive(src, "kinematics.ramp_s", k.ramp_s)?;
+                    within(src, "kinematics.ramp_s", k.ramp_s, 1e-9, 1e3)?;
                 }
             }
             KinematicsKind::Fixed => {}
@@ -579,6 +668,15 @@ impl Scene {
                 )?;
             }
         }
+        within(src, "kinematics.phase_deg", k.phase_deg, -360.0, 360.0)?;
+        within(src, "kinematics.offset_deg", k.offset_deg, -180.0, 180.0)?;
+        within(
+            src,
+            "kinematics.start_angle_deg",
+            k.start_angle_deg,
+            -360.0,
+            360.0,
+        )?;
         if k.kind != KinematicsKind::Table && k.file.is_some() {
             return Err(Error::invalid(
                 src,
@@ -593,20 +691,22 @@ impl Scene {
                 "only kind = \"ramp\" has a ramp time",
             ));
         }
+        count_within(src, "stem", self.stems.len(), 0, MAX_STEMS, big)?;
         for (i, st) in self.stems.iter().enumerate() {
             let f = |n: &str| format!("stem[{i}].{n}");
-            finite3(src, &f("base_m"), &st.base_m)?;
-            positive(src, &f("height_m"), st.height_m)?;
-            positive(src, &f("radius_m"), st.radius_m)?;
-            positive(src, &f("youngs_modulus_pa"), st.youngs_modulus_pa)?;
-            positive(src, &f("density_kg_m3"), st.density_kg_m3)?;
-            check(src, &f("links"), st.links >= 1, "must be at least 1")?;
-            check(
+            point_within(src, &f("base_m"), &st.base_m, MAX_COORD_M)?;
+            within(src, &f("height_m"), st.height_m, 1e-5, 10.0)?;
+            within(src, &f("radius_m"), st.radius_m, 1e-7, 0.1)?;
+            within(
                 src,
-                &f("damping_ratio"),
-                st.damping_ratio.is_finite() && st.damping_ratio >= 0.0,
-                "must be >= 0",
+                &f("youngs_modulus_pa"),
+                st.youngs_modulus_pa,
+                1e3,
+                1e12,
             )?;
+            within(src, &f("density_kg_m3"), st.density_kg_m3, 1.0, 1e5)?;
+            count_within(src, &f("links"), st.links, 1, MAX_LINKS, big)?;
+            within(src, &f("damping_ratio"), st.damping_ratio, 0.0, 10.0)?;
             check(
                 src,
                 &f("radius_m"),
@@ -616,49 +716,78 @@ impl Scene {
         }
         for (i, l) in self.leaves.iter().enumerate() {
             let f = |n: &str| format!("leaf[{i}].{n}");
-            positive(src, &f("length_m"), l.length_m)?;
-            positive(src, &f("width_m"), l.width_m)?;
-            positive(src, &f("thickness_m"), l.thickness_m)?;
-            positive(src, &f("density_kg_m3"), l.density_kg_m3)?;
-            positive(
+            within(src, &f("length_m"), l.length_m, 1e-6, 1.0)?;
+            within(src, &f("width_m"), l.width_m, 1e-6, 1.0)?;
+            within(src, &f("thickness_m"), l.thickness_m, 1e-7, 0.1)?;
+            within(src, &f("density_kg_m3"), l.density_kg_m3, 1.0, 1e5)?;
+            within(
                 src,
                 &f("petiole_stiffness_nm_per_rad"),
                 l.petiole_stiffness_nm_per_rad,
+                1e-15,
+                1e3,
             )?;
-            check(
+            within(
                 src,
                 &f("petiole_damping_nms_per_rad"),
-                l.petiole_damping_nms_per_rad >= 0.0,
-                "must be >= 0",
+                l.petiole_damping_nms_per_rad,
+                0.0,
+                1e3,
             )?;
+            within(src, &f("yaw_deg"), l.yaw_deg, -360.0, 360.0)?;
+            within(src, &f("tilt_deg"), l.tilt_deg, -360.0, 360.0)?;
             match (l.stem, l.height_m, l.position_m) {
                 (Some(s), Some(h), None) => {
                     check(src, &f("stem"), s < self.stems.len(), format!("no stem number {s} (the scene has {})", self.stems.len()))?;
                     check(src, &f("height_m"), h > 0.0 && h <= self.stems[s].height_m, "must lie on the stem (0 < height <= stem height)")?;
                 }
-                (None, None, Some(p)) => finite3(src, &f("position_m"), &p)?,
+                (None, None, Some(p)) => point_within(src, &f("position_m"), &p, MAX_COORD_M)?,
                 _ => return Err(Error::invalid(src, f("stem"), "attach a leaf to a stem (`stem` and `height_m`) or to the ground (`position_m`)")),
             }
         }
         for (i, sh) in self.shapes.iter().enumerate() {
             let f = |n: &str| format!("shape[{i}].{n}");
-            finite3(src, &f("position_m"), &sh.position_m)?;
-            finite3(src, &f("rotation_deg"), &sh.rotation_deg)?;
+            point_within(src, &f("position_m"), &sh.position_m, MAX_COORD_M)?;
+            check(
+                src,
+                &f("rotation_deg"),
+                sh.rotation_deg
+                    .iter()
+                    .all(|x| x.is_finite() && x.abs() <= 360.0),
+                format!(
+                    "must be three finite angles within ±360 deg, got {:?}",
+                    sh.rotation_deg
+                ),
+            )?;
             match sh.kind {
                 ShapeKind::Cylinder | ShapeKind::Capsule => {
-                    positive(
+                    within(
                         src,
                         &f("half_height_m"),
                         sh.half_height_m.unwrap_or(f64::NAN),
+                        1e-7,
+                        10.0,
                     )?;
-                    positive(src, &f("radius_m"), sh.radius_m.unwrap_or(f64::NAN))?;
+                    within(
+                        src,
+                        &f("radius_m"),
+                        sh.radius_m.unwrap_or(f64::NAN),
+                        1e-7,
+                        10.0,
+                    )?;
                 }
                 ShapeKind::Cuboid => {
                     let h = sh
                         .half_extents_m
                         .ok_or_else(|| Error::invalid(src, f("half_extents_m"), "missing"))?;
                     for (j, v) in h.iter().enumerate() {
-                        positive(src, &format!("shape[{i}].half_extents_m[{j}]"), *v)?;
+                        within(
+                            src,
+                            &format!("shape[{i}].half_extents_m[{j}]"),
+                            *v,
+                            1e-7,
+                            10.0,
+                        )?;
                     }
                 }
                 ShapeKind::Convex => {
@@ -669,25 +798,25 @@ impl Scene {
                     check(
                         src,
                         &f("points_m"),
-                        p.len() >= 4 && p.iter().all(|q| q.iter().all(|x| x.is_finite())),
-                        "needs at least 4 finite points",
+                        p.len() >= 4
+                            && p.len() <= 10_000
+                            && p.iter()
+                                .all(|q| q.iter().all(|x| x.is_finite() && x.abs() <= MAX_COORD_M)),
+                        "needs 4 to 10000 finite points within ±100 m",
                     )?;
                 }
             }
         }
         let c = &self.contact;
-        positive(
+        within(
             src,
             "contact.normal_stiffness_n_per_m",
             c.normal_stiffness_n_per_m,
+            1e-3,
+            1e7,
         )?;
         match (c.normal_damping_ns_per_m, c.restitution) {
-            (Some(d), None) => check(
-                src,
-                "contact.normal_damping_ns_per_m",
-                d.is_finite() && d >= 0.0,
-                "must be >= 0",
-            )?,
+            (Some(d), None) => within(src, "contact.normal_damping_ns_per_m", d, 0.0, 1e3)?,
             (None, Some(e)) => check(
                 src,
                 "contact.restitution",
@@ -702,35 +831,22 @@ impl Scene {
                 ))
             }
         }
-        check(
-            src,
-            "contact.friction",
-            c.friction.is_finite() && c.friction >= 0.0,
-            "must be >= 0",
-        )?;
-        check(
-            src,
-            "contact.strike_gap_s",
-            c.strike_gap_s.is_finite() && c.strike_gap_s >= 0.0,
-            "must be a finite number >= 0",
-        )?;
+        within(src, "contact.friction", c.friction, 0.0, 10.0)?;
+        within(src, "contact.strike_gap_s", c.strike_gap_s, 0.0, 1.0)?;
         let t = &self.time;
-        positive(src, "time.dt_s", t.dt_s)?;
-        check(
-            src,
-            "time.fe_substeps",
-            t.fe_substeps >= 1,
-            "must be at least 1",
-        )?;
-        check(
+        within(src, "time.dt_s", t.dt_s, 1e-10, 1e-3)?;
+        count_within(src, "time.fe_substeps", t.fe_substeps, 1, MAX_SUBSTEPS, big)?;
+        count_within(
             src,
             "time.solver_iterations",
-            t.solver_iterations >= 1,
-            "must be at least 1",
+            t.solver_iterations,
+            1,
+            100,
+            big,
         )?;
         match (t.duration_s, t.duration_wingbeats) {
-            (Some(d), None) => positive(src, "time.duration_s", d)?,
-            (None, Some(n)) => positive(src, "time.duration_wingbeats", n)?,
+            (Some(d), None) => within(src, "time.duration_s", d, 1e-12, 1e4)?,
+            (None, Some(n)) => within(src, "time.duration_wingbeats", n, 1e-6, 1e7)?,
             _ => {
                 return Err(Error::invalid(
                     src,
@@ -739,11 +855,25 @@ impl Scene {
                 ))
             }
         }
+        let steps = self.duration_s() / t.dt_s;
         check(
             src,
             "time.duration_s",
-            self.duration_s() / t.dt_s <= 5e7,
-            "more than 5e7 coupled steps",
+            steps >= 1.0,
+            format!(
+                "the run ({:e} s) is shorter than one coupled step (time.dt_s = {:e} s)",
+                self.duration_s(),
+                t.dt_s
+            ),
+        )?;
+        check(
+            src,
+            "time.duration_s",
+            steps * t.fe_substeps as f64 <= MAX_FE_STEPS || big,
+            format!(
+                "{steps:.3e} coupled steps of {} FE substeps is more than {MAX_FE_STEPS:e} FE steps (hours of computing; set time.allow_large = true to run it)",
+                t.fe_substeps
+            ),
         )?;
         check(
             src,
