@@ -354,9 +354,16 @@ impl Sandbox {
         self.guard()
     }
 
+    fn diverged_tip_spans(&self) -> f64 {
+        match self.model.deflection {
+            Deflection::Large => DIVERGED_TIP_SPANS_LARGE,
+            Deflection::Small => DIVERGED_TIP_SPANS_SMALL,
+        }
+    }
+
     /// Stage 9: the run has not blown up: the wing's state is finite and within reach of its
-    /// span, the body's rate finite, and the coupling's energy balance within 50 % of its
-    /// largest term. Else an error naming the time, the step, what diverged and the likely cause.
+    /// span, the body's rate finite, and the coupling's energy balance within 5× its largest
+    /// term (a smaller miss is a warning at the end). Else an error naming the time, the step, what diverged and the likely cause.
     fn guard(&self) -> Result<()> {
         let l = self.model.wing.total_length_m();
         let root = self.root_pose(self.t);
@@ -365,7 +372,9 @@ impl Sandbox {
         // the balance once the contacts have done measurable work (its first substeps are
         // ratios of round-off)
         let e = &self.obs.energy;
-        let balance = if e.largest_term > GUARD_ENERGY_FLOOR_J || !e.largest_term.is_finite() {
+        let balance = if self.prescribed_force.is_none()
+            && (e.largest_term > GUARD_ENERGY_FLOOR_J || !e.largest_term.is_finite())
+        {
             e.error()
         } else {
             0.0
@@ -373,7 +382,7 @@ impl Sandbox {
         let what = if !(tip.is_finite() && m_base.is_finite() && self.fe.hinge_angle().is_finite())
         {
             Some("the wing's state is not finite".to_string())
-        } else if tip.abs() > DIVERGED_TIP_SPANS * l {
+        } else if tip.abs() > self.diverged_tip_spans() * l {
             Some(format!(
                 "the tip is {:.3e} m across the root's span direction, {:.1} spans",
                 tip,
@@ -728,12 +737,16 @@ pub const SMALL_HINGE_ANGLE_LIMIT_DEG: f64 = 20.0;
 /// Bending strain above which the linear elastic vein is doubtful (either wing), and hinge
 /// angle above which the costal break's linear spring is an extrapolation (large wing).
 pub const STRAIN_LIMIT: f64 = 0.02;
-/// A tip this many spans across the root's span direction has diverged (the large wing cannot
-/// reach one; the small wing's theory ends far below).
-pub const DIVERGED_TIP_SPANS: f64 = 2.0;
-/// A coupling energy balance off by more than this fraction of its largest term has diverged
-/// (checked once the largest term exceeds `GUARD_ENERGY_FLOOR_J`).
-pub const DIVERGED_ENERGY_BALANCE: f64 = 0.5;
+/// A tip this many spans across the root's span direction has diverged: the large wing cannot
+/// reach 1.5; the linear small wing can be pushed anywhere (its warnings say when it leaves
+/// its range), so only 100 spans count as a numerical blow-up there.
+pub const DIVERGED_TIP_SPANS_LARGE: f64 = 1.5;
+pub const DIVERGED_TIP_SPANS_SMALL: f64 = 100.0;
+/// A coupling energy balance off by more than this multiple of its largest term has diverged
+/// (checked once the largest term exceeds `GUARD_ENERGY_FLOOR_J`, and not under a prescribed
+/// force, whose work the balance leaves out). Legitimate runs stay below 1 even in the first
+/// substeps of a contact, where the terms are small; a blow-up grows without bound.
+pub const DIVERGED_ENERGY_BALANCE: f64 = 5.0;
 pub const GUARD_ENERGY_FLOOR_J: f64 = 1e-12;
 /// A coupling energy balance off by more than this fraction of its largest term is reported.
 pub const ENERGY_BALANCE_LIMIT: f64 = 0.005;
