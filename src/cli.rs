@@ -346,9 +346,7 @@ pub fn run(cli: Cli) -> Result<()> {
                     "must be at least 1",
                 ));
             }
-            if modes == 0 {
-                return Err(Error::invalid("--modes", "modes", "must be at least 1"));
-            }
+            crate::error::count_within("--modes", "modes", modes, (1, 50), None)?;
             w.elements = elements.unwrap_or(w.elements);
             let m = modal::run_modal(&w, modes, theory.resolve(&w))?;
             if let Some(dir) = open_out(&o.out)? {

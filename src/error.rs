@@ -41,3 +41,57 @@ impl Error {
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
+
+/// A finite v in [lo, hi] (the physically meaningful range, stated in the message).
+pub fn within(source: &str, field: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            source,
+            field,
+            format!(
+                "must be a finite number in [{lo:e}, {hi:e}], got {}",
+                number(v)
+            ),
+        ))
+    }
+}
+
+/// A number as a reader wants it: plain in [1e-3, 1e7), else in exponent form.
+pub fn number(v: f64) -> String {
+    let a = v.abs();
+    if v == 0.0 || !v.is_finite() || (1e-3..1e7).contains(&a) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
+/// A count n in [lo, hi]; the message says how to raise `hi` when there is a way (`raise`).
+pub fn count_within(
+    source: &str,
+    field: &str,
+    n: usize,
+    (lo, hi): (usize, usize),
+    raise: Option<&str>,
+) -> Result<()> {
+    if n < lo {
+        Err(Error::invalid(
+            source,
+            field,
+            format!("must be at least {lo}, got {n}"),
+        ))
+    } else if n > hi {
+        let how = raise
+            .map(|r| format!(" ({r} to run it)"))
+            .unwrap_or_default();
+        Err(Error::invalid(
+            source,
+            field,
+            format!("{n} is more than {hi}, the limit for an ordinary run{how}"),
+        ))
+    } else {
+        Ok(())
+    }
+}

@@ -4,10 +4,13 @@
 //! `yellowjacket-dried` has equal sections (Table 1).
 
 use super::wing::Deflection;
-use crate::error::{Error, Result};
+use crate::error::{count_within, within, Error, Result};
 use serde::Deserialize;
 use std::f64::consts::PI;
 use std::path::Path;
+
+/// Largest element count of the wing (2000 elements already resolve it to 3 µm).
+pub const MAX_ELEMENTS: usize = 2000;
 
 /// One Euler–Bernoulli beam segment (paper Eq. 1, 10–11): outer diameter d (the contact radius
 /// and the outer fibre), a solid circular section unless A and I are given (a hollow vein).
@@ -138,14 +141,28 @@ impl WingParams {
     /// Checks every field; `source` names the file or option the values came from.
     pub fn validate(&self, source: &str) -> Result<()> {
         for (b, sec) in [("beam1", &self.beam1), ("beam2", &self.beam2)] {
-            positive(source, &format!("{b}.length_m"), sec.length_m)?;
-            positive(source, &format!("{b}.diameter_m"), sec.diameter_m)?;
-            positive(
+            within(source, &format!("{b}.length_m"), sec.length_m, 1e-6, 100.0)?;
+            within(
+                source,
+                &format!("{b}.diameter_m"),
+                sec.diameter_m,
+                1e-8,
+                10.0,
+            )?;
+            within(
                 source,
                 &format!("{b}.youngs_modulus_pa"),
                 sec.youngs_modulus_pa,
+                1e3,
+                1e13,
             )?;
-            positive(source, &format!("{b}.density_kg_m3"), sec.density_kg_m3)?;
+            within(
+                source,
+                &format!("{b}.density_kg_m3"),
+                sec.density_kg_m3,
+                1e-3,
+                1e5,
+            )?;
             if let Some(a) = sec.area_override_m2 {
                 positive(source, &format!("{b}.area_m2"), a)?;
             }
@@ -179,7 +196,13 @@ impl WingParams {
                 format!("must satisfy 0 <= damping_ratio < 1, got {z}"),
             ));
         }
-        positive(source, "hinge.k_t_nm_per_rad", self.hinge.k_t_nm_per_rad)?;
+        within(
+            source,
+            "hinge.k_t_nm_per_rad",
+            self.hinge.k_t_nm_per_rad,
+            1e-15,
+            1e3,
+        )?;
         let a = self.hinge.alpha;
         if !(a.is_finite() && a > 0.0 && a <= 1.0) {
             return Err(Error::invalid(
@@ -188,10 +211,14 @@ impl WingParams {
                 format!("must satisfy 0 < alpha <= 1, got {a}"),
             ));
         }
-        positive(source, "hinge.theta_c_deg", self.hinge.theta_c_rad)?;
-        if self.elements < 1 {
-            return Err(Error::invalid(source, "elements", "must be at least 1"));
-        }
+        within(
+            source,
+            "hinge.theta_c_deg",
+            self.hinge.theta_c_rad.to_degrees(),
+            1e-6,
+            90.0,
+        )?;
+        count_within(source, "elements", self.elements, (1, MAX_ELEMENTS), None)?;
         Ok(())
     }
 

@@ -3,7 +3,7 @@
 //! unit in its name; unknown fields are refused; every value is checked on load and errors
 //! name the file and the field. Schema: docs/scenes.md.
 
-use crate::error::{Error, Result};
+use crate::error::{within, Error, Result};
 use crate::fe::{WingCase, WingParams};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -351,7 +351,7 @@ impl Default for RecordSpec {
 }
 
 /// Size limits of an ordinary run (lifted by `time.allow_large`).
-pub const MAX_ELEMENTS: usize = 2000;
+pub use crate::fe::params::MAX_ELEMENTS;
 pub const MAX_LINKS: usize = 200;
 pub const MAX_STEMS: usize = 2000;
 pub const MAX_SUBSTEPS: usize = 1000;
@@ -370,16 +370,6 @@ fn check(source: &str, field: &str, ok: bool, reason: impl Into<String>) -> Resu
     }
 }
 
-/// A finite v in [lo, hi] (the physically meaningful range, stated in the message).
-fn within(source: &str, field: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
-    check(
-        source,
-        field,
-        v.is_finite() && v >= lo && v <= hi,
-        format!("must be a finite number in [{lo:e}, {hi:e}], got {v}"),
-    )
-}
-
 /// A count n in [lo, hi]; above `hi` only with `time.allow_large = true`.
 fn count_within(
     source: &str,
@@ -389,17 +379,13 @@ fn count_within(
     hi: usize,
     allow_large: bool,
 ) -> Result<()> {
-    check(
+    let hi = if allow_large { usize::MAX } else { hi };
+    crate::error::count_within(
         source,
         field,
-        n >= lo,
-        format!("must be at least {lo}, got {n}"),
-    )?;
-    check(
-        source,
-        field,
-        n <= hi || allow_large,
-        format!("{n} is more than {hi}, the limit for an ordinary run (set time.allow_large = true to run it)"),
+        n,
+        (lo, hi),
+        Some("set time.allow_large = true"),
     )
 }
 

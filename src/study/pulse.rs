@@ -1,7 +1,11 @@
 //! One half-sine pulse run (paper §4.2): the wing at rest, the tip pulse over [0, T_d] on a
 //! grid of `steps` intervals, and the quantities of SPEC §6.
 
-use crate::error::{Error, Result};
+use crate::error::{count_within, within, Result};
+use crate::fe::params::MAX_ELEMENTS;
+
+/// Most steps of one pulse run (its series are kept in memory: about 0.1 kB per step).
+pub const MAX_PULSE_STEPS: usize = 1_000_000;
 use crate::fe::newmark::{HingeEvent, NewmarkScheme, SwitchMode};
 use crate::fe::{
     DampingSpec, Deflection, HalfSinePulse, LoadDirection, WingCase, WingParams, WingSim,
@@ -56,37 +60,17 @@ impl PulseSpec {
 
     /// The wing with this spec's overrides, validated (errors name the option).
     pub fn wing(&self, base: &WingParams) -> Result<WingParams> {
-        if !(self.td_frac.is_finite() && self.td_frac > 0.0) {
-            return Err(Error::invalid(
-                "pulse",
-                "td_frac",
-                format!(
-                    "must be a positive fraction of the wingbeat period, got {}",
-                    self.td_frac
-                ),
-            ));
-        }
-        if self.steps == 0 {
-            return Err(Error::invalid("pulse", "steps", "must be at least 1"));
-        }
-        if !(self.wingbeat_hz.is_finite() && self.wingbeat_hz > 0.0) {
-            return Err(Error::invalid("pulse", "wingbeat_hz", "must be positive"));
-        }
+        // T_d from 1e-4 of the wingbeat (0.7 µs at 150 Hz) to a whole one
+        within("--td-frac", "td_frac", self.td_frac, 1e-4, 1.0)?;
+        count_within("--steps", "steps", self.steps, (1, MAX_PULSE_STEPS), None)?;
+        within("--wingbeat-hz", "wingbeat_hz", self.wingbeat_hz, 1e-3, 1e4)?;
         let mut w = base.clone();
         if let Some(tc) = self.theta_c_rad {
-            if !(tc.is_finite() && tc > 0.0) {
-                return Err(Error::invalid(
-                    "pulse",
-                    "theta_c_deg",
-                    format!("must be a positive angle, got {}", tc.to_degrees()),
-                ));
-            }
+            within("--theta-c-deg", "theta_c_deg", tc.to_degrees(), 1e-6, 90.0)?;
             w.hinge.theta_c_rad = tc;
         }
         if let Some(n) = self.elements {
-            if n == 0 {
-                return Err(Error::invalid("pulse", "elements", "must be at least 1"));
-            }
+            count_within("--elements", "elements", n, (1, MAX_ELEMENTS), None)?;
             w.elements = n;
         }
         w.validate("pulse")?;

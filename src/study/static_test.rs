@@ -129,13 +129,8 @@ pub fn validate(wing: &WingParams, spec: &StaticSpec) -> Result<()> {
             format!("{x} m is not {where_} = ({lo}, {hi}] m"),
         ));
     }
-    if !(spec.step_deg.is_finite() && spec.step_deg > 0.0) {
-        return Err(Error::invalid(
-            "--step-deg",
-            "step_deg",
-            format!("must be positive, got {}", spec.step_deg),
-        ));
-    }
+    // at most 1e5 loading steps
+    crate::error::within("--step-deg", "step_deg", spec.step_deg, 1e-3, 45.0)?;
     if !(spec.max_angle_deg.is_finite()
         && spec.max_angle_deg >= spec.step_deg
         && spec.max_angle_deg < 90.0)
