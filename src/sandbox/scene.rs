@@ -501,7 +501,8 @@ impl Scene {
                     "give `preset` or `file`, not both",
                 ))
             }
-            (_, Some(f)) => WingParams::from_toml_file(&self.dir.join(f))?,
+            (_, Some(f)) => WingParams::from_toml_file(&self.dir.join(f))
+                .map_err(|e| Error::invalid(src, "wing.file", e.to_string()))?,
             (p, None) => {
                 let name = p.clone().unwrap_or_else(|| "yellowjacket-dried".into());
                 WingParams::preset(&name).ok_or_else(|| {
@@ -549,6 +550,19 @@ impl Scene {
     fn validate(&self) -> Result<()> {
         let src = self.source.as_str();
         let big = self.time.allow_large;
+        // the name becomes file names (`NAME-view.html`): one plain path component
+        check(
+            src,
+            "name",
+            !self.name.is_empty()
+                && self.name.len() <= 100
+                && !self.name.starts_with('.')
+                && self
+                    .name
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.')),
+            "must be 1 to 100 characters of letters, digits, '-', '_' and '.', not starting with '.' (it names output files)",
+        )?;
         let w = &self.wing;
         if let Some(t) = w.theta_c_deg {
             within(src, "wing.theta_c_deg", t, 1e-6, 90.0)?;
