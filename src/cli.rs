@@ -669,6 +669,9 @@ pub fn run(cli: Cli) -> Result<()> {
             output: o,
         } => {
             let sc = Scene::from_file(&scene)?;
+            if let Some(p) = &o.out {
+                OutDir::check(p)?;
+            }
             // a failed run still writes what it had (summary status "failed"), then exits
             // non-zero with its error
             let (sb, summary, failure) = run_keeping_with_progress(sc)?;
@@ -695,6 +698,14 @@ pub fn run(cli: Cli) -> Result<()> {
             }
         }
         Command::View { run_dir } => {
+            if let Some(m) = crate::report::read_manifest(&run_dir)? {
+                if m.status == crate::report::OutputStatus::Incomplete {
+                    return Err(Error::file(
+                        run_dir.join(crate::report::MANIFEST),
+                        "the run that wrote this directory did not finish (status incomplete): run it again",
+                    ));
+                }
+            }
             let p = run_dir.join("view_data.json");
             let text = std::fs::read_to_string(&p).map_err(|e| {
                 Error::file(
@@ -814,7 +825,14 @@ fn run_keeping_with_progress(
 /// Entry point: parse, run, print errors; never panics on bad input.
 pub fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    match run(cli) {
+    let result = run(cli);
+    // every output directory's manifest says how the command ended
+    let status = match &result {
+        Ok(()) => crate::report::OutputStatus::Complete,
+        Err(_) => crate::report::OutputStatus::Failed,
+    };
+    let result = result.and(crate::report::finish_outputs(status));
+    match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         // 128 + SIGPIPE, what a shell reports for a tool stopped by a closed pipe
         Err(Error::BrokenPipe) => std::process::ExitCode::from(141),

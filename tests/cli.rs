@@ -565,3 +565,59 @@ fn stdout_faults_exit_cleanly() {
     assert!(err.is_empty(), "quiet: {err}");
     assert_eq!(o.status.code(), Some(141), "{err}");
 }
+
+/// Output directories carry a manifest: `complete` after a run, `failed` (with the partial
+/// results, summary status `failed`) after a run that stopped; `view` refuses an incomplete one.
+#[test]
+fn outputs_are_marked_complete_failed_or_incomplete() {
+    let d = tmp();
+    let read = |p: std::path::PathBuf| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    };
+    let ok = d.path().join("ok");
+    let o = run(&[
+        "run",
+        "scenes/rigid-post.toml",
+        "--out",
+        ok.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = read(ok.join("manifest.json"));
+    assert_eq!(m["status"], "complete");
+    assert!(m["files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|f| f == "summary.json"));
+    // friction 10 on single-stem: the implicit step cannot be solved at the first strike
+    let text = std::fs::read_to_string("scenes/single-stem.toml")
+        .unwrap()
+        .replace("friction = 0.3", "friction = 10.0");
+    let scene = d.path().join("sticky.toml");
+    std::fs::write(&scene, text).unwrap();
+    let bad = d.path().join("bad");
+    let o = run(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        bad.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("sticky.toml"), "{}", stderr(&o));
+    assert_eq!(read(bad.join("manifest.json"))["status"], "failed");
+    let s = read(bad.join("summary.json"));
+    assert_eq!(s["status"], "failed");
+    assert!(s["error"].as_str().unwrap().contains("t = "), "{s}");
+    // a run killed while writing leaves the first manifest
+    std::fs::write(
+        ok.join("manifest.json"),
+        r#"{"status": "incomplete", "wingstrike": "0", "files": []}"#,
+    )
+    .unwrap();
+    let o = run(&["view", ok.to_str().unwrap()]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("did not finish"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -1,6 +1,8 @@
 //! Output: CSV tables and time series, JSON, and aligned text tables.
 //! Files are written whole to a temporary name and renamed, so a failed run leaves no
-//! half-written file behind.
+//! half-written file behind. Every output directory carries `manifest.json`, written first as
+//! `"status": "incomplete"` and last as `"complete"` (or `"failed"`) with the files of this run:
+//! a killed run, or one that wrote into a directory holding an older run, is marked.
 
 pub mod figures;
 pub mod viewer;
@@ -12,9 +14,91 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, Clone)]
 pub struct OutDir {
     pub path: PathBuf,
+    /// When this run opened it: files modified since are this run's (for the manifest).
+    opened: std::time::SystemTime,
+}
+
+/// Name of the manifest in every output directory.
+pub const MANIFEST: &str = "manifest.json";
+
+/// How the run that wrote a directory ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OutputStatus {
+    Incomplete,
+    Complete,
+    Failed,
+}
+
+#[derive(Debug, serde::Serialize, serde::Deserialize)]
+pub struct Manifest {
+    pub status: OutputStatus,
+    pub wingstrike: String,
+    pub files: Vec<String>,
+}
+
+thread_local! {
+    /// The output directories opened by this command, finished by [`finish_outputs`].
+    static OPEN: std::cell::RefCell<Vec<OutDir>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// Writes the final manifest of every directory this command opened.
+pub fn finish_outputs(status: OutputStatus) -> Result<()> {
+    let dirs = OPEN.with(|o| std::mem::take(&mut *o.borrow_mut()));
+    for d in dirs {
+        d.write_manifest(status)?;
+    }
+    Ok(())
+}
+
+/// The manifest of a directory, if it has one.
+pub fn read_manifest(dir: &Path) -> Result<Option<Manifest>> {
+    let p = dir.join(MANIFEST);
+    if !p.exists() {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(&p).map_err(|e| Error::file(&p, e.to_string()))?;
+    serde_json::from_str(&text)
+        .map(Some)
+        .map_err(|e| Error::file(&p, format!("not a manifest: {e}")))
 }
 
 impl OutDir {
+    /// Finds `--out` problems before a long run: a path that is a file, or whose nearest
+    /// existing ancestor is not a writable directory.
+    pub fn check(path: &Path) -> Result<()> {
+        if path.exists() {
+            if !path.is_dir() {
+                return Err(Error::file(
+                    path,
+                    "output path exists and is not a directory",
+                ));
+            }
+            return Ok(());
+        }
+        let mut a = path.parent();
+        while let Some(p) = a {
+            if p.as_os_str().is_empty() || p.exists() {
+                let p = if p.as_os_str().is_empty() {
+                    Path::new(".")
+                } else {
+                    p
+                };
+                let writable =
+                    p.is_dir() && std::fs::metadata(p).is_ok_and(|m| !m.permissions().readonly());
+                if !writable {
+                    return Err(Error::file(
+                        path,
+                        format!("cannot create the output directory under {}", p.display()),
+                    ));
+                }
+                return Ok(());
+            }
+            a = p.parent();
+        }
+        Ok(())
+    }
+
     pub fn create(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref().to_path_buf();
         if path.exists() && !path.is_dir() {
@@ -25,7 +109,24 @@ impl OutDir {
         }
         std::fs::create_dir_all(&path)
             .map_err(|e| Error::file(&path, format!("cannot create output directory: {e}")))?;
-        Ok(OutDir { path })
+        let dir = OutDir {
+            path,
+            // a little earlier than now: file times may be coarser than the clock
+            opened: std::time::SystemTime::now() - std::time::Duration::from_secs(1),
+        };
+        dir.write_manifest(OutputStatus::Incomplete)?;
+        OPEN.with(|o| o.borrow_mut().push(dir.clone()));
+        Ok(dir)
+    }
+
+    fn write_manifest(&self, status: OutputStatus) -> Result<()> {
+        let m = Manifest {
+            status,
+            wingstrike: env!("CARGO_PKG_VERSION").to_string(),
+            files: self.files_of_this_run(),
+        };
+        let text = serde_json::to_string_pretty(&m).map_err(|e| Error::Other(e.to_string()))?;
+        write_atomic(&self.join(MANIFEST), text.as_bytes())
     }
 
     pub fn join(&self, name: &str) -> PathBuf {
@@ -35,6 +136,24 @@ impl OutDir {
     /// Writes `bytes` to `name` atomically (temporary file, then rename).
     pub fn write_bytes(&self, name: &str, bytes: &[u8]) -> Result<()> {
         write_atomic(&self.join(name), bytes)
+    }
+
+    /// The files of the directory written since it was opened (sorted), the manifest aside.
+    fn files_of_this_run(&self) -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(&self.path)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter(|e| {
+                e.metadata()
+                    .and_then(|m| m.modified())
+                    .is_ok_and(|t| t >= self.opened)
+            })
+            .filter_map(|e| e.file_name().into_string().ok())
+            .filter(|n| n != MANIFEST)
+            .collect();
+        v.sort();
+        v
     }
 
     pub fn write_text(&self, name: &str, text: &str) -> Result<()> {
@@ -86,7 +205,11 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         "{}.tmp",
         path.extension().and_then(|e| e.to_str()).unwrap_or("")
     ));
-    std::fs::write(&tmp, bytes).map_err(|e| Error::file(path, format!("cannot write: {e}")))?;
+    std::fs::write(&tmp, bytes).map_err(|e| {
+        // a full disk leaves a partial temporary file: remove it
+        let _ = std::fs::remove_file(&tmp);
+        Error::file(path, format!("cannot write: {e}"))
+    })?;
     std::fs::rename(&tmp, path).map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
         Error::file(path, format!("cannot write: {e}"))
