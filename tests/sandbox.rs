@@ -756,3 +756,33 @@ fn a_coupling_balance_beyond_its_limit_is_reported_and_falls_with_the_step() {
         s.warnings
     );
 }
+
+/// Memory is bounded in duration: past `MAX_SAMPLES` the kept samples are decimated by two (the
+/// stride doubles), evenly spaced in time; what a run keeps no longer grows with its length.
+#[test]
+fn kept_samples_stay_within_their_budget() {
+    use wingstrike::sandbox::observe::MAX_SAMPLES;
+    let text = std::fs::read_to_string("scenes/rigid-post.toml")
+        .unwrap()
+        .replace("every = 5", "every = 1")
+        .replace("duration_wingbeats = 0.5", "duration_s = 0.025");
+    let sc = Scene::from_str_named(&text, "long.toml").unwrap();
+    let (sb, _) = run_scene(sc, &mut |_, _| {}).unwrap();
+    let s = &sb.obs.samples;
+    assert_eq!(sb.obs.sample_stride, 2);
+    assert!(
+        s.len() <= MAX_SAMPLES && s.len() == sb.steps_done / 2,
+        "{}",
+        s.len()
+    );
+    let dt = 1e-6;
+    for w in s.windows(2) {
+        assert!(
+            (w[1].t - w[0].t - 2.0 * dt).abs() < 1e-12,
+            "{} {}",
+            w[0].t,
+            w[1].t
+        );
+    }
+    assert!((s[0].t - 2.0 * dt).abs() < 1e-12);
+}

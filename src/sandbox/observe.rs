@@ -166,10 +166,19 @@ pub struct Observers {
     pub max_tip_deflection: f64,
     pub max_hinge_angle: f64,
     pub samples: Vec<Sample>,
+    /// The samples are every `record.every × sample_stride` coupled steps: the stride doubles
+    /// (every other sample dropped) whenever more than `MAX_SAMPLES` are kept, so memory stays
+    /// bounded however long the run.
+    pub sample_stride: usize,
     /// Per obstacle: this substep's transverse force and x (NaN x without contact).
     pub last_force: Vec<(f64, f64)>,
     touched: Vec<bool>,
 }
+
+/// Most samples a run keeps (about 1.7 kB each with the wing's nodes: ≈ 35 MB).
+pub const MAX_SAMPLES: usize = 20_000;
+/// Most points of one strike's force history (decimated by 2 beyond).
+pub const MAX_HISTORY: usize = 20_000;
 
 impl Observers {
     pub fn new(n_obstacles: usize, strike_gap_s: f64) -> Self {
@@ -178,7 +187,22 @@ impl Observers {
             open: vec![None; n_obstacles],
             last_force: vec![(0.0, f64::NAN); n_obstacles],
             touched: vec![false; n_obstacles],
+            sample_stride: 1,
             ..Default::default()
+        }
+    }
+
+    /// Keeps a sample (the caller takes one every `record.every × sample_stride` steps).
+    pub fn keep_sample(&mut self, s: Sample) {
+        self.samples.push(s);
+        if self.samples.len() > MAX_SAMPLES {
+            // the samples at the doubled stride are the odd ones (steps 2k·every·stride)
+            let mut i = 0;
+            self.samples.retain(|_| {
+                i += 1;
+                i % 2 == 0
+            });
+            self.sample_stride *= 2;
         }
     }
 
@@ -250,6 +274,14 @@ impl Observers {
             oc.x_impulse += c.transverse_force.abs() * h * c.x_m;
             c2.peak_force = c2.peak_force.max(c.transverse_force.abs());
             c2.force_history.push((t, c.transverse_force));
+            if c2.force_history.len() > MAX_HISTORY {
+                // a sustained contact: every other point, the first kept
+                let mut i = 0;
+                c2.force_history.retain(|_| {
+                    i += 1;
+                    i % 2 == 1
+                });
+            }
         }
         // every open strike (in contact or in a short separation) follows the wing
         for (o, slot) in self.open.iter_mut().enumerate() {

@@ -347,7 +347,7 @@ impl Sandbox {
         self.steps_done += 1;
         if self
             .steps_done
-            .is_multiple_of(self.model.scene.record.every)
+            .is_multiple_of(self.model.scene.record.every * self.obs.sample_stride)
         {
             self.record();
         }
@@ -639,7 +639,7 @@ impl Sandbox {
                 )
             })
             .collect();
-        self.obs.samples.push(Sample {
+        self.obs.keep_sample(Sample {
             wing_nodes: self.fe.nodes_in_root_frame(root.angle),
             outlines,
             contacts,
@@ -725,6 +725,9 @@ pub struct RunSummary {
     pub newton_iterations_per_step: f64,
     /// Where the run left the range in which the FE wing is honest.
     pub warnings: Vec<String>,
+    /// Coupled steps between the rows of the time series: `record.every`, doubled as often as
+    /// the kept samples reached their budget (`observe::MAX_SAMPLES`).
+    pub recorded_every_steps: usize,
     /// `ok`, or `failed` with the `error` that stopped the run.
     pub status: RunStatus,
     pub error: Option<String>,
@@ -825,6 +828,7 @@ impl Sandbox {
             max_bending_strain: sigma / e,
             newton_iterations_per_step: self.fe.newton_iterations_per_step(),
             warnings: vec![],
+            recorded_every_steps: self.model.scene.record.every * self.obs.sample_stride,
             status: RunStatus::Ok,
             error: None,
         };
