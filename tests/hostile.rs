@@ -337,3 +337,175 @@ fn hostile_flags_are_refused_naming_the_flag() {
         );
     }
 }
+
+/// The numbers of a scene's text: (start, end) byte ranges of every numeric literal after `=`
+/// or inside an array.
+fn numbers(text: &str) -> Vec<(usize, usize)> {
+    let mut out = vec![];
+    for (start, line) in text.split_inclusive('\n').scan(0, |off, l| {
+        let s = *off;
+        *off += l.len();
+        Some((s, l))
+    }) {
+        let code = line.split('#').next().unwrap();
+        let Some(eq) = code.find('=') else { continue };
+        if code[eq + 1..].trim_start().starts_with('"') {
+            continue;
+        }
+        let b = code.as_bytes();
+        let mut i = eq + 1;
+        while i < code.len() {
+            let c = b[i] as char;
+            let starts = c.is_ascii_digit()
+                || ((c == '-' || c == '.') && b.get(i + 1).is_some_and(|d| d.is_ascii_digit()));
+            if starts {
+                let j = (i..code.len())
+                    .find(|&k| {
+                        !matches!(b[k] as char, '0'..='9' | '.' | 'e' | 'E' | '-' | '+' | '_')
+                    })
+                    .unwrap_or(code.len());
+                out.push((start + i, start + j));
+                i = j;
+            } else {
+                i += 1;
+            }
+        }
+    }
+    out
+}
+
+fn toml_number(v: f64) -> String {
+    if v.is_nan() {
+        "nan".into()
+    } else if v.is_infinite() {
+        if v > 0.0 {
+            "inf".into()
+        } else {
+            "-inf".into()
+        }
+    } else {
+        format!("{v:e}")
+    }
+}
+
+/// Every number of a serialised summary is a number: no `null` (a NaN) anywhere.
+fn assert_no_null(json: &str, what: &str) {
+    assert!(!json.contains("null"), "{what}: {json}");
+}
+
+mod mutation {
+    use super::*;
+    use proptest::prelude::*;
+
+    const SCENES: [&str; 4] = [
+        include_str!("../scenes/single-stem.toml"),
+        include_str!("../scenes/rigid-post.toml"),
+        include_str!("../scenes/leaf.toml"),
+        include_str!("../scenes/meadow.toml"),
+    ];
+
+    fn value() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            Just(f64::NAN),
+            Just(f64::INFINITY),
+            Just(f64::NEG_INFINITY),
+            Just(0.0),
+            Just(-0.0),
+            Just(1e308),
+            Just(-1e308),
+            Just(1e-308),
+            Just(f64::MIN_POSITIVE / 4.0),
+            -1e3..1e3f64,
+            -1.0..1.0f64,
+            any::<f64>(),
+        ]
+    }
+
+    proptest! {
+        // a fixed seed: CI runs the same 256 mutations every time (PROPTEST_CASES=N for more)
+        #![proptest_config(ProptestConfig {
+            cases: 256,
+            failure_persistence: None,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(0x5749_4e47),
+            ..ProptestConfig::default()
+        })]
+        /// One number of a shipped scene replaced by a random finite, non-finite or extreme
+        /// value: never a panic; either a refusal naming the file, or a run (cut to 30 coupled
+        /// steps) whose summary is all numbers, or a run-time error naming the file.
+        #[test]
+        fn a_mutated_scene_is_refused_or_runs_to_finite_numbers(
+            scene in 0..SCENES.len(),
+            which in any::<prop::sample::Index>(),
+            v in value(),
+        ) {
+            let text = SCENES[scene];
+            let spots = numbers(text);
+            let (a, b) = spots[which.index(spots.len())];
+            let mutated = format!("{}{}{}", &text[..a], toml_number(v), &text[b..]);
+            let r = catch_unwind(AssertUnwindSafe(|| -> Result<Option<String>, String> {
+                let mut sc = match Scene::from_str_named(&mutated, "mutated.toml") {
+                    Ok(s) => s,
+                    Err(e) => return Err(e.to_string()),
+                };
+                sc.time.duration_wingbeats = None;
+                sc.time.duration_s = Some(30.0 * sc.time.dt_s);
+                let mut sb = Sandbox::new(sc).map_err(|e| e.to_string())?;
+                for _ in 0..30 {
+                    sb.step().map_err(|e| e.to_string())?;
+                }
+                sb.finish();
+                Ok(Some(serde_json::to_string(&sb.summary()).unwrap()))
+            }));
+            let what = format!("{} = {v:e}", &text[a..b]);
+            match r {
+                Err(_) => prop_assert!(false, "{what}: panicked"),
+                Ok(Err(e)) => prop_assert!(e.contains("mutated.toml"), "{what}: `{e}` does not name the file"),
+                Ok(Ok(Some(json))) => assert_no_null(&json, &what),
+                Ok(Ok(None)) => {}
+            }
+        }
+
+        /// Arbitrary bytes and arbitrary TOML trees are refused cleanly by the scene and wing
+        /// parsers (the fuzz harness in stable Rust).
+        #[test]
+        fn arbitrary_text_is_refused_without_a_panic(bytes in prop::collection::vec(any::<u8>(), 0..400)) {
+            let text = String::from_utf8_lossy(&bytes);
+            let r = catch_unwind(|| {
+                let _ = Scene::from_str_named(&text, "fuzz.toml");
+                let _ = WingParams::from_toml_str(&text, "fuzz-wing.toml");
+            });
+            prop_assert!(r.is_ok());
+        }
+
+        #[test]
+        fn arbitrary_toml_trees_are_refused_without_a_panic(
+            keys in prop::collection::vec("(name|wing|body|kinematics|stem|leaf|shape|contact|time|record|kind|dt_s|links|elements|preset|case)", 1..8),
+            vals in prop::collection::vec(prop_oneof![
+                Just("1".to_string()), Just("-1".to_string()), Just("nan".to_string()),
+                Just("\"x\"".to_string()), Just("[1, 2]".to_string()), Just("{ a = 1 }".to_string()),
+                Just("true".to_string()), Just("1e400".to_string()),
+            ], 1..8),
+        ) {
+            let mut text = String::new();
+            for (k, v) in keys.iter().zip(vals.iter().cycle()) {
+                text.push_str(&format!("{k} = {v}\n"));
+            }
+            let r = catch_unwind(|| {
+                let _ = Scene::from_str_named(&text, "tree.toml");
+                let _ = WingParams::from_toml_str(&text, "tree-wing.toml");
+            });
+            prop_assert!(r.is_ok());
+        }
+    }
+}
+
+#[test]
+fn the_number_scanner_finds_every_number_of_a_scene() {
+    let n = numbers(STEM);
+    let found: Vec<&str> = n.iter().map(|(a, b)| &STEM[*a..*b]).collect();
+    assert!(
+        found.contains(&"10.0e-3") && found.contains(&"-5.0e-3") && found.contains(&"10"),
+        "{found:?}"
+    );
+    assert!(found.len() >= 20, "{found:?}");
+}

@@ -119,13 +119,15 @@ pub fn run_table(summary: &RunSummary) -> String {
         ]);
     }
     format!(
-        "Scene {}: {:.4} ms, {} coupled steps, {} collisions; coupling energy balance error {:.2e}; largest stable dt {:.3e} s\n{}",
+        "Scene {}: {:.4} ms, {} coupled steps, {} collisions; coupling energy balance error {:.2e}; largest stable dt {}\n{}",
         summary.scene,
         summary.duration * 1e3,
         summary.steps,
         summary.collisions.len(),
         summary.energy_error,
-        summary.stable_dt,
+        summary
+            .stable_dt
+            .map_or("unlimited".to_string(), |d| format!("{d:.3e} s")),
         t.render()
     ) + &summary.warnings.iter().map(|w| format!("WARNING: {w}\n")).collect::<String>()
 }

@@ -716,7 +716,10 @@ pub struct RunSummary {
     pub collisions: Vec<Collision>,
     pub energy_error: f64,
     pub energy: CouplingEnergy,
-    pub stable_dt: f64,
+    /// Largest stable coupled step [s]; absent when nothing limits it (fixed obstacles only,
+    /// large wing).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stable_dt: Option<f64>,
     pub max_tip_deflection: f64,
     pub max_hinge_angle: f64,
     /// Largest outer-fibre bending strain σ_peak/E of the run.
@@ -730,6 +733,7 @@ pub struct RunSummary {
     pub recorded_every_steps: usize,
     /// `ok`, or `failed` with the `error` that stopped the run.
     pub status: RunStatus,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
 }
 
@@ -822,7 +826,7 @@ impl Sandbox {
             collisions: self.obs.collisions.clone(),
             energy_error: self.obs.energy.error(),
             energy: self.obs.energy,
-            stable_dt: self.stable_dt_s(),
+            stable_dt: Some(self.stable_dt_s()).filter(|x| x.is_finite()),
             max_tip_deflection: self.obs.max_tip_deflection,
             max_hinge_angle: self.obs.max_hinge_angle,
             max_bending_strain: sigma / e,
