@@ -202,7 +202,7 @@ fn malformed_data_is_refused_with_file_and_line() {
     assert!(err("angle,force_n,phase\n1,2,loading\n")
         .contains("data.csv:1: missing column `base_angle_deg`"));
     assert!(
-        err("base_angle_deg,force_n,phase\n1,2,loading\n2,abc,loading\n")
+        err("base_angle_deg,force_n,phase\n1,2e-3,loading\n2,abc,loading\n")
             .contains("data.csv:3: `force_n` is not a number")
     );
     assert!(err("base_angle_deg,force_n,phase\n1,2,sideways\n")
@@ -228,6 +228,40 @@ fn malformed_data_is_refused_with_file_and_line() {
     .unwrap_err()
     .to_string();
     assert!(e.contains("i.csv") && e.contains("no buckling"), "{e}");
+    // values out of range name their line; a test without force names the trimmed file
+    assert!(err("base_angle_deg,force_n,phase\n1,1e308,loading\n")
+        .contains("data.csv:2: `force_n` = 1e308 is outside"));
+    assert!(err("base_angle_deg,force_n,phase\n95,1e-3,loading\n")
+        .contains("data.csv:2: `base_angle_deg`"));
+    let xi = w.beam1.length_m + 0.8 * w.beam2.length_m;
+    let i = run_static(&w, &spec(StaticTest::Intact, xi, 89.0, 1.0)).unwrap();
+    let mut zero = measurements(&t, 0.0, 1);
+    zero.iter_mut().for_each(|m| m.force_n = 0.0);
+    let e = fit(
+        &w,
+        &zero,
+        2.5e-3,
+        "t.csv",
+        &measurements(&i, 0.0, 2),
+        xi,
+        "i.csv",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("t.csv") && e.contains("E = "), "{e}");
+    // a load cell 1e-16 m past the hinge cannot show k_T
+    let e = fit(
+        &w,
+        &measurements(&t, 0.0, 1),
+        2.5e-3,
+        "t.csv",
+        &measurements(&i, 0.0, 2),
+        w.beam1.length_m + 1e-16,
+        "i.csv",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("intact_load_cell_x") && e.contains("1 %"), "{e}");
 }
 
 #[test]

@@ -49,12 +49,21 @@ pub fn parse_measurements(text: &str, source: &str) -> Result<Vec<Measurement>> 
     for (i, rec) in rdr.records().enumerate() {
         let line = i + 2;
         let rec = rec.map_err(|e| err(line, e.to_string()))?;
-        let num = |c: usize, name: &str| -> Result<f64> {
+        // a base angle in (−90, 90) deg and a load-cell force within ±1 N (insect wings: mN)
+        let num = |c: usize, name: &str, bound: f64| -> Result<f64> {
             let s = rec.get(c).unwrap_or("");
-            s.parse::<f64>()
+            let v = s
+                .parse::<f64>()
                 .ok()
                 .filter(|v| v.is_finite())
-                .ok_or_else(|| err(line, format!("`{name}` is not a number: `{s}`")))
+                .ok_or_else(|| err(line, format!("`{name}` is not a number: `{s}`")))?;
+            if v.abs() >= bound {
+                return Err(err(
+                    line,
+                    format!("`{name}` = {s} is outside (−{bound}, {bound})"),
+                ));
+            }
+            Ok(v)
         };
         let phase = match rec.get(cp).unwrap_or("") {
             "loading" => Phase::Loading,
@@ -67,8 +76,8 @@ pub fn parse_measurements(text: &str, source: &str) -> Result<Vec<Measurement>> 
             }
         };
         out.push(Measurement {
-            base_angle_deg: num(ca, "base_angle_deg")?,
-            force_n: num(cf, "force_n")?,
+            base_angle_deg: num(ca, "base_angle_deg", 90.0)?,
+            force_n: num(cf, "force_n", 1.0)?,
             phase,
             line,
         });
@@ -127,12 +136,22 @@ pub fn fit(
             format!("{trimmed_x} m is not on the trimmed wing (0, {l1}] m"),
         ));
     }
-    if !(intact_x > l1 && intact_x <= wing.total_length_m()) {
+    // at least 1 % of a beam from the hinge (and from the root): closer, k_T is not observable
+    let (l2, gap1) = (wing.beam2.length_m, 0.01 * l1);
+    if !(trimmed_x >= gap1) {
+        return Err(Error::invalid(
+            "--trimmed-load-cell-x",
+            "trimmed_load_cell_x",
+            format!("{trimmed_x} m is closer to the root than 1 % of the beam ({gap1} m)"),
+        ));
+    }
+    if !(intact_x >= l1 + 0.01 * l2 && intact_x <= wing.total_length_m()) {
         return Err(Error::invalid(
             "--intact-load-cell-x",
             "intact_load_cell_x",
             format!(
-                "{intact_x} m is not distal of the costal break ({l1}, {}] m",
+                "{intact_x} m is not distal of the costal break by at least 1 % of the outer beam: [{}, {}] m",
+                l1 + 0.01 * l2,
                 wing.total_length_m()
             ),
         ));
@@ -155,6 +174,11 @@ pub fn fit(
     let (s, se_s, rms_t) = slope_through_origin(&tp);
     let e = s * trimmed_x * trimmed_x / (3.0 * i1);
     let se_e = se_s * trimmed_x * trimmed_x / (3.0 * i1);
+    if !(e.is_finite() && (1e3..=1e13).contains(&e)) {
+        return Err(Error::Other(format!(
+            "{trimmed_src}: the trimmed test gives E = {e:e} Pa (slope {s:e} N/rad), outside [1e3, 1e13] Pa: are the forces in N and the angles in degrees?"
+        )));
+    }
 
     // intact: split the loading branch at the force drop of buckling
     let loading: Vec<&Measurement> = intact
@@ -217,6 +241,11 @@ pub fn fit(
     let (k2, se_k2, rms2) = spring(&buckled_pts)?;
     let alpha = k2 / k1;
     let se_alpha = alpha * ((se_k1 / k1).powi(2) + (se_k2 / k2).powi(2)).sqrt();
+    if !(k1.is_finite() && (1e-15..=1e3).contains(&k1) && alpha > 0.0 && alpha <= 1.0) {
+        return Err(Error::Other(format!(
+            "{intact_src}: the intact test gives k_T = {k1:e} N·m/rad and alpha = {alpha:e}, outside k_T in [1e-15, 1e3], alpha in (0, 1]: not a costal break that softens when it buckles"
+        )));
+    }
     // θ = F (X − L1)/k on the intact branch: last intact step, and the first buckled step before it buckles
     let s1 = x / (a / k1 + b);
     let last = intact_pts.last().unwrap();
@@ -225,6 +254,12 @@ pub fn fit(
     let th_hi = (s1 * first_buckled * (x - l1) / k1).to_degrees();
     let n_int = intact_pts.len() as f64;
     let n_b = buckled_pts.len() as f64;
+    let tc = 0.5 * (th_lo + th_hi);
+    if !(tc.is_finite() && tc > 0.0 && tc <= 90.0) {
+        return Err(Error::Other(format!(
+            "{intact_src}: the intact test gives theta_c = {tc:e} deg, outside (0, 90] deg: the force drop is not a buckling of the costal break"
+        )));
+    }
     Ok(FitResult {
         youngs_modulus: e,
         youngs_modulus_stderr: se_e,
