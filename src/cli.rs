@@ -832,6 +832,18 @@ pub fn main() -> std::process::ExitCode {
         Err(_) => crate::report::OutputStatus::Failed,
     };
     let result = result.and(crate::report::finish_outputs(status));
+    // a failure deep in a study (a singular eigenproblem, a Newton step) names the wing file
+    // it came from when it does not already
+    let wing_file = std::env::args()
+        .skip_while(|a| a != "--wing")
+        .nth(1)
+        .or_else(|| std::env::args().find_map(|a| a.strip_prefix("--wing=").map(String::from)));
+    let result = result.map_err(|e| match (e, &wing_file) {
+        (Error::Other(m), Some(w)) if !m.contains(w.as_str()) => {
+            Error::Other(format!("{m} (with the wing of {w})"))
+        }
+        (e, _) => e,
+    });
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         // 128 + SIGPIPE, what a shell reports for a tool stopped by a closed pipe

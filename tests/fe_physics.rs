@@ -374,3 +374,29 @@ fn reported_energy_terms_add_up() {
             && r.hinge_dissipation > 0.0
     );
 }
+
+/// A costal break as soft as the wing files allow (k_T = 1e-8 N·m/rad, α = 1e-4: the buckled
+/// hinge's mode below 1 Hz, 2000× below the beams' first) is found by the exact solution too (its scan once started
+/// above it, and paired every FE mode with the next exact one).
+#[test]
+fn a_very_soft_hinge_keeps_fe_and_exact_modes_paired() {
+    let mut w = WingParams::yellowjacket_dried();
+    w.hinge.k_t_nm_per_rad = 1e-8;
+    w.hinge.alpha = 1e-4;
+    let m = wingstrike::study::modal::run_modal(&w, 3, Deflection::Small).unwrap();
+    for c in &m.configurations {
+        for (fe, ex) in c.fe_hz.iter().zip(&c.exact_hz) {
+            assert!(
+                (fe / ex - 1.0).abs() < 1e-3,
+                "{}: FE {fe} Hz, exact {ex} Hz",
+                c.name
+            );
+        }
+    }
+    let buckled = m
+        .configurations
+        .iter()
+        .find(|c| c.name == "buckled")
+        .unwrap();
+    assert!(buckled.exact_hz[0] < 1.0, "{:?}", buckled.exact_hz);
+}

@@ -99,17 +99,22 @@ pub fn natural_frequencies_hz(
         .collect()
 }
 
-/// The lowest `count` circular frequencies [rad/s]: scan of det(ω) in steps of 0.01 in β1·L,
-/// then bisection of each sign change to round-off.
+/// The lowest `count` circular frequencies [rad/s]: scan of det(ω) in β1·L, geometric (×1.05)
+/// from 1e-4 to 0.05 (a soft hinge's mode lies far below the beams' first: β1·L = 0.05 is
+/// f ≈ 7e-4·f1) and in steps of 0.01 above, then bisection of each sign change to round-off.
 pub fn natural_omegas(p: &WingParams, case: WingCase, buckled: bool, count: usize) -> Vec<f64> {
     let k = joint_stiffness(p, case, buckled);
     let mut roots = Vec::with_capacity(count);
     let step = 0.01;
-    let mut lam = 0.05;
+    let mut lam = 1e-4;
     let mut w_prev = omega_of_lambda(p, lam);
     let mut d_prev = char_det(p, k, w_prev);
     while roots.len() < count && lam < 1e5 {
-        lam += step;
+        lam = if lam < 0.05 {
+            (lam * 1.05).min(0.05)
+        } else {
+            lam + step
+        };
         let w = omega_of_lambda(p, lam);
         let d = char_det(p, k, w);
         if d == 0.0 {

@@ -200,15 +200,22 @@ impl WingParams {
             source,
             "hinge.k_t_nm_per_rad",
             self.hinge.k_t_nm_per_rad,
-            1e-15,
+            // softer, the buckled hinge's mode (α·k_T below 1e-12) sinks to the eigen solver's
+            // round-off floor (3.7 % off at α·k_T = 1e-13 on 100 elements)
+            1e-8,
             1e3,
         )?;
         let a = self.hinge.alpha;
-        if !(a.is_finite() && a > 0.0 && a <= 1.0) {
+        // below 1e-4 the buckled hinge is a free joint: a mechanism the modal and exact
+        // solutions cannot agree on (a zero-frequency mode)
+        if !(a.is_finite() && (1e-4..=1.0).contains(&a)) {
             return Err(Error::invalid(
                 source,
                 "hinge.alpha",
-                format!("must satisfy 0 < alpha <= 1, got {a}"),
+                format!(
+                    "must satisfy 1e-4 <= alpha <= 1, got {}",
+                    crate::error::number(a)
+                ),
             ));
         }
         within(

@@ -241,9 +241,9 @@ pub fn fit(
     let (k2, se_k2, rms2) = spring(&buckled_pts)?;
     let alpha = k2 / k1;
     let se_alpha = alpha * ((se_k1 / k1).powi(2) + (se_k2 / k2).powi(2)).sqrt();
-    if !(k1.is_finite() && (1e-15..=1e3).contains(&k1) && alpha > 0.0 && alpha <= 1.0) {
+    if !(k1.is_finite() && (1e-8..=1e3).contains(&k1) && (1e-4..=1.0).contains(&alpha)) {
         return Err(Error::Other(format!(
-            "{intact_src}: the intact test gives k_T = {k1:e} N·m/rad and alpha = {alpha:e}, outside k_T in [1e-15, 1e3], alpha in (0, 1]: not a costal break that softens when it buckles"
+            "{intact_src}: the intact test gives k_T = {k1:e} N·m/rad and alpha = {alpha:e}, outside k_T in [1e-8, 1e3], alpha in [1e-4, 1]: not a costal break that softens when it buckles"
         )));
     }
     // θ = F (X − L1)/k on the intact branch: last intact step, and the first buckled step before it buckles
