@@ -138,7 +138,7 @@ pub fn fit(
     }
     // at least 1 % of a beam from the hinge (and from the root): closer, k_T is not observable
     let (l2, gap1) = (wing.beam2.length_m, 0.01 * l1);
-    if !(trimmed_x >= gap1) {
+    if trimmed_x.is_nan() || trimmed_x < gap1 {
         return Err(Error::invalid(
             "--trimmed-load-cell-x",
             "trimmed_load_cell_x",
