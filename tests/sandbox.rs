@@ -786,3 +786,21 @@ fn kept_samples_stay_within_their_budget() {
     }
     assert!((s[0].t - 2.0 * dt).abs() < 1e-12);
 }
+
+/// A run that ends with most of its coupling energy unaccounted for fails (μ = 5 on
+/// single-stem: 85 % of the largest term), never an exit 0 with that answer.
+#[test]
+fn a_run_ending_far_out_of_energy_balance_fails() {
+    let text = std::fs::read_to_string("scenes/single-stem.toml")
+        .unwrap()
+        .replace("friction = 0.3", "friction = 5.0");
+    let sc = Scene::from_str_named(&text, "sticky.toml").unwrap();
+    let e = run_scene(sc, &mut |_, _| {})
+        .err()
+        .expect("fails")
+        .to_string();
+    assert!(
+        e.contains("sticky.toml") && e.contains("energy balance"),
+        "{e}"
+    );
+}

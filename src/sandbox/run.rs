@@ -755,6 +755,9 @@ pub const DIVERGED_TIP_SPANS_SMALL: f64 = 100.0;
 /// substeps of a contact, where the terms are small; a blow-up grows without bound.
 pub const DIVERGED_ENERGY_BALANCE: f64 = 5.0;
 pub const GUARD_ENERGY_FLOOR_J: f64 = 1e-12;
+/// A run whose final coupling balance is off by more than this fraction fails (exit non-zero,
+/// results kept with status `failed`); between 0.5 % and this, a warning.
+pub const FAILED_ENERGY_BALANCE: f64 = 0.5;
 /// A coupling energy balance off by more than this fraction of its largest term is reported.
 pub const ENERGY_BALANCE_LIMIT: f64 = 0.005;
 /// √(k/m)·dt above which an obstacle's explicit side is named as the likely cause.
@@ -791,6 +794,22 @@ pub fn run_scene_keeping(
     }
     sb.finish();
     let mut summary = sb.summary();
+    // a run that ends with half its coupling energy unaccounted for is not an answer
+    if failure.is_none()
+        && sb.prescribed_force.is_none()
+        && summary.energy_error.abs() > FAILED_ENERGY_BALANCE
+    {
+        let sc = sb.scene();
+        failure = Some(Error::Other(format!(
+            "{}: the run ended with its coupling energy balance off by {:.1} % of its largest term (more than {:.0} %): the contact (contact.normal_stiffness_n_per_m = {}, contact.friction = {}) is not resolved by time.dt_s = {:e} s; reduce dt_s or soften the contact",
+            sc.source,
+            100.0 * summary.energy_error,
+            100.0 * FAILED_ENERGY_BALANCE,
+            sc.contact.normal_stiffness_n_per_m,
+            sc.contact.friction,
+            sc.time.dt_s
+        )));
+    }
     if let Some(e) = &failure {
         summary.status = RunStatus::Failed;
         summary.error = Some(e.to_string());
