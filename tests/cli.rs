@@ -237,22 +237,8 @@ fn write_wing(dir: &std::path::Path, text: &str) -> String {
     p.to_str().unwrap().to_string()
 }
 
-const GOOD: &str = r#"
-name = "test-wing"
-elements = 40
-diameter_m = 100e-6
-youngs_modulus_pa = 1.403e9
-density_kg_m3 = 1000.0
-[beam1]
-length_m = 2.85e-3
-[beam2]
-length_m = 2.81e-3
-diameter_m = 80e-6
-[hinge]
-k_t_nm_per_rad = 7.0e-6
-alpha = 0.11
-theta_c_deg = 19.1
-"#;
+/// A valid wing file.
+const GOOD: &str = include_str!("data/wing.toml");
 
 #[test]
 fn wing_file_is_used_and_bad_wing_files_are_refused() {

@@ -201,22 +201,8 @@ fn a_stroke_axis_of_any_scale_is_the_same_direction() {
     assert_eq!(a.kinematics.stroke_axis, b.kinematics.stroke_axis);
 }
 
-const WING: &str = r#"
-name = "test-wing"
-elements = 40
-diameter_m = 100e-6
-youngs_modulus_pa = 1.403e9
-density_kg_m3 = 1000.0
-[beam1]
-length_m = 2.85e-3
-[beam2]
-length_m = 2.81e-3
-diameter_m = 80e-6
-[hinge]
-k_t_nm_per_rad = 7.0e-6
-alpha = 0.11
-theta_c_deg = 19.1
-"#;
+/// A valid wing file (shared with the CLI tests).
+const WING: &str = include_str!("data/wing.toml");
 
 #[test]
 fn hostile_wing_files_are_refused_naming_the_field() {
