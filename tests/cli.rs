@@ -255,38 +255,21 @@ fn wing_file_is_used_and_bad_wing_files_are_refused() {
         "--json",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let cases: [(&str, &str, &str); 8] = [
-        (
+    // every field's refusals are in tests/hostile.rs (through the library); here one bad file
+    // through two subcommands, refused naming field and file
+    let p = write_wing(
+        d.path(),
+        &GOOD.replace(
             "length_m = 2.85e-3\n[beam2]",
             "length_m = -2.85e-3\n[beam2]",
-            "beam1.length_m",
         ),
-        ("alpha = 0.11", "alpha = 1.5", "hinge.alpha"),
-        ("alpha = 0.11", "alpha = 0.0", "hinge.alpha"),
-        ("theta_c_deg = 19.1", "theta_c_deg = -3", "theta_c_deg"),
-        ("elements = 40", "elements = 0", "elements"),
-        (
-            "density_kg_m3 = 1000.0",
-            "density_kg_m3 = 1000.0\ncolour = \"red\"",
-            "colour",
-        ),
-        (
-            "youngs_modulus_pa = 1.403e9",
-            "youngs_modulus_pa = 0.0",
-            "youngs_modulus_pa",
-        ),
-        ("[hinge]", "[hinge\n", "wing.toml"),
-    ];
-    for (from, to, needle) in cases {
-        let p = write_wing(d.path(), &GOOD.replace(from, to));
-        assert_refused(
-            &["pulse", "--case", "cb", "--td-frac", "0.02", "--wing", &p],
-            needle,
-        );
-        // and the file is named
-        let o = run(&["modal", "--wing", &p]);
-        assert!(stderr(&o).contains("wing.toml"), "{}", stderr(&o));
-    }
+    );
+    assert_refused(
+        &["pulse", "--case", "cb", "--td-frac", "0.02", "--wing", &p],
+        "beam1.length_m",
+    );
+    let o = run(&["modal", "--wing", &p]);
+    assert!(stderr(&o).contains("wing.toml"), "{}", stderr(&o));
     assert_refused(
         &["modal", "--wing", "/nonexistent/wing.toml"],
         "/nonexistent/wing.toml",

@@ -240,6 +240,15 @@ fn hostile_wing_files_are_refused_naming_the_field() {
         ("elements = 40", "elements = 0", "elements"),
         ("elements = 40", "elements = 1000000000", "elements"),
         ("elements = 40", "elemnts = 40", "elemnts"),
+        ("alpha = 0.11", "alpha = 1.5", "hinge.alpha"),
+        ("alpha = 0.11", "alpha = 0.0", "hinge.alpha"),
+        ("theta_c_deg = 19.1", "theta_c_deg = -3", "theta_c_deg"),
+        (
+            "density_kg_m3 = 1000.0",
+            "density_kg_m3 = 1000.0\ncolour = \"red\"",
+            "colour",
+        ),
+        ("[hinge]", "[hinge\n", "hostile-wing.toml"),
     ];
     for (from, to, needle) in cases {
         let text = WING.replacen(from, to, 1);
