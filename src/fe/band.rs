@@ -181,6 +181,26 @@ impl<const W: usize> SymBandW<W> {
     }
 }
 
+/// Forward sweep of a unit lower band factor stored by rows (`l_row[i][k-1] = L[i][i−k]`):
+/// y_i = b_i − Σ_k L[i][i−k] y_{i−k}, in place; farthest term first, y_{i−1} last; the last W
+/// solved values ride in `y` (registers once W is a constant). Shared by LDLᵀ and LU.
+#[inline(always)]
+fn forward_unit_lower<const W: usize>(l_row: &[[f64; W]], b: &mut [f64]) {
+    let mut y = [0.0; W];
+    for (bi, l) in b.iter_mut().zip(l_row) {
+        let mut t = *bi;
+        for k in (1..W).rev() {
+            t = fma(-l[k], y[k], t);
+        }
+        let yi = fma(-l[0], y[0], t);
+        *bi = yi;
+        for k in (1..W).rev() {
+            y[k] = y[k - 1];
+        }
+        y[0] = yi;
+    }
+}
+
 /// The zero pivot that made a factorisation impossible.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SingularPivot {
@@ -279,21 +299,7 @@ impl<const W: usize> BandLdltW<W> {
     #[inline]
     pub fn solve_in_place(&self, b: &mut [f64]) {
         assert_eq!(b.len(), self.n);
-        // forward: y_i = b_i − Σ_k L[i][i−k] y_{i−k}; farthest term first, y_{i−1} last; the
-        // last W solved values ride in `y` (registers once W is a constant)
-        let mut y = [0.0; W];
-        for (bi, l) in b.iter_mut().zip(&self.l_row) {
-            let mut t = *bi;
-            for k in (1..W).rev() {
-                t = fma(-l[k], y[k], t);
-            }
-            let yi = fma(-l[0], y[0], t);
-            *bi = yi;
-            for k in (1..W).rev() {
-                y[k] = y[k - 1];
-            }
-            y[0] = yi;
-        }
+        forward_unit_lower(&self.l_row, b);
         // backward: x_i = y_i/d_i − Σ_k L[i+k][i] x_{i+k}
         let mut x = [0.0; W];
         for ((bi, l), di) in b.iter_mut().zip(&self.l_col).zip(&self.d_inv).rev() {
@@ -534,19 +540,7 @@ impl<const W: usize> BandLuW<W> {
     #[inline]
     pub fn solve_in_place(&self, b: &mut [f64]) {
         assert_eq!(b.len(), self.n);
-        let mut y = [0.0; W];
-        for (bi, l) in b.iter_mut().zip(&self.l_row) {
-            let mut t = *bi;
-            for k in (1..W).rev() {
-                t = fma(-l[k], y[k], t);
-            }
-            let yi = fma(-l[0], y[0], t);
-            *bi = yi;
-            for k in (1..W).rev() {
-                y[k] = y[k - 1];
-            }
-            y[0] = yi;
-        }
+        forward_unit_lower(&self.l_row, b);
         let mut x = [0.0; W];
         for ((bi, u), ui) in b.iter_mut().zip(&self.u_row).zip(&self.u_inv).rev() {
             let mut t = *bi;
