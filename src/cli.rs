@@ -672,11 +672,21 @@ pub fn run(cli: Cli) -> Result<()> {
             if let Some(p) = &o.out {
                 OutDir::check(p)?;
             }
+            let mut sb = sandbox::run::Sandbox::new(sc)?;
+            // what the run will cost, before it starts (stderr: stdout carries the results)
+            eprintln!("{}: {}", sb.scene().name, sb.estimate());
+            let dir = open_out(&o.out)?;
+            if let Some(dir) = &dir {
+                // the time series goes to disk as the run makes it
+                let header =
+                    sandbox::observe::timeseries_header(sb.world.obstacles.iter().map(|o| &o.name));
+                sb.stream_timeseries(Box::new(dir.stream_csv("timeseries.csv", &header)?));
+            }
             // a failed run still writes what it had (summary status "failed"), then exits
             // non-zero with its error
-            let (sb, summary, failure) = run_keeping_with_progress(sc)?;
+            let (sb, summary, failure) = run_keeping_with_progress(sb)?;
             let vd = sandbox::view::ViewData::from_run(&sb, &summary);
-            if let Some(dir) = open_out(&o.out)? {
+            if let Some(dir) = dir {
                 sandbox::output::write_run(&sb, &summary, &dir)?;
                 sandbox::figures::run_figure(&sb, &summary, &dir)?;
                 dir.write_text(
@@ -734,7 +744,9 @@ pub fn run(cli: Cli) -> Result<()> {
             free.shapes.clear();
             let (sb, summary) = run_with_progress(sc)?;
             let mut fsb = sandbox::run::Sandbox::new(free)?;
-            fsb.obs.keep_moment_history = true;
+            // its moments where the strikes were (memory in the strikes, not the duration)
+            fsb.obs
+                .keep_moments_within(summary.collisions.iter().map(|c| (c.start, c.end)));
             for _ in 0..sb.steps_done {
                 fsb.step()?;
             }
@@ -787,16 +799,16 @@ pub fn run(cli: Cli) -> Result<()> {
 }
 
 fn run_with_progress(sc: Scene) -> Result<(sandbox::run::Sandbox, sandbox::run::RunSummary)> {
-    let (sb, summary, failure) = run_keeping_with_progress(sc)?;
+    let (sb, summary, failure) = run_keeping_with_progress(sandbox::run::Sandbox::new(sc)?)?;
     match failure {
         Some(e) => Err(e),
         None => Ok((sb, summary)),
     }
 }
 
-/// A scene run with a progress bar on a terminal; see [`sandbox::run::run_scene_keeping`].
+/// A scene run with a progress bar on a terminal; see [`sandbox::run::run_sandbox_keeping`].
 fn run_keeping_with_progress(
-    sc: Scene,
+    sb: sandbox::run::Sandbox,
 ) -> Result<(
     sandbox::run::Sandbox,
     sandbox::run::RunSummary,
@@ -815,7 +827,7 @@ fn run_keeping_with_progress(
             }
         }
     };
-    let r = sandbox::run::run_scene_keeping(sc, &mut tick);
+    let r = sandbox::run::run_sandbox_keeping(sb, &mut tick);
     if let Some(b) = bar {
         b.finish_and_clear();
     }

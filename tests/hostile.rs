@@ -132,6 +132,8 @@ fn hostile_scenes_are_refused_naming_the_field() {
         (mutate("duration_wingbeats = 1.0", "duration_wingbeats = 1.0\nduration_s = 1.0", ""), "time"),
         (mutate("fe_substeps = 2", "fe_substeps = 2\nsolver_iterations = 0", ""), "solver_iterations"),
         (mutate("every = 5", "every = 0", ""), "record.every"),
+        (mutate("every = 5", "every = 5\nmax_samples = 1", ""), "record.max_samples"),
+        (mutate("every = 5", "every = 5\nmax_strike_histories = 100000000", ""), "record.max_strike_histories"),
         // wing and body
         (mutate("theta_c_deg = 10.0", "theta_c_deg = 0.0", ""), "theta_c_deg"),
         (mutate("theta_c_deg = 10.0", "theta_c_deg = 1e308", ""), "theta_c_deg"),
@@ -448,7 +450,7 @@ mod mutation {
                 for _ in 0..30 {
                     sb.step().map_err(|e| e.to_string())?;
                 }
-                sb.finish();
+                sb.finish().map_err(|e| e.to_string())?;
                 Ok(Some(serde_json::to_string(&sb.summary()).unwrap()))
             }));
             let what = format!("{} = {v:e}", &text[a..b]);

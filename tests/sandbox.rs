@@ -704,7 +704,7 @@ fn the_scene_newton_tolerance_does_not_change_the_strikes() {
         for _ in 0..sb.total_steps() {
             sb.step().unwrap();
         }
-        sb.finish();
+        sb.finish().unwrap();
         sb.summary()
     };
     let (loose, tight) = (run(None), run(Some(1e-8)));
@@ -803,4 +803,76 @@ fn a_run_ending_far_out_of_energy_balance_fails() {
         e.contains("sticky.toml") && e.contains("energy balance"),
         "{e}"
     );
+}
+
+/// `run --out` streams its time series: the file holds every `record.every`-th step whatever
+/// the budget of kept samples, and, within that budget, is byte for byte the file written from
+/// the kept samples. An unfinished stream leaves no file.
+#[test]
+fn the_streamed_time_series_is_the_kept_one_at_full_resolution() {
+    use wingstrike::report::{OutDir, RowSink};
+    use wingstrike::sandbox::observe::timeseries_header;
+    use wingstrike::sandbox::run::run_sandbox_keeping;
+    let text = std::fs::read_to_string("scenes/single-stem.toml")
+        .unwrap()
+        .replace("duration_wingbeats = 1.0", "duration_wingbeats = 0.2");
+    let base = std::env::temp_dir().join(format!("ws-stream-{}", std::process::id()));
+    let run = |text: &str, dir: &str, stream: bool| {
+        let sc = Scene::from_str_named(text, "s.toml").unwrap();
+        let out = OutDir::create(base.join(dir)).unwrap();
+        let mut sb = Sandbox::new(sc).unwrap();
+        if stream {
+            let h = timeseries_header(sb.world.obstacles.iter().map(|o| &o.name));
+            sb.stream_timeseries(Box::new(out.stream_csv("timeseries.csv", &h).unwrap()));
+        }
+        let (sb, summary, failure) = run_sandbox_keeping(sb, &mut |_, _| {}).unwrap();
+        assert!(failure.is_none());
+        wingstrike::sandbox::output::write_run(&sb, &summary, &out).unwrap();
+        (
+            std::fs::read_to_string(out.join("timeseries.csv")).unwrap(),
+            sb,
+        )
+    };
+    let (kept, _) = run(&text, "kept", false);
+    let (streamed, _) = run(&text, "streamed", true);
+    assert_eq!(kept, streamed);
+    let small = text.replace("every = 5", "every = 5\nmax_samples = 20");
+    let (streamed, sb) = run(&small, "small", true);
+    assert_eq!(streamed, kept);
+    assert!(sb.obs.samples.len() <= 20 && sb.obs.sample_stride > 1);
+    // dropped before `finish`: neither the file nor its temporary stays
+    let out = OutDir::create(base.join("dropped")).unwrap();
+    let mut s = out.stream_csv("t.csv", &["a".to_string()]).unwrap();
+    s.push(&[1.0]).unwrap();
+    drop(s);
+    assert!(!out.join("t.csv").exists() && !out.join("t.csv.tmp").exists());
+    std::fs::remove_dir_all(&base).unwrap();
+}
+
+/// A time series that cannot be written (a full disk, say) stops the run with that error, and
+/// the run keeps what it had (status failed), never an exit 0 with the output lost.
+#[test]
+fn a_failed_write_of_the_streamed_time_series_fails_the_run() {
+    use wingstrike::report::RowSink;
+    use wingstrike::sandbox::run::{run_sandbox_keeping, RunStatus};
+    struct Full(usize);
+    impl RowSink for Full {
+        fn push(&mut self, _: &[f64]) -> wingstrike::Result<()> {
+            self.0 += 1;
+            if self.0 > 10 {
+                return Err(wingstrike::Error::Other("timeseries.csv: disk full".into()));
+            }
+            Ok(())
+        }
+        fn finish(&mut self) -> wingstrike::Result<()> {
+            Ok(())
+        }
+    }
+    let sc = Scene::from_file(std::path::Path::new("scenes/rigid-post.toml")).unwrap();
+    let mut sb = Sandbox::new(sc).unwrap();
+    sb.stream_timeseries(Box::new(Full(0)));
+    let (sb, summary, failure) = run_sandbox_keeping(sb, &mut |_, _| {}).unwrap();
+    assert!(failure.unwrap().to_string().contains("disk full"));
+    assert_eq!(summary.status, RunStatus::Failed);
+    assert_eq!(sb.steps_done, 11 * 5);
 }

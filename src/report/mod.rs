@@ -194,17 +194,126 @@ impl OutDir {
         self.write_bytes(name, &bytes)
     }
 
+    /// A CSV file of numbers streamed row by row (see [`CsvStream`]).
+    pub fn stream_csv(&self, name: &str, header: &[String]) -> Result<CsvStream> {
+        CsvStream::create(self.join(name), header)
+    }
+
     pub fn write_json(&self, name: &str, value: &impl serde::Serialize) -> Result<()> {
         let text = serde_json::to_string_pretty(value).map_err(|e| Error::Other(e.to_string()))?;
         self.write_text(name, &text)
     }
 }
 
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension(format!(
+/// Where a run's rows go as they are made (a streamed time series).
+pub trait RowSink: Send {
+    fn push(&mut self, row: &[f64]) -> Result<()>;
+    /// The last row is in: make the output final.
+    fn finish(&mut self) -> Result<()>;
+}
+
+/// A CSV file written row by row into a temporary file beside it, renamed into place by
+/// `finish`; dropped unfinished (or after a write error) it leaves no file behind.
+pub struct CsvStream {
+    path: PathBuf,
+    tmp: PathBuf,
+    w: Option<std::io::BufWriter<std::fs::File>>,
+    line: String,
+}
+
+impl CsvStream {
+    fn create(path: PathBuf, header: &[String]) -> Result<Self> {
+        let tmp = tmp_path(&path);
+        let f = std::fs::File::create(&tmp)
+            .map_err(|e| Error::file(&path, format!("cannot write: {e}")))?;
+        let mut s = CsvStream {
+            path,
+            tmp,
+            w: Some(std::io::BufWriter::with_capacity(1 << 16, f)),
+            line: String::new(),
+        };
+        // the header through the csv writer, which quotes a name that needs it
+        let mut h = csv::Writer::from_writer(vec![]);
+        h.write_record(header)
+            .map_err(|e| Error::file(&s.path, e.to_string()))?;
+        let bytes = h
+            .into_inner()
+            .map_err(|e| Error::file(&s.path, e.to_string()))?;
+        let text = String::from_utf8_lossy(&bytes);
+        s.write_line(text.trim_end())?;
+        Ok(s)
+    }
+
+    fn write_line(&mut self, line: &str) -> Result<()> {
+        use std::io::Write;
+        let w = self
+            .w
+            .as_mut()
+            .ok_or_else(|| Error::file(&self.path, "written after a failed write"))?;
+        let r = w
+            .write_all(line.as_bytes())
+            .and_then(|_| w.write_all(b"\n"));
+        r.map_err(|e| {
+            self.abandon();
+            Error::file(&self.path, format!("cannot write: {e}"))
+        })
+    }
+
+    fn abandon(&mut self) {
+        self.w = None;
+        let _ = std::fs::remove_file(&self.tmp);
+    }
+}
+
+impl RowSink for CsvStream {
+    fn push(&mut self, row: &[f64]) -> Result<()> {
+        let mut line = std::mem::take(&mut self.line);
+        line.clear();
+        for (i, v) in row.iter().enumerate() {
+            if i > 0 {
+                line.push(',');
+            }
+            line.push_str(&format_number(*v));
+        }
+        let r = self.write_line(&line);
+        self.line = line;
+        r
+    }
+
+    fn finish(&mut self) -> Result<()> {
+        use std::io::Write;
+        let Some(w) = self.w.take() else {
+            return Err(Error::file(&self.path, "finished after a failed write"));
+        };
+        let done = w
+            .into_inner()
+            .map_err(|e| e.into_error())
+            .and_then(|mut f| f.flush().and_then(|_| f.sync_data()))
+            .and_then(|_| std::fs::rename(&self.tmp, &self.path));
+        done.map_err(|e| {
+            let _ = std::fs::remove_file(&self.tmp);
+            Error::file(&self.path, format!("cannot write: {e}"))
+        })
+    }
+}
+
+impl Drop for CsvStream {
+    fn drop(&mut self) {
+        if self.w.is_some() {
+            self.abandon();
+        }
+    }
+}
+
+fn tmp_path(path: &Path) -> PathBuf {
+    path.with_extension(format!(
         "{}.tmp",
         path.extension().and_then(|e| e.to_str()).unwrap_or("")
-    ));
+    ))
+}
+
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = tmp_path(path);
     std::fs::write(&tmp, bytes).map_err(|e| {
         // a full disk leaves a partial temporary file: remove it
         let _ = std::fs::remove_file(&tmp);

@@ -47,9 +47,30 @@ struct OpenStrike {
     last_m: f64,
     /// Time of the last release, while separated.
     released_at: Option<f64>,
+    /// One of the run's first `max_strike_histories` strikes: it keeps its histories.
+    keep_history: bool,
+}
+
+/// Appends to a history of at most `MAX_HISTORY` points: beyond, every other point goes (the
+/// first kept), as in a sustained contact.
+fn push_bounded(v: &mut Vec<(f64, f64)>, p: (f64, f64)) {
+    v.push(p);
+    if v.len() > MAX_HISTORY {
+        let mut i = 0;
+        v.retain(|_| {
+            i += 1;
+            i % 2 == 1
+        });
+    }
 }
 
 impl OpenStrike {
+    fn push_force(&mut self, t: f64, f: f64) {
+        if self.keep_history {
+            push_bounded(&mut self.c.force_history, (t, f));
+        }
+    }
+
     fn close(mut self, body_omega: f64) -> Collision {
         self.c.duration = self.c.end - self.c.start;
         self.c.body_delta_omega = body_omega - self.body_omega_start;
@@ -90,6 +111,58 @@ pub struct Sample {
     pub outlines: Vec<Vec<[f64; 3]>>,
     #[serde(skip)]
     pub contacts: Vec<(usize, [f64; 3], [f64; 3])>,
+}
+
+/// The columns of a run's time series (`timeseries.csv`): the scalars, then per obstacle its
+/// force, contact x and position.
+pub fn timeseries_header(obstacle_names: impl Iterator<Item = impl AsRef<str>>) -> Vec<String> {
+    let mut header: Vec<String> = [
+        "t_s",
+        "stroke_angle_rad",
+        "base_moment_nm",
+        "clamp_moment_nm",
+        "hinge_angle_rad",
+        "hinge_buckled",
+        "tip_deflection_m",
+        "peak_stress_so_far_pa",
+        "body_omega_rad_s",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    for name in obstacle_names {
+        for c in ["force_n", "contact_x_m", "pos_x_m", "pos_y_m", "pos_z_m"] {
+            header.push(format!("{}_{c}", name.as_ref()));
+        }
+    }
+    header
+}
+
+impl Sample {
+    /// The sample as a row of [`timeseries_header`], into `r`.
+    pub fn row_into(&self, r: &mut Vec<f64>) {
+        r.clear();
+        r.extend([
+            self.t,
+            self.stroke_angle,
+            self.base_moment,
+            self.clamp_moment,
+            self.hinge_angle,
+            self.hinge_buckled as f64,
+            self.tip_deflection,
+            self.peak_stress_so_far,
+            self.body_omega,
+        ]);
+        for i in 0..self.obstacle_force.len() {
+            r.extend([
+                self.obstacle_force[i],
+                self.obstacle_x[i],
+                self.obstacle_pos[i][0],
+                self.obstacle_pos[i][1],
+                self.obstacle_pos[i][2],
+            ]);
+        }
+    }
 }
 
 /// Energy accounting of the coupling, all in J: the small wing's in the rotating root frame,
@@ -159,9 +232,14 @@ pub struct Observers {
     pub collisions: Vec<Collision>,
     pub energy: CouplingEnergy,
     pub peak_stress: (f64, f64),
-    /// (t, M_base) at every FE substep, when `keep_moment_history` is set.
+    /// (t, M_base) at every FE substep, when `keep_moment_history` is set (only inside
+    /// `moment_windows` when it is not empty: see `keep_moments_within`).
     pub moment_history: Vec<(f64, f64)>,
     pub keep_moment_history: bool,
+    moment_windows: Vec<(f64, f64)>,
+    /// Strikes opened so far (those past `max_strike_histories` keep no histories).
+    strikes_opened: usize,
+    pub max_strike_histories: usize,
     /// Largest |tip deflection| and |θ| of the run.
     pub max_tip_deflection: f64,
     pub max_hinge_angle: f64,
@@ -170,15 +248,22 @@ pub struct Observers {
     /// (every other sample dropped) whenever more than `MAX_SAMPLES` are kept, so memory stays
     /// bounded however long the run.
     pub sample_stride: usize,
+    /// The most samples kept (`record.max_samples`).
+    pub max_samples: usize,
     /// Per obstacle: this substep's transverse force and x (NaN x without contact).
     pub last_force: Vec<(f64, f64)>,
     touched: Vec<bool>,
 }
 
-/// Most samples a run keeps (about 1.7 kB each with the wing's nodes: ≈ 35 MB).
+/// Most samples a run keeps by default (`record.max_samples`; about 1.7 kB each with the
+/// wing's nodes: ≈ 35 MB).
 pub const MAX_SAMPLES: usize = 20_000;
-/// Most points of one strike's force history (decimated by 2 beyond).
+/// Most points of one strike's force and moment histories (decimated by 2 beyond).
 pub const MAX_HISTORY: usize = 20_000;
+/// Strikes of a run that keep their histories by default (`record.max_strike_histories`; for
+/// `compare` and its figures); later strikes keep their values and no histories, so memory
+/// does not grow with the strikes of a long run.
+pub const MAX_HISTORY_STRIKES: usize = 200;
 
 impl Observers {
     pub fn new(n_obstacles: usize, strike_gap_s: f64) -> Self {
@@ -188,14 +273,41 @@ impl Observers {
             last_force: vec![(0.0, f64::NAN); n_obstacles],
             touched: vec![false; n_obstacles],
             sample_stride: 1,
+            max_samples: MAX_SAMPLES,
+            max_strike_histories: MAX_HISTORY_STRIKES,
             ..Default::default()
         }
+    }
+
+    /// Keeps the moment history only within these intervals [s] (the strikes of a run being
+    /// compared with free flight): the union, sorted, searched by bisection.
+    pub fn keep_moments_within(&mut self, windows: impl IntoIterator<Item = (f64, f64)>) {
+        let mut w: Vec<(f64, f64)> = windows.into_iter().collect();
+        w.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut union: Vec<(f64, f64)> = vec![];
+        for (a, b) in w {
+            match union.last_mut() {
+                Some(last) if a <= last.1 => last.1 = last.1.max(b),
+                _ => union.push((a, b)),
+            }
+        }
+        self.keep_moment_history = true;
+        self.moment_windows = union;
+    }
+
+    fn in_moment_windows(&self, t: f64) -> bool {
+        let w = &self.moment_windows;
+        if w.is_empty() {
+            return true;
+        }
+        let i = w.partition_point(|x| x.0 <= t);
+        i > 0 && t <= w[i - 1].1
     }
 
     /// Keeps a sample (the caller takes one every `record.every × sample_stride` steps).
     pub fn keep_sample(&mut self, s: Sample) {
         self.samples.push(s);
-        if self.samples.len() > MAX_SAMPLES {
+        if self.samples.len() > self.max_samples {
             // the samples at the doubled stride are the odd ones (steps 2k·every·stride)
             let mut i = 0;
             self.samples.retain(|_| {
@@ -218,7 +330,7 @@ impl Observers {
         names: &dyn Fn(usize) -> String,
     ) {
         let mb = wing.base_moment;
-        if self.keep_moment_history {
+        if self.keep_moment_history && self.in_moment_windows(t) {
             self.moment_history.push((t, mb));
         }
         let ps = wing.peak_stress;
@@ -236,6 +348,10 @@ impl Observers {
             let o = c.obstacle;
             self.touched[o] = true;
             self.last_force[o] = (c.transverse_force, c.x_m);
+            if self.open[o].is_none() {
+                self.strikes_opened += 1;
+            }
+            let keep_history = self.strikes_opened <= self.max_strike_histories;
             let oc = self.open[o].get_or_insert_with(|| OpenStrike {
                 c: Collision {
                     obstacle: names(o),
@@ -254,9 +370,14 @@ impl Observers {
                     buckled: false,
                     body_delta_omega: 0.0,
                     mean_x: 0.0,
-                    force_history: vec![(t - h, 0.0)],
+                    force_history: if keep_history {
+                        vec![(t - h, 0.0)]
+                    } else {
+                        vec![]
+                    },
                     moment_history: vec![],
                 },
+                keep_history,
                 body_omega_start: body_omega,
                 x_impulse: 0.0,
                 last_t: t - h,
@@ -265,7 +386,7 @@ impl Observers {
             });
             if oc.released_at.take().is_some() {
                 oc.c.contact_intervals += 1;
-                oc.c.force_history.push((t - h, 0.0));
+                oc.push_force(t - h, 0.0);
             }
             let c2 = &mut oc.c;
             c2.end = t;
@@ -273,15 +394,7 @@ impl Observers {
             c2.normal_impulse += c.normal_force * h;
             oc.x_impulse += c.transverse_force.abs() * h * c.x_m;
             c2.peak_force = c2.peak_force.max(c.transverse_force.abs());
-            c2.force_history.push((t, c.transverse_force));
-            if c2.force_history.len() > MAX_HISTORY {
-                // a sustained contact: every other point, the first kept
-                let mut i = 0;
-                c2.force_history.retain(|_| {
-                    i += 1;
-                    i % 2 == 1
-                });
-            }
+            oc.push_force(t, c.transverse_force);
         }
         // every open strike (in contact or in a short separation) follows the wing
         for (o, slot) in self.open.iter_mut().enumerate() {
@@ -290,7 +403,7 @@ impl Observers {
                 match oc.released_at {
                     None => {
                         oc.released_at = Some(t - h);
-                        oc.c.force_history.push((t - h, 0.0));
+                        oc.push_force(t - h, 0.0);
                     }
                     Some(r) if t - r > self.strike_gap_s => {
                         let done = slot.take().unwrap();
@@ -310,7 +423,9 @@ impl Observers {
                 }
                 c.max_hinge_angle = c.max_hinge_angle.max(theta);
                 c.buckled |= wing.buckled;
-                c.moment_history.push((t, mb));
+                if oc.keep_history {
+                    push_bounded(&mut c.moment_history, (t, mb));
+                }
             }
             oc.last_t = t;
             oc.last_m = mb;

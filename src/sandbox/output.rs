@@ -1,57 +1,25 @@
 //! Tables and CSV of a sandbox run.
 
 use super::compare::Comparison;
+use super::observe::timeseries_header;
 use super::run::{Collision, RunSummary, Sandbox};
 use crate::error::Result;
 use crate::report::{OutDir, Table};
 
-/// `timeseries.csv` (one row per recorded step, per-obstacle force/x/position columns),
-/// `collisions.csv`, `summary.json`.
+/// `timeseries.csv` (one row per recorded step, per-obstacle force/x/position columns; from
+/// the kept samples unless the run streamed it), `collisions.csv`, `summary.json`.
 pub fn write_run(sb: &Sandbox, summary: &RunSummary, out: &OutDir) -> Result<()> {
-    let mut header: Vec<String> = [
-        "t_s",
-        "stroke_angle_rad",
-        "base_moment_nm",
-        "clamp_moment_nm",
-        "hinge_angle_rad",
-        "hinge_buckled",
-        "tip_deflection_m",
-        "peak_stress_so_far_pa",
-        "body_omega_rad_s",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    for o in &sb.world.obstacles {
-        for c in ["force_n", "contact_x_m", "pos_x_m", "pos_y_m", "pos_z_m"] {
-            header.push(format!("{}_{c}", o.name));
-        }
+    // a streamed run wrote its time series as it went
+    if !sb.timeseries_streamed() {
+        let header = timeseries_header(sb.world.obstacles.iter().map(|o| &o.name));
+        let rows = sb.obs.samples.iter().map(|s| {
+            let mut r = vec![];
+            s.row_into(&mut r);
+            r
+        });
+        let h: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
+        out.write_csv("timeseries.csv", &h, rows)?;
     }
-    let rows = sb.obs.samples.iter().map(|s| {
-        let mut r = vec![
-            s.t,
-            s.stroke_angle,
-            s.base_moment,
-            s.clamp_moment,
-            s.hinge_angle,
-            s.hinge_buckled as f64,
-            s.tip_deflection,
-            s.peak_stress_so_far,
-            s.body_omega,
-        ];
-        for i in 0..s.obstacle_force.len() {
-            r.extend([
-                s.obstacle_force[i],
-                s.obstacle_x[i],
-                s.obstacle_pos[i][0],
-                s.obstacle_pos[i][1],
-                s.obstacle_pos[i][2],
-            ]);
-        }
-        r
-    });
-    let h: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
-    out.write_csv("timeseries.csv", &h, rows)?;
     let rows = summary.collisions.iter().map(|c| {
         vec![
             c.obstacle.clone(),

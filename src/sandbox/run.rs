@@ -20,6 +20,7 @@ use super::wing::{
 use super::world::ObstacleWorld;
 use crate::error::{Error, Result};
 use crate::fe::{Deflection, WingParams};
+use crate::report::RowSink;
 use rapier3d_f64::prelude::*;
 use serde::Serialize;
 
@@ -94,6 +95,7 @@ fn root_pose(scene: &Scene, body: &BodyRotation, t_step: f64, t: f64) -> RootPos
 
 #[derive(Default)]
 struct Scratch {
+    row: Vec<f64>,
     nodes_plane: Vec<[f64; 2]>,
     nodes_mm: Vec<Vector>,
     cands: Vec<ColliderHandle>,
@@ -138,6 +140,9 @@ pub struct Sandbox {
     /// A prescribed transverse force on the wing, (x [m], F·e_w [N]) at time t, applied through
     /// the same load path as the contact forces (for tests and for driving the wing by hand).
     pub prescribed_force: Option<PrescribedForce>,
+    /// Where the time series goes row by row at `record.every` (see `stream_timeseries`).
+    timeseries: Option<Box<dyn RowSink>>,
+    streamed: bool,
     scratch: Scratch,
 }
 
@@ -229,8 +234,11 @@ impl Sandbox {
             wing,
             scene,
         };
+        let mut obs = Observers::new(n_obst, model.scene.contact.strike_gap_s);
+        obs.max_samples = model.scene.record.max_samples;
+        obs.max_strike_histories = model.scene.record.max_strike_histories;
         let mut sb = Sandbox {
-            obs: Observers::new(n_obst, model.scene.contact.strike_gap_s),
+            obs,
             model,
             fe,
             world,
@@ -240,6 +248,8 @@ impl Sandbox {
             last_wing_force: Vector::ZERO,
             last_obstacle_force: Vector::ZERO,
             prescribed_force: None,
+            timeseries: None,
+            streamed: false,
             scratch: Scratch::default(),
         };
         // no obstacle may overlap the wing at t = 0
@@ -345,13 +355,63 @@ impl Sandbox {
         self.rapier_step(dt);
         self.t += dt;
         self.steps_done += 1;
-        if self
-            .steps_done
-            .is_multiple_of(self.model.scene.record.every * self.obs.sample_stride)
-        {
-            self.record();
+        let every = self.model.scene.record.every;
+        if self.steps_done.is_multiple_of(every) {
+            self.record()?;
         }
         self.guard()
+    }
+
+    /// Streams the time series: every `record.every` steps a row of
+    /// [`timeseries_header`](super::observe::timeseries_header) goes to `sink` (at full
+    /// resolution however long the run; the kept samples are decimated to their budget), and
+    /// `finish` finishes it.
+    pub fn stream_timeseries(&mut self, sink: Box<dyn RowSink>) {
+        self.timeseries = Some(sink);
+        self.streamed = true;
+    }
+
+    /// The run's cost before it starts: steps × a per-step cost from this machine's benchmarks
+    /// (an FE step of 0.013 µs per element small, 0.28 µs large; a Rapier step of 5 µs plus
+    /// 1.2 µs per dynamic body), and the memory the kept samples and the world will take.
+    pub fn estimate(&self) -> RunEstimate {
+        let sc = &self.model.scene;
+        let coupled_steps = self.total_steps();
+        let fe_steps = coupled_steps * self.model.n_sub;
+        let n_el = self.fe.nodes_x().len() - 1;
+        let fe_step_s = n_el as f64
+            * match self.model.deflection {
+                Deflection::Small => 0.013e-6,
+                Deflection::Large => 0.28e-6,
+            };
+        let dynamic_bodies = self
+            .world
+            .bodies
+            .iter()
+            .filter(|b| b.1.is_dynamic())
+            .count();
+        let rapier_step_s = 5e-6 + 1.2e-6 * dynamic_bodies as f64;
+        let seconds = fe_steps as f64 * fe_step_s + coupled_steps as f64 * rapier_step_s;
+        let per_obstacle: usize = self
+            .world
+            .obstacles
+            .iter()
+            .map(|o| 64 + 24 * o.bodies.len().max(4))
+            .sum();
+        let sample_bytes = 200 + 16 * (n_el + 1) + per_obstacle;
+        let samples = (coupled_steps / sc.record.every).min(sc.record.max_samples);
+        RunEstimate {
+            coupled_steps,
+            fe_steps,
+            dynamic_bodies,
+            seconds,
+            kept_bytes: samples * sample_bytes,
+        }
+    }
+
+    /// Whether the time series went to a sink rather than only to the kept samples.
+    pub fn timeseries_streamed(&self) -> bool {
+        self.streamed
     }
 
     fn diverged_tip_spans(&self) -> f64 {
@@ -592,7 +652,15 @@ impl Sandbox {
         }
     }
 
-    fn record(&mut self) {
+    /// Stage 8: a row of the time series every `record.every` steps, streamed when a sink is
+    /// set, and kept as a sample every `record.every × sample_stride` steps.
+    fn record(&mut self) -> Result<()> {
+        let keep = self
+            .steps_done
+            .is_multiple_of(self.model.scene.record.every * self.obs.sample_stride);
+        if !keep && self.timeseries.is_none() {
+            return Ok(());
+        }
         let root = self.root_pose(self.t);
         let obstacle_pos = self
             .world
@@ -639,7 +707,7 @@ impl Sandbox {
                 )
             })
             .collect();
-        self.obs.keep_sample(Sample {
+        let sample = Sample {
             wing_nodes: self.fe.nodes_in_root_frame(root.angle),
             outlines,
             contacts,
@@ -655,7 +723,18 @@ impl Sandbox {
             obstacle_force: self.obs.last_force.iter().map(|f| f.0).collect(),
             obstacle_x: self.obs.last_force.iter().map(|f| f.1).collect(),
             obstacle_pos,
-        });
+        };
+        if let Some(sink) = &mut self.timeseries {
+            sample.row_into(&mut self.scratch.row);
+            if let Err(e) = sink.push(&self.scratch.row) {
+                self.timeseries = None;
+                return Err(e);
+            }
+        }
+        if keep {
+            self.obs.keep_sample(sample);
+        }
+        Ok(())
     }
 
     /// Number of coupled steps of the scene's duration.
@@ -663,9 +742,13 @@ impl Sandbox {
         (self.model.scene.duration_s() / self.model.scene.time.dt_s).round() as usize
     }
 
-    /// Closes strikes still open at the end of the run.
-    pub fn finish(&mut self) {
+    /// Closes strikes still open at the end of the run, and the streamed time series.
+    pub fn finish(&mut self) -> Result<()> {
         self.obs.finish(self.body.omega);
+        match self.timeseries.take() {
+            Some(mut sink) => sink.finish(),
+            None => Ok(()),
+        }
     }
 
     /// Body type of the scene, for reports.
@@ -702,6 +785,32 @@ pub fn stable_step(m: f64, k: f64, c: f64) -> f64 {
 
 fn arr(v: Vector) -> [f64; 3] {
     [v.x, v.y, v.z]
+}
+
+/// What a run will cost (see [`Sandbox::estimate`]): a model, good to about a factor 2 here.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct RunEstimate {
+    pub coupled_steps: usize,
+    pub fe_steps: usize,
+    pub dynamic_bodies: usize,
+    /// Wall time on one core of the benchmark machine [s].
+    pub seconds: f64,
+    /// The kept samples at their budget [bytes].
+    pub kept_bytes: usize,
+}
+
+impl std::fmt::Display for RunEstimate {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} coupled steps ({} FE steps, {} dynamic bodies): about {:.3} s and {:.1} MB of kept samples",
+            self.coupled_steps,
+            self.fe_steps,
+            self.dynamic_bodies,
+            self.seconds,
+            self.kept_bytes as f64 / 1e6
+        )
+    }
 }
 
 /// The summary of a run (`wingstrike run --json`).
@@ -782,7 +891,14 @@ pub fn run_scene_keeping(
     scene: Scene,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<(Sandbox, RunSummary, Option<Error>)> {
-    let mut sb = Sandbox::new(scene)?;
+    run_sandbox_keeping(Sandbox::new(scene)?, progress)
+}
+
+/// [`run_scene_keeping`] for a sandbox already built (with a streamed time series, say).
+pub fn run_sandbox_keeping(
+    mut sb: Sandbox,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<(Sandbox, RunSummary, Option<Error>)> {
     let n = sb.total_steps();
     let mut failure = None;
     for i in 0..n {
@@ -792,7 +908,9 @@ pub fn run_scene_keeping(
         }
         progress(i + 1, n);
     }
-    sb.finish();
+    if let Err(e) = sb.finish() {
+        failure.get_or_insert(e);
+    }
     let mut summary = sb.summary();
     // a run that ends with half its coupling energy unaccounted for is not an answer
     if failure.is_none()

@@ -331,6 +331,22 @@ pub struct RecordSpec {
     /// Keep the FE energy ledger (one more mat-vec per FE step).
     #[serde(default = "default_true")]
     pub energy: bool,
+    /// Most samples kept in memory for figures and the viewer (decimated by two beyond);
+    /// a streamed time series (`run --out`) keeps every `every`-th step regardless.
+    #[serde(default = "default_max_samples")]
+    pub max_samples: usize,
+    /// The first strikes that keep their force and moment histories (for `compare`); the
+    /// others keep their values only.
+    #[serde(default = "default_max_strike_histories")]
+    pub max_strike_histories: usize,
+}
+
+fn default_max_strike_histories() -> usize {
+    super::observe::MAX_HISTORY_STRIKES
+}
+
+fn default_max_samples() -> usize {
+    super::observe::MAX_SAMPLES
 }
 
 fn default_true() -> bool {
@@ -346,6 +362,8 @@ impl Default for RecordSpec {
         RecordSpec {
             every: default_every(),
             energy: true,
+            max_samples: default_max_samples(),
+            max_strike_histories: default_max_strike_histories(),
         }
     }
 }
@@ -357,6 +375,11 @@ pub const MAX_STEMS: usize = 2000;
 pub const MAX_SUBSTEPS: usize = 1000;
 /// FE steps of a run (coupled steps × substeps): about an hour of the large wing.
 pub const MAX_FE_STEPS: f64 = 1e8;
+/// Bounds on the samples a run keeps (`record.max_samples`; 10⁶ ≈ 1.7 GB).
+pub const MIN_SAMPLES: usize = 10;
+pub const MAX_KEPT_SAMPLES: usize = 1_000_000;
+/// Bound on `record.max_strike_histories` (each history up to 640 kB).
+pub const MAX_STRIKE_HISTORIES: usize = 10_000;
 /// Bound on coordinates [m].
 pub const MAX_COORD_M: f64 = 100.0;
 /// Bound on a constant root rate [rad/s] (10⁴: 1600 turns per second).
@@ -880,6 +903,22 @@ impl Scene {
             "record.every",
             self.record.every >= 1,
             "must be at least 1",
+        )?;
+        count_within(
+            src,
+            "record.max_samples",
+            self.record.max_samples,
+            MIN_SAMPLES,
+            MAX_KEPT_SAMPLES,
+            big,
+        )?;
+        count_within(
+            src,
+            "record.max_strike_histories",
+            self.record.max_strike_histories,
+            0,
+            MAX_STRIKE_HISTORIES,
+            big,
         )?;
         Ok(())
     }

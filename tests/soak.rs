@@ -1,0 +1,100 @@
+//! Long runs in constant memory: the kept samples stay within their budget, the streamed time
+//! series gets every row, the process's resident memory stops growing, and the coupling's
+//! energy ledger does not drift. Its own test binary, so that no other test shares the process
+//! whose memory it reads. The 10⁴-wingbeat soak is `#[ignore]`d (about 1.5 h):
+//! `cargo test --release --test soak -- --ignored`.
+
+use wingstrike::error::Result;
+use wingstrike::report::RowSink;
+use wingstrike::sandbox::run::Sandbox;
+use wingstrike::sandbox::scene::Scene;
+
+/// Counts the rows and checks each is finite where a number belongs (NaN only as "no contact").
+struct Rows {
+    n: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+}
+
+impl RowSink for Rows {
+    fn push(&mut self, row: &[f64]) -> Result<()> {
+        assert!(row[..9].iter().all(|v| v.is_finite()), "{row:?}");
+        self.n.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        Ok(())
+    }
+    fn finish(&mut self) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// Resident memory of this process [bytes] (Linux).
+fn rss_bytes() -> usize {
+    let s = std::fs::read_to_string("/proc/self/statm").unwrap();
+    let pages: usize = s.split_whitespace().nth(1).unwrap().parse().unwrap();
+    pages * 4096
+}
+
+/// Single-stem flapping for `wingbeats`, 100 samples and 2 strike histories kept: returns (resident memory after the
+/// first 10 % [bytes], at the end, energy balance at 10 %, at the end, strikes, rows streamed).
+fn soak(wingbeats: f64) -> (usize, usize, f64, f64, usize, usize) {
+    let text = std::fs::read_to_string("scenes/single-stem.toml")
+        .unwrap()
+        .replace(
+            "duration_wingbeats = 1.0",
+            &format!("duration_wingbeats = {wingbeats}\nallow_large = true"),
+        )
+        .replace(
+            "every = 5",
+            "every = 5\nmax_samples = 100\nmax_strike_histories = 2",
+        );
+    let sc = Scene::from_str_named(&text, "soak.toml").unwrap();
+    let mut sb = Sandbox::new(sc).unwrap();
+    let rows = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    sb.stream_timeseries(Box::new(Rows { n: rows.clone() }));
+    let n = sb.total_steps();
+    let (mut rss_early, mut e_early) = (0, 0.0);
+    for i in 0..n {
+        sb.step().unwrap();
+        if i + 1 == n / 10 {
+            rss_early = rss_bytes();
+            e_early = sb.obs.energy.error();
+        }
+    }
+    sb.finish().unwrap();
+    assert!(sb.obs.samples.len() <= 100);
+    (
+        rss_early,
+        rss_bytes(),
+        e_early,
+        sb.obs.energy.error(),
+        sb.obs.collisions.len(),
+        rows.load(std::sync::atomic::Ordering::Relaxed),
+    )
+}
+
+fn check(wingbeats: f64) {
+    let (rss0, rss1, e0, e1, strikes, rows) = soak(wingbeats);
+    eprintln!("{wingbeats} wingbeats: {strikes} strikes, {rows} rows, resident {rss0} -> {rss1} bytes, energy balance {e0:.3e} -> {e1:.3e}");
+    let steps = (wingbeats * 6666.67).round() as usize;
+    // every 5th step streamed, whatever the budget of kept samples
+    assert_eq!(rows, steps / 5);
+    // the wing meets the stem again and again
+    assert!(strikes as f64 >= wingbeats, "{strikes} strikes");
+    // 90 % of the run adds less than 0.5 MB (the allocator's slack), not the 2.3 MB a wingbeat
+    // once cost nor the 48 kB of each strike's histories
+    assert!(
+        rss1 < rss0 + 512_000,
+        "resident memory grew from {rss0} to {rss1} bytes"
+    );
+    // the ledger holds: no drift over the run
+    assert!(e1.abs() < 0.005 && (e1 - e0).abs() < 0.005, "{e0} -> {e1}");
+}
+
+#[test]
+fn ten_wingbeats_run_in_constant_memory_without_energy_drift() {
+    check(10.0);
+}
+
+#[test]
+#[ignore = "about 1.5 h: the 10^4-wingbeat soak"]
+fn ten_thousand_wingbeats_run_in_constant_memory_without_energy_drift() {
+    check(10_000.0);
+}
