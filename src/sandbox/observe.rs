@@ -65,6 +65,41 @@ fn push_bounded(v: &mut Vec<(f64, f64)>, p: (f64, f64)) {
 }
 
 impl OpenStrike {
+    fn new(obstacle: String, t: f64, h: f64, mb: f64, body_omega: f64, keep_history: bool) -> Self {
+        OpenStrike {
+            c: Collision {
+                obstacle,
+                start: t - h,
+                end: t,
+                duration: 0.0,
+                contact_intervals: 1,
+                impulse: 0.0,
+                normal_impulse: 0.0,
+                peak_force: 0.0,
+                angular_impulse: 0.0,
+                peak_moment: 0.0,
+                peak_stress: 0.0,
+                peak_stress_x: 0.0,
+                max_hinge_angle: 0.0,
+                buckled: false,
+                body_delta_omega: 0.0,
+                mean_x: 0.0,
+                force_history: if keep_history {
+                    vec![(t - h, 0.0)]
+                } else {
+                    vec![]
+                },
+                moment_history: vec![],
+            },
+            keep_history,
+            body_omega_start: body_omega,
+            x_impulse: 0.0,
+            last_t: t - h,
+            last_m: mb,
+            released_at: None,
+        }
+    }
+
     fn push_force(&mut self, t: f64, f: f64) {
         if self.keep_history {
             push_bounded(&mut self.c.force_history, (t, f));
@@ -228,7 +263,8 @@ pub struct WingOutputs {
 #[derive(Debug, Clone, Default)]
 pub struct Observers {
     pub strike_gap_s: f64,
-    open: Vec<Option<OpenStrike>>,
+    /// The open strikes, by obstacle index (few: the obstacles the wing is touching).
+    open: Vec<(usize, OpenStrike)>,
     pub collisions: Vec<Collision>,
     pub energy: CouplingEnergy,
     pub peak_stress: (f64, f64),
@@ -250,9 +286,11 @@ pub struct Observers {
     pub sample_stride: usize,
     /// The most samples kept (`record.max_samples`).
     pub max_samples: usize,
-    /// Per obstacle: this substep's transverse force and x (NaN x without contact).
+    /// Per tracked obstacle (the first `last_force.len()`, those of the time series): this
+    /// substep's transverse force and x (NaN x without contact).
     pub last_force: Vec<(f64, f64)>,
-    touched: Vec<bool>,
+    /// The entries of `last_force` set in the last substep (reset in the next).
+    last_set: Vec<usize>,
 }
 
 /// Most samples a run keeps by default (`record.max_samples`; about 1.7 kB each with the
@@ -266,12 +304,11 @@ pub const MAX_HISTORY: usize = 20_000;
 pub const MAX_HISTORY_STRIKES: usize = 200;
 
 impl Observers {
-    pub fn new(n_obstacles: usize, strike_gap_s: f64) -> Self {
+    /// Observers of a scene whose first `n_tracked` obstacles have time-series columns.
+    pub fn new(n_tracked: usize, strike_gap_s: f64) -> Self {
         Observers {
             strike_gap_s,
-            open: vec![None; n_obstacles],
-            last_force: vec![(0.0, f64::NAN); n_obstacles],
-            touched: vec![false; n_obstacles],
+            last_force: vec![(0.0, f64::NAN); n_tracked],
             sample_stride: 1,
             max_samples: MAX_SAMPLES,
             max_strike_histories: MAX_HISTORY_STRIKES,
@@ -340,50 +377,27 @@ impl Observers {
         let theta = wing.hinge_angle.abs();
         self.max_hinge_angle = self.max_hinge_angle.max(theta);
         self.max_tip_deflection = self.max_tip_deflection.max(wing.tip_deflection.abs());
-        for v in self.last_force.iter_mut() {
-            *v = (0.0, f64::NAN);
+        for &o in &self.last_set {
+            self.last_force[o] = (0.0, f64::NAN);
         }
-        self.touched.iter_mut().for_each(|x| *x = false);
+        self.last_set.clear();
         for c in contacts {
             let o = c.obstacle;
-            self.touched[o] = true;
-            self.last_force[o] = (c.transverse_force, c.x_m);
-            if self.open[o].is_none() {
-                self.strikes_opened += 1;
+            if o < self.last_force.len() {
+                self.last_force[o] = (c.transverse_force, c.x_m);
+                self.last_set.push(o);
             }
-            let keep_history = self.strikes_opened <= self.max_strike_histories;
-            let oc = self.open[o].get_or_insert_with(|| OpenStrike {
-                c: Collision {
-                    obstacle: names(o),
-                    start: t - h,
-                    end: t,
-                    duration: 0.0,
-                    contact_intervals: 1,
-                    impulse: 0.0,
-                    normal_impulse: 0.0,
-                    peak_force: 0.0,
-                    angular_impulse: 0.0,
-                    peak_moment: 0.0,
-                    peak_stress: 0.0,
-                    peak_stress_x: 0.0,
-                    max_hinge_angle: 0.0,
-                    buckled: false,
-                    body_delta_omega: 0.0,
-                    mean_x: 0.0,
-                    force_history: if keep_history {
-                        vec![(t - h, 0.0)]
-                    } else {
-                        vec![]
-                    },
-                    moment_history: vec![],
-                },
-                keep_history,
-                body_omega_start: body_omega,
-                x_impulse: 0.0,
-                last_t: t - h,
-                last_m: mb,
-                released_at: None,
-            });
+            let i = match self.open.binary_search_by_key(&o, |s| s.0) {
+                Ok(i) => i,
+                Err(i) => {
+                    self.strikes_opened += 1;
+                    let keep_history = self.strikes_opened <= self.max_strike_histories;
+                    let strike = OpenStrike::new(names(o), t, h, mb, body_omega, keep_history);
+                    self.open.insert(i, (o, strike));
+                    i
+                }
+            };
+            let oc = &mut self.open[i].1;
             if oc.released_at.take().is_some() {
                 oc.c.contact_intervals += 1;
                 oc.push_force(t - h, 0.0);
@@ -396,17 +410,19 @@ impl Observers {
             c2.peak_force = c2.peak_force.max(c.transverse_force.abs());
             oc.push_force(t, c.transverse_force);
         }
-        // every open strike (in contact or in a short separation) follows the wing
-        for (o, slot) in self.open.iter_mut().enumerate() {
-            let Some(oc) = slot else { continue };
-            if !self.touched[o] {
+        // every open strike (in contact or in a short separation) follows the wing; strikes
+        // that close at once are listed by obstacle index
+        let mut k = 0;
+        while k < self.open.len() {
+            let (o, oc) = &mut self.open[k];
+            if !contacts.iter().any(|c| c.obstacle == *o) {
                 match oc.released_at {
                     None => {
                         oc.released_at = Some(t - h);
                         oc.push_force(t - h, 0.0);
                     }
                     Some(r) if t - r > self.strike_gap_s => {
-                        let done = slot.take().unwrap();
+                        let (_, done) = self.open.remove(k);
                         self.collisions.push(done.close(body_omega));
                         continue;
                     }
@@ -429,15 +445,19 @@ impl Observers {
             }
             oc.last_t = t;
             oc.last_m = mb;
+            k += 1;
         }
+    }
+
+    /// Whether obstacle `o` is in an open strike (touching, or in a short separation).
+    pub fn in_strike(&self, o: usize) -> bool {
+        self.open.binary_search_by_key(&o, |s| s.0).is_ok()
     }
 
     /// Closes the strikes still open at the end of the run.
     pub fn finish(&mut self, body_omega: f64) {
-        for slot in self.open.iter_mut() {
-            if let Some(oc) = slot.take() {
-                self.collisions.push(oc.close(body_omega));
-            }
+        for (_, oc) in std::mem::take(&mut self.open) {
+            self.collisions.push(oc.close(body_omega));
         }
         self.collisions.sort_by(|a, b| a.start.total_cmp(&b.start));
     }
