@@ -678,8 +678,10 @@ pub fn run(cli: Cli) -> Result<()> {
             let dir = open_out(&o.out)?;
             if let Some(dir) = &dir {
                 // the time series goes to disk as the run makes it
-                let header =
-                    sandbox::observe::timeseries_header(sb.world.obstacles.iter().map(|o| &o.name));
+                let header = sandbox::observe::timeseries_header(
+                    sb.world.tracked_names(),
+                    sb.scene().flight.is_some(),
+                );
                 sb.stream_timeseries(Box::new(dir.stream_csv("timeseries.csv", &header)?));
             }
             // a failed run still writes what it had (summary status "failed"), then exits

@@ -822,7 +822,7 @@ fn the_streamed_time_series_is_the_kept_one_at_full_resolution() {
         let out = OutDir::create(base.join(dir)).unwrap();
         let mut sb = Sandbox::new(sc).unwrap();
         if stream {
-            let h = timeseries_header(sb.world.obstacles.iter().map(|o| &o.name));
+            let h = timeseries_header(sb.world.tracked_names(), sb.scene().flight.is_some());
             sb.stream_timeseries(Box::new(out.stream_csv("timeseries.csv", &h).unwrap()));
         }
         let (sb, summary, failure) = run_sandbox_keeping(sb, &mut |_, _| {}).unwrap();
@@ -875,4 +875,224 @@ fn a_failed_write_of_the_streamed_time_series_fails_the_run() {
     assert!(failure.unwrap().to_string().contains("disk full"));
     assert_eq!(summary.status, RunStatus::Failed);
     assert_eq!(sb.steps_done, 11 * 5);
+}
+
+/// A body flying along +x past a well-damped stem (ζ = 0.5), waiting 10 mm beyond it for 40 ms
+/// and flying back: between the passes the stem comes to rest and goes dormant (out of Rapier),
+/// and the wing's approach wakes it before the strikes of the way back.
+fn there_and_back(activity: bool) -> String {
+    std::fs::read_to_string("scenes/flight-row.toml")
+        .unwrap()
+        .replace(
+            "kind = \"constant-velocity\"\nvelocity_m_s = [1.0, 0.0, 0.0]",
+            "kind = \"table\"\ntable_t_s = [0.0, 0.02, 0.06, 0.08]\ntable_position_m = [[0.0, 0.0, 0.0], [0.02, 0.0, 0.0], [0.02, 0.0, 0.0], [0.0, 0.0, 0.0]]",
+        )
+        .replacen("density_kg_m3 = 800.0\n", "density_kg_m3 = 800.0\ndamping_ratio = 0.5\n", 1)
+        .replace(
+            "duration_s = 0.035",
+            &format!("duration_s = 0.08\n\n[activity]\nenabled = {activity}"),
+        )
+}
+
+/// Sleeping and waking leave the struck stem's strikes as they are with every body awake (to
+/// 0.5 % in impulse, peak force, ΔL, M_peak and σ_peak, measured ≤ 0.11 %: the stem sleeps with
+/// a kinetic energy below 1e-4 of its peak, at about 1 % of its amplitude at most, where the
+/// awake one decays on);
+/// a dormant stem receives nothing and does not move; the strike on a sleeping stem starts after
+/// it has woken.
+#[test]
+fn a_sleeping_stem_wakes_before_the_strike_and_strikes_as_if_awake() {
+    use wingstrike::sandbox::run::run_scene;
+    let awake = Scene::from_str_named(&there_and_back(false), "awake.toml").unwrap();
+    let (_, all_awake) = run_scene(awake, &mut |_, _| {}).unwrap();
+    let sc = Scene::from_str_named(&there_and_back(true), "sleeping.toml").unwrap();
+    let mut sb = Sandbox::new(sc).unwrap();
+    let n = sb.total_steps();
+    let (mut woke_at, mut slept_at) = (vec![], vec![]);
+    let mut was_awake = sb.world.groups[0].awake;
+    let mut dormant_top = None;
+    for _ in 0..n {
+        sb.step().unwrap();
+        let g = &sb.world.groups[0];
+        if g.awake != was_awake {
+            if g.awake {
+                woke_at.push(sb.t);
+            } else {
+                slept_at.push(sb.t);
+            }
+            was_awake = g.awake;
+        }
+        if !g.awake {
+            // dormant: no bodies, no force on the wing, the pose it slept at
+            assert!(sb.world.obstacles[0].bodies.is_empty());
+            assert_eq!(sb.obs.last_force[0].0, 0.0);
+            let top = sb.world.top_position_mm(0);
+            assert_eq!(*dormant_top.get_or_insert(top), top);
+        } else {
+            dormant_top = None;
+        }
+    }
+    sb.finish().unwrap();
+    let s = sb.summary();
+    let on_stem0 =
+        |v: &[wingstrike::sandbox::run::Collision]| -> Vec<wingstrike::sandbox::run::Collision> {
+            v.iter()
+                .filter(|c| c.obstacle == "stem0")
+                .cloned()
+                .collect()
+        };
+    let (mine, theirs) = (on_stem0(&s.collisions), on_stem0(&all_awake.collisions));
+    let back = mine.iter().filter(|c| c.start > 0.06).count();
+    assert!(
+        mine.len() == theirs.len() && back >= 1,
+        "{} vs {} strikes",
+        mine.len(),
+        theirs.len()
+    );
+    assert!(
+        !slept_at.is_empty(),
+        "slept at {slept_at:?}, woke at {woke_at:?}"
+    );
+    for c in mine.iter().filter(|c| c.start > 0.06) {
+        // the stem was dormant before this strike, and woke at least 100 steps before it
+        let slept = slept_at.iter().filter(|&&t| t < c.start).next_back();
+        let woke = woke_at.iter().filter(|&&t| t < c.start).next_back();
+        assert!(
+            slept.is_some() && woke.unwrap() > slept.unwrap() && c.start - woke.unwrap() > 1e-4,
+            "strike at {} s: slept {slept:?}, woke {woke:?}",
+            c.start
+        );
+    }
+    for (a, b) in theirs.iter().zip(&mine) {
+        for (what, x, y) in [
+            ("impulse", a.impulse, b.impulse),
+            ("peak force", a.peak_force, b.peak_force),
+            ("dL", a.angular_impulse, b.angular_impulse),
+            ("M_peak", a.peak_moment, b.peak_moment),
+            ("sigma_peak", a.peak_stress, b.peak_stress),
+        ] {
+            eprintln!(
+                "{what}: awake {x:e}, with sleeping {y:e}, {:.2e}",
+                (y - x) / x
+            );
+            assert!((y - x).abs() <= 0.005 * x.abs(), "{what}: {x} vs {y}");
+        }
+    }
+}
+
+/// When the vein, posed from the moving root, first comes within r of each stem's axis in the
+/// top view (x, z), over a run of `sb` to t_end: an independent geometric test of what parry's
+/// capsule queries see.
+fn first_touches(
+    sb: &mut Sandbox,
+    stems: &[wingstrike::sandbox::scene::StemSpec],
+    r: f64,
+    t_end: f64,
+) -> Vec<f64> {
+    let mut first = vec![f64::NAN; stems.len()];
+    while sb.t < t_end - 1e-9 {
+        sb.step().unwrap();
+        let root = sb.root_pose(sb.t);
+        let plane = sb.model.plane.translated(root.offset_m);
+        let (es, ew) = (plane.span_dir(root.angle), plane.transverse_dir(root.angle));
+        let nodes: Vec<Vector> = sb
+            .fe
+            .nodes_in_root_frame(root.angle)
+            .iter()
+            .map(|p| plane.root_m + es * p[0] + ew * p[1])
+            .collect();
+        for (k, st) in stems.iter().enumerate() {
+            if !first[k].is_nan() {
+                continue;
+            }
+            let c = (st.base_m[0], st.base_m[2]);
+            let near = nodes.windows(2).any(|w| {
+                let (ax, az, bx, bz) = (w[0].x, w[0].z, w[1].x, w[1].z);
+                let (dx, dz) = (bx - ax, bz - az);
+                let u = (((c.0 - ax) * dx + (c.1 - az) * dz) / (dx * dx + dz * dz)).clamp(0.0, 1.0);
+                (c.0 - ax - u * dx).hypot(c.1 - az - u * dz) <= r
+            });
+            if near {
+                first[k] = sb.t;
+            }
+        }
+    }
+    first
+}
+
+/// A body flying at 1 m/s past a row of stems strikes them in order, each first when the path
+/// predicts: the first stem when the vein of the same wing flapping on the same path without
+/// stems comes within r_vein + r_stem of its axis in the top view, every stem when the run's
+/// own vein does (to 2 µs: one coupled step, plus the substep of the strike's start). (The
+/// free wing predicts the later stems only to about 20 µs: the struck wing still vibrates.)
+#[test]
+fn a_flight_past_a_row_of_stems_strikes_them_in_order_when_the_path_predicts() {
+    let sc = Scene::from_file(std::path::Path::new("scenes/flight-row.toml")).unwrap();
+    let mut sb = Sandbox::new(sc.clone()).unwrap();
+    let r = sb.wing().beam1.diameter_m / 2.0 + sc.stems[0].radius_m;
+    let own = first_touches(&mut sb, &sc.stems, r, 0.035);
+    sb.finish().unwrap();
+    let s = sb.summary();
+    let mut free_sc = sc.clone();
+    free_sc.stems.clear();
+    let mut free = Sandbox::new(free_sc).unwrap();
+    let predicted = first_touches(&mut free, &sc.stems[..1], r, 0.01)[0];
+    let mut last_end = 0.0;
+    for (k, t) in own.iter().enumerate() {
+        let name = format!("stem{k}");
+        let mine: Vec<_> = s.collisions.iter().filter(|c| c.obstacle == name).collect();
+        assert!(!mine.is_empty(), "{name} not struck");
+        // in order: every strike on this stem after every strike on the one before
+        assert!(mine[0].start > last_end, "{name} out of order");
+        last_end = mine.last().unwrap().end;
+        eprintln!(
+            "{name}: first strike at {:.7} s, its vein within reach at {t:.7} s",
+            mine[0].start
+        );
+        assert!(
+            (mine[0].start - t).abs() <= 2e-6,
+            "{name}: {} vs {t}",
+            mine[0].start
+        );
+    }
+    let first = s.collisions[0].start;
+    eprintln!("stem0: the free wing predicts {predicted:.7} s");
+    assert!((first - predicted).abs() <= 2e-6, "{first} vs {predicted}");
+    assert!((s.distance_flown_m.unwrap() - 0.035).abs() < 1e-12);
+    assert_eq!(
+        s.strikes_per_metre.unwrap(),
+        s.collisions.len() as f64 / s.distance_flown_m.unwrap()
+    );
+}
+
+/// A free-flying body (0.1 g, no cruise control) takes the wing's contact load: the impulse of
+/// the wing's reaction over the run equals the change of the body's momentum (to 1e-9), and the
+/// root moves with the body.
+#[test]
+fn a_free_flying_body_balances_impulse_and_momentum() {
+    let text = std::fs::read_to_string("scenes/flight-row.toml")
+        .unwrap()
+        .replace(
+            "kind = \"constant-velocity\"",
+            "kind = \"free\"\nmass_kg = 1.0e-4",
+        )
+        .replace("duration_s = 0.035", "duration_s = 0.012");
+    let sc = Scene::from_str_named(&text, "free-flight.toml").unwrap();
+    let mut sb = Sandbox::new(sc).unwrap();
+    let (m, dt) = (1e-4, 1e-6);
+    let mut impulse = Vector::ZERO;
+    let n = sb.total_steps();
+    for _ in 0..n {
+        sb.step().unwrap();
+        impulse += sb.last_wing_force * dt;
+    }
+    let dp = (sb.body.v_m_s - Vector::new(1.0, 0.0, 0.0)) * m;
+    assert!(impulse.length() > 1e-8, "struck: {impulse:?}");
+    assert!(
+        (dp - impulse).length() <= 1e-9 * impulse.length(),
+        "momentum change {dp:?} vs impulse {impulse:?}"
+    );
+    // the root is where the body is: 1 m/s for 12 ms plus what the strike changed
+    let x = sb.root_pose(sb.t).offset_m;
+    assert!((x.x - 0.012).abs() < 1e-4 && x.x != 0.012, "{x:?}");
 }

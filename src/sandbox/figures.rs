@@ -22,7 +22,7 @@ pub fn run_figure(sb: &Sandbox, summary: &RunSummary, out: &OutDir) -> Result<()
         "F [mN]",
     );
     pf.shaded = shaded.clone();
-    for (k, o) in sb.world.obstacles.iter().enumerate() {
+    for (k, o) in sb.world.obstacles[..sb.world.tracked].iter().enumerate() {
         let pts = sb
             .obs
             .samples

@@ -6,6 +6,7 @@ pub mod compare;
 pub mod contact;
 pub mod figures;
 pub mod kinematics;
+pub mod meadow;
 pub mod observe;
 pub mod output;
 pub mod run;

@@ -132,6 +132,8 @@ pub struct Sample {
     pub tip_deflection: f64,
     pub peak_stress_so_far: f64,
     pub body_omega: f64,
+    /// In flight: the root's displacement from its start [m].
+    pub root_offset: Option<[f64; 3]>,
     /// Per obstacle: transverse force on the wing F·e_w [N], contact x [m] (NaN without contact).
     pub obstacle_force: Vec<f64>,
     pub obstacle_x: Vec<f64>,
@@ -148,9 +150,12 @@ pub struct Sample {
     pub contacts: Vec<(usize, [f64; 3], [f64; 3])>,
 }
 
-/// The columns of a run's time series (`timeseries.csv`): the scalars, then per obstacle its
-/// force, contact x and position.
-pub fn timeseries_header(obstacle_names: impl Iterator<Item = impl AsRef<str>>) -> Vec<String> {
+/// The columns of a run's time series (`timeseries.csv`): the scalars (in flight, with the
+/// root's displacement), then per tracked obstacle its force, contact x and position.
+pub fn timeseries_header(
+    obstacle_names: impl Iterator<Item = impl AsRef<str>>,
+    flight: bool,
+) -> Vec<String> {
     let mut header: Vec<String> = [
         "t_s",
         "stroke_angle_rad",
@@ -165,6 +170,9 @@ pub fn timeseries_header(obstacle_names: impl Iterator<Item = impl AsRef<str>>) 
     .iter()
     .map(|s| s.to_string())
     .collect();
+    if flight {
+        header.extend(["root_dx_m", "root_dy_m", "root_dz_m"].map(String::from));
+    }
     for name in obstacle_names {
         for c in ["force_n", "contact_x_m", "pos_x_m", "pos_y_m", "pos_z_m"] {
             header.push(format!("{}_{c}", name.as_ref()));
@@ -188,6 +196,9 @@ impl Sample {
             self.peak_stress_so_far,
             self.body_omega,
         ]);
+        if let Some(d) = self.root_offset {
+            r.extend(d);
+        }
         for i in 0..self.obstacle_force.len() {
             r.extend([
                 self.obstacle_force[i],

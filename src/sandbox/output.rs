@@ -11,7 +11,7 @@ use crate::report::{OutDir, Table};
 pub fn write_run(sb: &Sandbox, summary: &RunSummary, out: &OutDir) -> Result<()> {
     // a streamed run wrote its time series as it went
     if !sb.timeseries_streamed() {
-        let header = timeseries_header(sb.world.obstacles.iter().map(|o| &o.name));
+        let header = timeseries_header(sb.world.tracked_names(), sb.scene().flight.is_some());
         let rows = sb.obs.samples.iter().map(|s| {
             let mut r = vec![];
             s.row_into(&mut r);

@@ -12,7 +12,7 @@
 use super::contact::{candidates, detect, ContactGeom, ContactLaw, WingPose};
 pub use super::observe::{Collision, CouplingEnergy, Sample};
 use super::observe::{Observers, SubstepContact, WingOutputs};
-use super::scene::{BodyKind, KinematicsKind, Scene};
+use super::scene::{BodyKind, FlightKind, KinematicsKind, Scene};
 use super::units::*;
 use super::wing::{
     ContactResult, CoupledWing, RootPose, StrokePlane, WingContact, LARGE_CONTACT_MARGIN,
@@ -74,28 +74,53 @@ pub struct SandboxModel {
 }
 
 /// The free body's rotation about the stroke axis: the angle at the start of the coupled step,
-/// the angular velocity held over it and the angular acceleration of the last step.
+/// the angular velocity held over it and the angular acceleration of the last step; and, in
+/// free flight, its displacement [m] at the start of the step and velocity [m/s] held over it.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct BodyRotation {
     pub angle: f64,
     pub omega: f64,
     pub alpha: f64,
+    pub x_m: Vector,
+    pub v_m_s: Vector,
 }
 
 /// The root's pose at t in a coupled step that began at t_step: the stroke plus the body's
 /// rotation, which turns at the body's angular velocity over the step.
 fn root_pose(scene: &Scene, body: &BodyRotation, t_step: f64, t: f64) -> RootPose {
     let (a, r, acc) = stroke(scene, t);
+    let (offset_m, velocity_m_s) = match &scene.flight {
+        None => (Vector::ZERO, Vector::ZERO),
+        Some(f) if f.kind == FlightKind::Free => (body.x_m + body.v_m_s * (t - t_step), body.v_m_s),
+        Some(f) => {
+            let (x, v) = f.prescribed(t);
+            (Vector::new(x[0], x[1], x[2]), Vector::new(v[0], v[1], v[2]))
+        }
+    };
     RootPose {
         angle: a + body.angle + body.omega * (t - t_step),
         rate: r + body.omega,
         acc: acc + body.alpha,
+        offset_m,
+        velocity_m_s,
+    }
+}
+
+/// The wing's box over a coupled step [mm] (empty before the first).
+struct SweptBox(Aabb);
+
+impl Default for SweptBox {
+    fn default() -> Self {
+        SweptBox(Aabb::new_invalid())
     }
 }
 
 #[derive(Default)]
 struct Scratch {
     row: Vec<f64>,
+    /// The wing's box over the coupled step [mm] (stage 1), and the groups near it.
+    swept: SweptBox,
+    groups: Vec<usize>,
     nodes_plane: Vec<[f64; 2]>,
     nodes_mm: Vec<Vector>,
     cands: Vec<ColliderHandle>,
@@ -143,6 +168,10 @@ pub struct Sandbox {
     /// Where the time series goes row by row at `record.every` (see `stream_timeseries`).
     timeseries: Option<Box<dyn RowSink>>,
     streamed: bool,
+    /// Most activity groups awake at once so far.
+    pub most_awake: usize,
+    /// Path length of the root so far [m].
+    pub distance_flown_m: f64,
     scratch: Scratch,
 }
 
@@ -158,7 +187,11 @@ impl Sandbox {
             scene.kinematics.stroke_axis,
             scene.wing.span_direction_at_zero,
         );
-        let body = BodyRotation::default();
+        let mut body = BodyRotation::default();
+        if let Some(f) = &scene.flight {
+            let v = f.velocity_m_s;
+            body.v_m_s = Vector::new(v[0], v[1], v[2]);
+        }
         let fe = CoupledWing::new(
             &wing,
             scene.wing.case,
@@ -198,7 +231,7 @@ impl Sandbox {
                 ));
             }
         }
-        let world = ObstacleWorld::build(&scene)?;
+        let world = ObstacleWorld::build_with(&scene, scene.activity.enabled)?;
         let m_obst = world
             .obstacles
             .iter()
@@ -213,7 +246,7 @@ impl Sandbox {
             ));
         }
         let radius_mm = m_to_mm(wing.beam1.diameter_m.min(wing.beam2.diameter_m) / 2.0);
-        let n_obst = world.obstacles.len();
+        let n_tracked = world.tracked;
         let model = SandboxModel {
             law: ContactLaw {
                 stiffness_n_per_m: k,
@@ -234,7 +267,7 @@ impl Sandbox {
             wing,
             scene,
         };
-        let mut obs = Observers::new(n_obst, model.scene.contact.strike_gap_s);
+        let mut obs = Observers::new(n_tracked, model.scene.contact.strike_gap_s);
         obs.max_samples = model.scene.record.max_samples;
         obs.max_strike_histories = model.scene.record.max_strike_histories;
         let mut sb = Sandbox {
@@ -250,8 +283,15 @@ impl Sandbox {
             prescribed_force: None,
             timeseries: None,
             streamed: false,
+            most_awake: 0,
+            distance_flown_m: 0.0,
             scratch: Scratch::default(),
         };
+        // the dormant stems within reach of the first step wake now
+        sb.find_candidates(sb.model.scene.time.dt_s);
+        sb.wake_near_wing();
+        sb.world.ready();
+        sb.most_awake = sb.world.awake.len();
         // no obstacle may overlap the wing at t = 0
         let root = sb.root_pose(0.0);
         sb.pose_proxies(&root, false, 0.0);
@@ -296,7 +336,7 @@ impl Sandbox {
         let s = &mut self.scratch;
         self.fe.node_positions(root, predicted, &mut s.nodes_plane);
         let (c, sn) = (extra_angle.cos(), extra_angle.sin());
-        let plane = &self.model.plane;
+        let plane = &self.model.plane.translated(root.offset_m);
         s.nodes_mm.clear();
         s.nodes_mm.extend(
             s.nodes_plane
@@ -333,6 +373,7 @@ impl Sandbox {
     /// iterations fail even at h/64.
     pub fn step(&mut self) -> Result<()> {
         let dt = self.model.scene.time.dt_s;
+        let x_before = self.root_pose(self.t).offset_m;
         self.find_candidates(dt);
         self.scratch.obstacle_loads.clear();
         self.scratch.clamp_moment_sum = 0.0;
@@ -352,9 +393,11 @@ impl Sandbox {
             self.obstacle_reactions(root, h, dt);
             self.observe_substep(root, t1);
         }
+        self.activity(dt);
         self.rapier_step(dt);
         self.t += dt;
         self.steps_done += 1;
+        self.distance_flown_m += (self.root_pose(self.t).offset_m - x_before).length();
         let every = self.model.scene.record.every;
         if self.steps_done.is_multiple_of(every) {
             self.record()?;
@@ -483,9 +526,42 @@ impl Sandbox {
         let margin = 0.05 + self.model.margin_mm;
         self.pose_proxies(&r0, false, 0.0);
         let mut aabb = self.wing_pose().aabb(margin);
-        self.pose_proxies(&r0, false, r1.angle - r0.angle);
+        let r0_moved = RootPose {
+            offset_m: r1.offset_m,
+            ..r0
+        };
+        self.pose_proxies(&r0_moved, false, r1.angle - r0.angle);
         aabb.merge(&self.wing_pose().aabb(margin));
+        self.scratch.swept = SweptBox(aabb);
         candidates(&self.world, aabb, &mut self.scratch.cands);
+    }
+
+    /// Wakes the dormant groups within `activity.wake_margin_m` of the wing's swept box.
+    fn wake_near_wing(&mut self) {
+        let margin = m_to_mm(self.model.scene.activity.wake_margin_m);
+        let region = self.scratch.swept.0.loosened(margin);
+        self.world.wake_near(&region, &mut self.scratch.groups);
+    }
+
+    /// Stage 7a, activity: the dormant groups the wing nears wake (built in Rapier, their
+    /// colliders in the broad phase from this step on, in contact queries from the next); the
+    /// calm ones beyond twice the margin and out of every strike go dormant.
+    fn activity(&mut self, dt: f64) {
+        let a = &self.model.scene.activity;
+        if !a.enabled {
+            return;
+        }
+        let keep = self
+            .scratch
+            .swept
+            .0
+            .loosened(2.0 * m_to_mm(a.wake_margin_m));
+        let fraction = a.sleep_energy_fraction;
+        self.wake_near_wing();
+        let obs = &self.obs;
+        self.world
+            .sleep_calm(dt, fraction, &keep, &|o| obs.in_strike(o));
+        self.most_awake = self.most_awake.max(self.world.awake.len());
     }
 
     /// Stage 3: parry's contacts of the posed proxies, with the obstacle points' velocities.
@@ -620,10 +696,8 @@ impl Sandbox {
             .collect();
         self.last_obstacle_force = self
             .world
-            .obstacles
-            .iter()
-            .flat_map(|o| o.bodies.iter())
-            .map(|b| self.world.bodies[*b].user_force())
+            .awake_bodies()
+            .map(|b| self.world.bodies[b].user_force())
             .fold(Vector::ZERO, |a, b| a + b)
             / MN_PER_N;
         let axis = self.model.plane.axis;
@@ -631,6 +705,11 @@ impl Sandbox {
             // the moment the wing exerts on the body is −M_clamp, about the stroke axis
             let tau = -self.scratch.clamp_moment_sum / self.model.n_sub as f64;
             self.world.bodies[b].add_torque(torque_nm_to_mnmm(arr(axis * tau)), true);
+            // in free flight, the wing passes its contact load on to the body (the wing's own
+            // inertia neglected), plus the cruise control's thrust − drag
+            if let Some(f) = self.free_flight_force() {
+                self.world.bodies[b].add_force(force_n_to_mn(arr(f)), true);
+            }
         }
         self.world.step();
         self.world.reset_forces();
@@ -642,7 +721,14 @@ impl Sandbox {
             let d_m = (p1 - p0) / MM_PER_M - l.frame_velocity * dt;
             self.obs.energy.contact_work_on_obstacles += (l.force_mn / MN_PER_N).dot(d_m);
         }
-        if let Some(b) = self.world.insect_body {
+        if let (Some(b), true) = (self.world.insect_body, self.flies_free()) {
+            // the displacement over the step, then the new velocity
+            let v = self.world.bodies[b].linvel() * (MS_PER_S / MM_PER_M);
+            self.body.x_m = Vector::from(point_mm_to_m(self.world.bodies[b].translation()))
+                - Vector::from(self.model.scene.body.root_position_m);
+            self.body.v_m_s = v;
+        }
+        if let (Some(b), true) = (self.world.insect_body, self.body_is_free()) {
             // the angle the wing was turned through over the step, then the new rate
             self.body.angle += self.body.omega * dt;
             let w = angvel_per_ms_to_per_s(self.world.bodies[b].angvel());
@@ -662,36 +748,25 @@ impl Sandbox {
             return Ok(());
         }
         let root = self.root_pose(self.t);
-        let obstacle_pos = self
-            .world
-            .obstacles
-            .iter()
-            .map(|o| point_mm_to_m(self.world.bodies[*o.bodies.last().unwrap()].translation()))
+        let w = &self.world;
+        let obstacle_pos = (0..w.tracked)
+            .map(|o| point_mm_to_m(w.top_position_mm(o)))
             .collect();
-        let outlines = self
-            .world
-            .obstacles
-            .iter()
-            .map(|o| match o.kind {
-                super::world::ObstacleKind::Leaf => {
-                    let b = &self.world.bodies[o.bodies[0]];
-                    let co = &self.world.colliders[o.colliders[0]];
-                    let he = co
-                        .shape()
-                        .as_cuboid()
-                        .map_or(Vector::ZERO, |c| c.half_extents);
-                    [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
-                        .iter()
-                        .map(|(a, c)| {
-                            point_mm_to_m(*b.position() * Vector::new(a * he.x, 0.0, c * he.z))
-                        })
-                        .collect()
+        let outlines = (0..w.tracked)
+            .map(|o| {
+                let poses = w.poses(o);
+                match w.obstacles[o].kind {
+                    super::world::ObstacleKind::Leaf => {
+                        let he = w.leaf_half_extents_mm(o);
+                        [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+                            .iter()
+                            .map(|(a, c)| {
+                                point_mm_to_m(poses[0] * Vector::new(a * he.x, 0.0, c * he.z))
+                            })
+                            .collect()
+                    }
+                    _ => poses.iter().map(|p| point_mm_to_m(p.translation)).collect(),
                 }
-                _ => o
-                    .bodies
-                    .iter()
-                    .map(|h| point_mm_to_m(self.world.bodies[*h].translation()))
-                    .collect(),
             })
             .collect();
         let s = &self.scratch;
@@ -708,6 +783,7 @@ impl Sandbox {
             })
             .collect();
         let sample = Sample {
+            root_offset: self.model.scene.flight.as_ref().map(|_| arr(root.offset_m)),
             wing_nodes: self.fe.nodes_in_root_frame(root.angle),
             outlines,
             contacts,
@@ -755,6 +831,33 @@ impl Sandbox {
     pub fn body_is_free(&self) -> bool {
         self.model.scene.body.kind == BodyKind::Free
     }
+
+    /// Whether the body's translation is integrated (flight.kind = "free").
+    pub fn flies_free(&self) -> bool {
+        self.model
+            .scene
+            .flight
+            .as_ref()
+            .is_some_and(|f| f.kind == FlightKind::Free)
+    }
+
+    /// The force on the free-flying body over the coupled step [N]: the contact force the wing
+    /// took (passed on at its root) and, with a cruise speed, m (v_set − v·d)/τ along d.
+    fn free_flight_force(&self) -> Option<Vector> {
+        let f = self
+            .model
+            .scene
+            .flight
+            .as_ref()
+            .filter(|f| f.kind == FlightKind::Free)?;
+        let mut force = self.last_wing_force;
+        if let Some(v_set) = f.cruise_speed_m_s {
+            let d = Vector::from(f.velocity_m_s).normalize();
+            let m = f.mass_kg.or(self.model.scene.body.mass_kg).unwrap();
+            force += d * (m * (v_set - self.body.v_m_s.dot(d)) / f.speed_time_constant_s);
+        }
+        Some(force)
+    }
 }
 
 /// x rounded down to 4 significant digits (a bound quoted in a message is then accepted).
@@ -785,6 +888,18 @@ pub fn stable_step(m: f64, k: f64, c: f64) -> f64 {
 
 fn arr(v: Vector) -> [f64; 3] {
     [v.x, v.y, v.z]
+}
+
+/// Activity groups (a stem with its leaves, or a leaf on the ground) over a run.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ActivitySummary {
+    pub groups: usize,
+    /// Awake at the end, and at most at once.
+    pub awake_at_end: usize,
+    pub most_awake: usize,
+    /// Times a group woke, and went dormant.
+    pub wakes: usize,
+    pub sleeps: usize,
 }
 
 /// What a run will cost (see [`Sandbox::estimate`]): a model, good to about a factor 2 here.
@@ -840,6 +955,13 @@ pub struct RunSummary {
     /// Coupled steps between the rows of the time series: `record.every`, doubled as often as
     /// the kept samples reached their budget (`observe::MAX_SAMPLES`).
     pub recorded_every_steps: usize,
+    /// Dormant stems and sleeping bodies over the run.
+    pub activity: ActivitySummary,
+    /// In flight: the root's path length [m] and the strikes per metre of it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub distance_flown_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub strikes_per_metre: Option<f64>,
     /// `ok`, or `failed` with the `error` that stopped the run.
     pub status: RunStatus,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -970,6 +1092,26 @@ impl Sandbox {
             newton_iterations_per_step: self.fe.newton_iterations_per_step(),
             warnings: vec![],
             recorded_every_steps: self.model.scene.record.every * self.obs.sample_stride,
+            activity: ActivitySummary {
+                groups: self.world.groups.len(),
+                awake_at_end: self.world.awake.len(),
+                most_awake: self.most_awake,
+                wakes: self.world.groups.iter().map(|g| g.wakes).sum(),
+                sleeps: self.world.groups.iter().map(|g| g.sleeps).sum(),
+            },
+            distance_flown_m: self
+                .model
+                .scene
+                .flight
+                .as_ref()
+                .map(|_| self.distance_flown_m),
+            strikes_per_metre: self
+                .model
+                .scene
+                .flight
+                .as_ref()
+                .filter(|_| self.distance_flown_m > 0.0)
+                .map(|_| self.obs.collisions.len() as f64 / self.distance_flown_m),
             status: RunStatus::Ok,
             error: None,
         };

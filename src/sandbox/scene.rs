@@ -21,6 +21,18 @@ pub struct Scene {
     /// Stems at positions drawn from a seeded generator, appended after `stem`.
     #[serde(default)]
     pub random_stems: Option<RandomStems>,
+    /// A procedural meadow; its stems (`meadow_stems`, made on load) come after every other
+    /// obstacle and have no time-series columns.
+    #[serde(default)]
+    pub meadow: Option<super::meadow::MeadowSpec>,
+    #[serde(skip)]
+    pub meadow_stems: Vec<StemSpec>,
+    /// Dormant stems and sleeping bodies (see `world.rs`).
+    #[serde(default)]
+    pub activity: ActivitySpec,
+    /// The body's translation through the scene (none: the root stays where it is).
+    #[serde(default)]
+    pub flight: Option<FlightSpec>,
     #[serde(default, rename = "leaf")]
     pub leaves: Vec<LeafSpec>,
     #[serde(default, rename = "shape")]
@@ -224,6 +236,193 @@ impl RandomStems {
                 }
             })
             .collect()
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FlightKind {
+    /// x(t) = v t.
+    ConstantVelocity,
+    /// x(t) linear between the rows of (table_t_s, table_position_m), held after the last.
+    Table,
+    /// Integrated by Rapier under the wing's reaction force (and the cruise control).
+    Free,
+}
+
+/// `[flight]`: the root's displacement x(t) from `body.root_position_m` [m]; the stroke plane,
+/// the root and the wing move with it. The wing is treated as massless for the body's
+/// translation: its inertial load from the body's acceleration (ρA·a, a ≈ F/m_body) is not
+/// applied to the FE wing.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FlightSpec {
+    pub kind: FlightKind,
+    /// Constant-velocity: the velocity; free: the initial velocity [m/s].
+    #[serde(default)]
+    pub velocity_m_s: [f64; 3],
+    #[serde(default)]
+    pub table_t_s: Vec<f64>,
+    #[serde(default)]
+    pub table_position_m: Vec<[f64; 3]>,
+    /// Free: the body's mass [kg].
+    pub mass_kg: Option<f64>,
+    /// Free: thrust − drag = m (v_set − v·d) / τ along d = the initial velocity's direction,
+    /// which keeps the speed at v_set; absent: no thrust and no drag.
+    pub cruise_speed_m_s: Option<f64>,
+    #[serde(default = "default_cruise_tau")]
+    pub speed_time_constant_s: f64,
+}
+
+fn default_cruise_tau() -> f64 {
+    5e-3
+}
+
+impl FlightSpec {
+    /// Prescribed flights: the displacement [m] and velocity [m/s] at t.
+    pub fn prescribed(&self, t: f64) -> ([f64; 3], [f64; 3]) {
+        match self.kind {
+            FlightKind::ConstantVelocity | FlightKind::Free => {
+                let v = self.velocity_m_s;
+                ([v[0] * t, v[1] * t, v[2] * t], v)
+            }
+            FlightKind::Table => {
+                let ts = &self.table_t_s;
+                let ps = &self.table_position_m;
+                let i = ts.partition_point(|&x| x <= t);
+                if i == 0 {
+                    return (ps[0], [0.0; 3]);
+                }
+                if i == ts.len() {
+                    return (ps[ts.len() - 1], [0.0; 3]);
+                }
+                let (t0, t1) = (ts[i - 1], ts[i]);
+                let a = (t - t0) / (t1 - t0);
+                let mut x = [0.0; 3];
+                let mut v = [0.0; 3];
+                for k in 0..3 {
+                    x[k] = ps[i - 1][k] + a * (ps[i][k] - ps[i - 1][k]);
+                    v[k] = (ps[i][k] - ps[i - 1][k]) / (t1 - t0);
+                }
+                (x, v)
+            }
+        }
+    }
+
+    fn check(&self, src: &str, body_mass: Option<f64>) -> Result<()> {
+        let f = |n: &str| format!("flight.{n}");
+        for (k, v) in self.velocity_m_s.iter().enumerate() {
+            within(src, &format!("flight.velocity_m_s[{k}]"), *v, -100.0, 100.0)?;
+        }
+        match self.kind {
+            FlightKind::Table => {
+                let n = self.table_t_s.len();
+                check(
+                    src,
+                    &f("table_t_s"),
+                    n >= 2,
+                    "a table needs at least two rows",
+                )?;
+                check(
+                    src,
+                    &f("table_position_m"),
+                    self.table_position_m.len() == n,
+                    format!(
+                        "needs as many rows as table_t_s ({n}), got {}",
+                        self.table_position_m.len()
+                    ),
+                )?;
+                count_within(src, &f("table_t_s"), n, 2, 1_000_000, false)?;
+                for (i, t) in self.table_t_s.iter().enumerate() {
+                    within(src, &format!("flight.table_t_s[{i}]"), *t, 0.0, 1e6)?;
+                    if i > 0 {
+                        check(
+                            src,
+                            &format!("flight.table_t_s[{i}]"),
+                            *t > self.table_t_s[i - 1],
+                            "times must increase",
+                        )?;
+                    }
+                }
+                for (i, p) in self.table_position_m.iter().enumerate() {
+                    point_within(
+                        src,
+                        &format!("flight.table_position_m[{i}]"),
+                        p,
+                        MAX_COORD_M,
+                    )?;
+                }
+            }
+            FlightKind::Free => {
+                let m = self.mass_kg.or(body_mass).ok_or_else(|| {
+                    Error::invalid(
+                        src,
+                        "flight.mass_kg",
+                        "a free flight needs the body's mass (flight.mass_kg or body.mass_kg)",
+                    )
+                })?;
+                within(src, &f("mass_kg"), m, 1e-9, 10.0)?;
+                if let Some(v) = self.cruise_speed_m_s {
+                    within(src, &f("cruise_speed_m_s"), v, 0.0, 100.0)?;
+                    let d = self.velocity_m_s;
+                    check(
+                        src,
+                        &f("velocity_m_s"),
+                        d.iter().any(|x| *x != 0.0),
+                        "the cruise control keeps the speed along the initial velocity: give a non-zero velocity_m_s",
+                    )?;
+                }
+                within(
+                    src,
+                    &f("speed_time_constant_s"),
+                    self.speed_time_constant_s,
+                    1e-6,
+                    100.0,
+                )?;
+            }
+            FlightKind::ConstantVelocity => {}
+        }
+        Ok(())
+    }
+}
+
+/// `[activity]`: obstacles out of the wing's reach cost no solver step. A stem at rest starts
+/// dormant (outside Rapier: its parameters and, once it has moved, its link poses) and is built
+/// when the wing's swept box comes within `wake_margin_m`; an awake stem or leaf whose kinetic
+/// energy has stayed below `sleep_energy_fraction` of its peak since it woke (and below
+/// `SLEEP_ENERGY_FLOOR_J`) for a full period of its slowest mode (at least
+/// `min_sleep_window_s`), and that is beyond twice the margin, goes dormant again at its pose.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActivitySpec {
+    #[serde(default = "default_true")]
+    pub enabled: bool,
+    #[serde(default = "default_wake_margin")]
+    pub wake_margin_m: f64,
+    #[serde(default = "default_sleep_fraction")]
+    pub sleep_energy_fraction: f64,
+    #[serde(default = "default_sleep_window")]
+    pub min_sleep_window_s: f64,
+}
+
+fn default_wake_margin() -> f64 {
+    1e-3
+}
+fn default_sleep_fraction() -> f64 {
+    1e-4
+}
+fn default_sleep_window() -> f64 {
+    2e-3
+}
+
+impl Default for ActivitySpec {
+    fn default() -> Self {
+        ActivitySpec {
+            enabled: true,
+            wake_margin_m: default_wake_margin(),
+            sleep_energy_fraction: default_sleep_fraction(),
+            min_sleep_window_s: default_sleep_window(),
+        }
     }
 }
 
@@ -506,6 +705,10 @@ impl Scene {
             let extra = rs.generate(s.body.root_position_m);
             s.stems.extend(extra);
         }
+        if let Some(m) = &s.meadow {
+            m.check(source, s.time.allow_large)?;
+            s.meadow_stems = m.generate(s.body.root_position_m);
+        }
         s.validate()?;
         // directions to unit length (a scale of 1e200 would overflow later)
         s.kinematics.stroke_axis = unit(s.kinematics.stroke_axis);
@@ -715,6 +918,25 @@ impl Scene {
             ));
         }
         count_within(src, "stem", self.stems.len(), 0, MAX_STEMS, big)?;
+        if let Some(fl) = &self.flight {
+            fl.check(src, self.body.mass_kg)?;
+        }
+        let a = &self.activity;
+        within(src, "activity.wake_margin_m", a.wake_margin_m, 1e-5, 1.0)?;
+        within(
+            src,
+            "activity.sleep_energy_fraction",
+            a.sleep_energy_fraction,
+            1e-12,
+            0.1,
+        )?;
+        within(
+            src,
+            "activity.min_sleep_window_s",
+            a.min_sleep_window_s,
+            1e-5,
+            10.0,
+        )?;
         for (i, st) in self.stems.iter().enumerate() {
             let f = |n: &str| format!("stem[{i}].{n}");
             point_within(src, &f("base_m"), &st.base_m, MAX_COORD_M)?;

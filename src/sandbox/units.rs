@@ -74,3 +74,5 @@ pub fn torque_nm_to_mnmm(t_nm: [f64; 3]) -> Vector {
 pub fn angvel_per_ms_to_per_s(w: Vector) -> [f64; 3] {
     [w.x * MS_PER_S, w.y * MS_PER_S, w.z * MS_PER_S]
 }
+/// Energy: 1 mg·mm²/ms² = 1 µJ.
+pub const J_PER_MG_MM2_PER_MS2: f64 = 1e-6;

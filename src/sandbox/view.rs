@@ -2,7 +2,6 @@
 //! stroke plane (the plane normal to the stroke axis) per recorded frame.
 
 use super::run::{RunSummary, Sandbox};
-use super::world::ObstacleKind;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -24,6 +23,9 @@ pub struct ViewFrame {
     pub s: Vec<f32>,
     pub w: Vec<f32>,
     pub buckled: u8,
+    /// In flight: the root's displacement in the top view [m].
+    #[serde(default)]
+    pub root: [f32; 2],
     pub hinge_angle: f64,
     pub base_moment: f64,
     /// Per obstacle, its outline in the top view [m].
@@ -89,6 +91,7 @@ impl ViewData {
                 s: smp.wing_nodes.iter().map(|p| p[0] as f32).collect(),
                 w: smp.wing_nodes.iter().map(|p| p[1] as f32).collect(),
                 buckled: smp.hinge_buckled,
+                root: smp.root_offset.map_or([0.0; 2], dir),
                 hinge_angle: smp.hinge_angle,
                 base_moment: smp.base_moment,
                 outlines: smp
@@ -104,36 +107,15 @@ impl ViewData {
                 forces: smp.obstacle_force.iter().map(|f| *f as f32).collect(),
             })
             .collect();
-        let obstacles = sb
-            .world
-            .obstacles
-            .iter()
-            .map(|o| {
-                let radius_m = match o.kind {
-                    ObstacleKind::Leaf => 0.0,
-                    _ => {
-                        sb.world.colliders[o.colliders[0]]
-                            .shape()
-                            .as_capsule()
-                            .map(|c| c.radius)
-                            .or_else(|| {
-                                sb.world.colliders[o.colliders[0]]
-                                    .shape()
-                                    .as_cylinder()
-                                    .map(|c| c.radius)
-                            })
-                            .unwrap_or(0.1)
-                            / 1e3
-                    }
-                };
-                ViewObstacle {
-                    name: o.name.clone(),
-                    kind: format!("{:?}", o.kind).to_lowercase(),
-                    radius_m,
-                }
+        let w = &sb.world;
+        let obstacles = (0..w.tracked)
+            .map(|o| ViewObstacle {
+                name: w.obstacles[o].name.clone(),
+                kind: format!("{:?}", w.obstacles[o].kind).to_lowercase(),
+                radius_m: w.radius_mm(o) / 1e3,
             })
             .collect();
-        let names: Vec<&str> = sb.world.obstacles.iter().map(|o| o.name.as_str()).collect();
+        let names: Vec<&str> = sb.world.tracked_names().collect();
         ViewData {
             scene: summary.scene.clone(),
             duration_s: summary.duration,
@@ -144,12 +126,10 @@ impl ViewData {
             collisions: summary
                 .collisions
                 .iter()
-                .map(|c| {
-                    (
-                        c.start,
-                        c.end,
-                        names.iter().position(|n| *n == c.obstacle).unwrap_or(0),
-                    )
+                // the strikes of the tracked obstacles (the meadow's stems are not drawn)
+                .filter_map(|c| {
+                    let o = names.iter().position(|n| *n == c.obstacle)?;
+                    Some((c.start, c.end, o))
                 })
                 .collect(),
             frames,

@@ -41,6 +41,13 @@ impl StrokePlane {
             axis,
         }
     }
+    /// The plane with its root moved by `d` [m] (a body in flight).
+    pub fn translated(&self, d: Vector) -> StrokePlane {
+        StrokePlane {
+            root_m: self.root_m + d,
+            ..*self
+        }
+    }
     /// A plane point [m] in the Rapier world [mm].
     #[inline]
     pub fn world_mm(&self, p: [f64; 2]) -> Vector {
@@ -63,6 +70,9 @@ pub struct RootPose {
     pub angle: f64,
     pub rate: f64,
     pub acc: f64,
+    /// The body's displacement from its start [m] and velocity [m/s] (a body in flight).
+    pub offset_m: Vector,
+    pub velocity_m_s: Vector,
 }
 
 /// A detected contact handed to the wing: parry's geometry [mm] with the obstacle at its pose
@@ -435,6 +445,7 @@ impl SmallWing {
     ) -> Result<f64> {
         let l = self.integ.model().params.total_length_m();
         let (r0, r1) = (root(t0), root(t1));
+        let plane = &plane.translated(r1.offset_m);
         let omega = plane.axis * r1.rate;
         let (es, ew) = (plane.span_dir(r1.angle), plane.transverse_dir(r1.angle));
         self.contact_load.clear();
@@ -443,7 +454,7 @@ impl SmallWing {
             let x = (p_m - plane.root_m).dot(es).clamp(0.0, l);
             let stencil = PointStencil::at(self.integ.model(), x)?;
             let wdot = stencil.interpolate(&self.v_pred);
-            let v_wing = omega.cross(p_m - plane.root_m) + ew * wdot;
+            let v_wing = omega.cross(p_m - plane.root_m) + ew * wdot + r1.velocity_m_s;
             let f = law.force(c.depth_at(t1), c.geom.normal, v_wing, c.v_obstacle);
             if f.normal_force > 0.0 {
                 self.contact_load.push((stencil, f.on_wing.dot(ew)));
@@ -451,7 +462,8 @@ impl SmallWing {
                     contact: i,
                     force: f,
                     x_m: x,
-                    frame_velocity: omega.cross(c.geom.point_obstacle / MM_PER_M - plane.root_m),
+                    frame_velocity: omega.cross(c.geom.point_obstacle / MM_PER_M - plane.root_m)
+                        + r1.velocity_m_s,
                 });
             }
         }
@@ -504,6 +516,7 @@ impl LargeWing {
         let load = &mut self.load;
         load.law = *law;
         load.e = [plane.e1, plane.e2];
+        load.frame_velocity = root(t1).velocity_m_s;
         load.contacts.clear();
         for (i, c) in contacts.iter().enumerate() {
             let g = &c.geom;
@@ -601,6 +614,8 @@ struct PrescribedPoint {
 struct SegmentContacts {
     law: ContactLaw,
     e: [Vector; 2],
+    /// The body's velocity [m/s]: the plane's coordinates move with it.
+    frame_velocity: Vector,
     contacts: Vec<LinearContact>,
     prescribed: Option<PrescribedPoint>,
     record: bool,
@@ -617,6 +632,7 @@ impl Default for SegmentContacts {
                 slip_velocity_m_s: 1e-3,
             },
             e: [Vector::X, Vector::Y],
+            frame_velocity: Vector::ZERO,
             contacts: vec![],
             prescribed: None,
             record: false,
@@ -660,7 +676,7 @@ impl LargeLoad for SegmentContacts {
                 continue;
             }
             let vw = [wa * v[ua[0]] + wb * v[ub[0]], wa * v[ua[1]] + wb * v[ub[1]]];
-            let v_wing = e1 * vw[0] + e2 * vw[1];
+            let v_wing = e1 * vw[0] + e2 * vw[1] + self.frame_velocity;
             let fc = law.force(depth, c.normal, v_wing, c.v_obstacle);
             if fc.normal_force <= 0.0 {
                 continue;
@@ -675,7 +691,7 @@ impl LargeLoad for SegmentContacts {
                     contact: c.contact,
                     force: fc,
                     x_m: c.x_m,
-                    frame_velocity: Vector::ZERO,
+                    frame_velocity: self.frame_velocity,
                 });
             }
             if let Some((jm, cq, cv)) = jac.as_mut() {

@@ -33,7 +33,93 @@ pub struct Obstacle {
     /// point and link length [mm] (the stem is built straight).
     pub frequency_hz: Option<f64>,
     pub stem_geometry: Option<(Vector, f64)>,
+    /// Its activity group (a stem with the leaves on it, or a leaf on the ground); `None` for a
+    /// fixed shape, always in Rapier.
+    pub group: Option<usize>,
+    spec: ObstacleSpec,
 }
+
+/// What an obstacle is built from (again, each time its group wakes).
+#[derive(Debug, Clone)]
+enum ObstacleSpec {
+    Stem(super::scene::StemSpec),
+    /// A leaf and the obstacle index of the stem it hangs on.
+    Leaf(Box<super::scene::LeafSpec>, Option<usize>),
+    Shape,
+}
+
+/// Obstacles woken and put to sleep together: a stem with its leaves, or a leaf on the ground.
+/// A dormant group is outside Rapier: its obstacles have no bodies, and it keeps the poses its
+/// bodies had when it went to sleep (none if it never moved: then it is built as specified).
+#[derive(Debug, Clone)]
+pub struct ActivityGroup {
+    pub members: Vec<usize>,
+    pub awake: bool,
+    saved: Vec<Pose>,
+    /// The dormant configuration's box [mm] (radius included).
+    pub aabb: Aabb,
+    /// Largest kinetic energy since it woke, and how long it has been below the sleep
+    /// threshold [J, s]; the window it must stay there [s].
+    pub peak_kinetic_j: f64,
+    pub calm_s: f64,
+    pub window_s: f64,
+    /// Times it woke and went to sleep.
+    pub wakes: usize,
+    pub sleeps: usize,
+}
+
+/// The dormant groups by the cells of a grid over the ground (x, z) that their boxes cover.
+#[derive(Debug, Default)]
+struct DormantGrid {
+    cell_mm: f64,
+    cells: std::collections::HashMap<(i32, i32), Vec<u32>>,
+}
+
+impl DormantGrid {
+    fn cells_of(&self, b: &Aabb) -> impl Iterator<Item = (i32, i32)> {
+        let c = |v: f64| (v / self.cell_mm).floor().clamp(-1e9, 1e9) as i32;
+        let (x0, x1, z0, z1) = (c(b.mins.x), c(b.maxs.x), c(b.mins.z), c(b.maxs.z));
+        (x0..=x1).flat_map(move |x| (z0..=z1).map(move |z| (x, z)))
+    }
+    fn insert(&mut self, g: usize, b: &Aabb) {
+        let cells: Vec<_> = self.cells_of(b).collect();
+        for k in cells {
+            self.cells.entry(k).or_default().push(g as u32);
+        }
+    }
+    fn remove(&mut self, g: usize, b: &Aabb) {
+        let cells: Vec<_> = self.cells_of(b).collect();
+        for k in cells {
+            if let Some(v) = self.cells.get_mut(&k) {
+                v.retain(|&x| x as usize != g);
+                if v.is_empty() {
+                    self.cells.remove(&k);
+                }
+            }
+        }
+    }
+    /// The groups whose cells meet the box (each once, sorted).
+    fn near(&self, b: &Aabb, out: &mut Vec<usize>) {
+        out.clear();
+        // a box far larger than the patch: every group
+        let cells: Vec<_> = self.cells_of(b).take(1 << 16).collect();
+        if cells.len() == 1 << 16 {
+            out.extend(self.cells.values().flatten().map(|&g| g as usize));
+        } else {
+            for k in cells {
+                if let Some(v) = self.cells.get(&k) {
+                    out.extend(v.iter().map(|&g| g as usize));
+                }
+            }
+        }
+        out.sort_unstable();
+        out.dedup();
+    }
+}
+
+/// Kinetic energy below which an awake group may always sleep [J] (10⁻¹⁵ J: a 0.25 mg stem at
+/// 0.1 mm/s).
+pub const SLEEP_ENERGY_FLOOR_J: f64 = 1e-15;
 
 /// The Rapier side of the scene.
 pub struct ObstacleWorld {
@@ -50,6 +136,12 @@ pub struct ObstacleWorld {
     pub soft_bodies: SoftBodySet,
     pub ccd: CCDSolver,
     pub obstacles: Vec<Obstacle>,
+    /// Obstacles with time-series columns: the first `tracked` (all but the meadow's stems).
+    pub tracked: usize,
+    pub groups: Vec<ActivityGroup>,
+    /// The groups awake now, sorted.
+    pub awake: Vec<usize>,
+    grid: DormantGrid,
     pub insect_body: Option<RigidBodyHandle>,
     ground: RigidBodyHandle,
 }
@@ -106,7 +198,14 @@ pub fn cantilever_first_omega(e: f64, radius: f64, density: f64, height: f64) ->
 }
 
 impl ObstacleWorld {
+    /// The scene's world with every obstacle in Rapier.
     pub fn build(scene: &Scene) -> Result<Self> {
+        Self::build_with(scene, false)
+    }
+
+    /// The scene's world; with `dormant_stems`, stems (which stand at rest when built) start
+    /// dormant, outside Rapier, until `wake_near` builds them. Call `ready` before the first query.
+    pub fn build_with(scene: &Scene, dormant_stems: bool) -> Result<Self> {
         let mut params = IntegrationParameters::default();
         params.dt = s_to_ms(scene.time.dt_s);
         params.length_unit = 1.0;
@@ -130,38 +229,430 @@ impl ObstacleWorld {
             soft_bodies: SoftBodySet::new(),
             ccd: CCDSolver::new(),
             obstacles: vec![],
+            tracked: 0,
+            groups: vec![],
+            awake: vec![],
+            grid: DormantGrid {
+                cell_mm: 4.0,
+                ..Default::default()
+            },
             insect_body: None,
             ground: RigidBodyHandle::invalid(),
         };
         w.ground = w.bodies.insert(RigidBodyBuilder::fixed());
+        // obstacle order: stems, leaves, shapes (the tracked ones), then the meadow's stems
+        let n_stems = scene.stems.len();
         for (i, st) in scene.stems.iter().enumerate() {
-            w.add_stem(i, st);
+            w.add_stem_spec(format!("stem{i}"), st);
         }
         for (i, leaf) in scene.leaves.iter().enumerate() {
-            w.add_leaf(i, leaf)?;
+            let parent = leaf.stem.filter(|&s| s < n_stems);
+            if leaf.stem.is_some() && parent.is_none() {
+                return Err(Error::Other(format!("leaf {i}: no stem {:?}", leaf.stem)));
+            }
+            let g = match parent {
+                Some(s) => w.obstacles[s].group.unwrap(),
+                None => w.new_group(),
+            };
+            w.groups[g].members.push(w.obstacles.len());
+            w.obstacles.push(Obstacle {
+                name: format!("leaf{i}"),
+                kind: ObstacleKind::Leaf,
+                bodies: vec![],
+                colliders: vec![],
+                min_mass_kg: mg_to_kg(
+                    leaf.density_kg_m3
+                        * MG_MM3_PER_KG_M3
+                        * m_to_mm(leaf.length_m)
+                        * m_to_mm(leaf.width_m)
+                        * m_to_mm(leaf.thickness_m),
+                ),
+                frequency_hz: None,
+                stem_geometry: None,
+                group: Some(g),
+                spec: ObstacleSpec::Leaf(Box::new(leaf.clone()), parent),
+            });
         }
         for (i, sh) in scene.shapes.iter().enumerate() {
             w.add_shape(i, sh, &scene.source)?;
         }
-        if scene.body.kind == BodyKind::Free {
-            let inertia = scene.body.inertia_kg_m2.unwrap() * MGMM2_PER_KGM2;
-            let mass = kg_to_mg(scene.body.mass_kg.unwrap());
+        w.tracked = w.obstacles.len();
+        for (i, st) in scene.meadow_stems.iter().enumerate() {
+            w.add_stem_spec(format!("meadow{i}"), st);
+        }
+        // a group with a leaf starts awake (its blade settles under gravity); a bare stem stands
+        // at rest and may start dormant
+        let sc_min_window = scene.activity.min_sleep_window_s;
+        for g in 0..w.groups.len() {
+            let slowest_hz = w.groups[g]
+                .members
+                .iter()
+                .filter_map(|&o| w.obstacles[o].frequency_hz)
+                .fold(f64::INFINITY, f64::min);
+            w.groups[g].window_s = if slowest_hz.is_finite() {
+                (1.0 / slowest_hz).max(sc_min_window)
+            } else {
+                sc_min_window
+            };
+            let bare_stem = w.groups[g]
+                .members
+                .iter()
+                .all(|&o| w.obstacles[o].kind == ObstacleKind::Stem);
+            if dormant_stems && bare_stem {
+                let b = w.dormant_aabb(g);
+                w.groups[g].aabb = b;
+                w.grid.insert(g, &b);
+            } else {
+                w.materialize(g);
+            }
+        }
+        // the insect body: turning about the stroke axis (body.kind = "free"), translating
+        // (flight.kind = "free"), or both
+        let turns = scene.body.kind == BodyKind::Free;
+        let flies = scene
+            .flight
+            .as_ref()
+            .is_some_and(|f| f.kind == super::scene::FlightKind::Free);
+        if turns || flies {
+            let inertia = scene.body.inertia_kg_m2.unwrap_or(1.0) * MGMM2_PER_KGM2;
+            let mass_kg = scene
+                .flight
+                .as_ref()
+                .and_then(|f| f.mass_kg)
+                .or(scene.body.mass_kg)
+                .expect("validated: a free body has a mass");
+            let locked = match (turns, flies) {
+                (true, false) => LockedAxes::TRANSLATION_LOCKED,
+                (false, true) => LockedAxes::ROTATION_LOCKED,
+                _ => LockedAxes::empty(),
+            };
+            let v0 = scene.flight.as_ref().map_or([0.0; 3], |f| f.velocity_m_s);
             let b = RigidBodyBuilder::dynamic()
                 .translation(point_m_to_mm(scene.body.root_position_m))
                 .additional_mass_properties(MassProperties::new(
                     Vector::ZERO,
-                    mass,
+                    kg_to_mg(mass_kg),
                     Vector::new(inertia, inertia, inertia),
                 ))
+                .linvel(Vector::new(v0[0], v0[1], v0[2]) * (MM_PER_M / MS_PER_S))
                 .gravity_scale(0.0)
-                .locked_axes(LockedAxes::TRANSLATION_LOCKED)
+                .locked_axes(locked)
                 .can_sleep(false);
             w.insect_body = Some(w.bodies.insert(b));
         }
-        // one step of zero length is not needed: the broad phase is filled by the first step;
-        // fill it now so that the first contact query sees every collider
-        w.update_broad_phase();
+        if !dormant_stems {
+            w.ready();
+        }
         Ok(w)
+    }
+
+    /// Fills the broad phase (done by each `step` afterwards) so that the first contact query
+    /// sees every collider built so far.
+    pub fn ready(&mut self) {
+        self.update_broad_phase();
+    }
+
+    fn new_group(&mut self) -> usize {
+        self.groups.push(ActivityGroup {
+            members: vec![],
+            awake: false,
+            saved: vec![],
+            aabb: Aabb::new_invalid(),
+            peak_kinetic_j: 0.0,
+            calm_s: 0.0,
+            window_s: 0.0,
+            wakes: 0,
+            sleeps: 0,
+        });
+        self.groups.len() - 1
+    }
+
+    /// A stem's obstacle and group, not yet built.
+    fn add_stem_spec(&mut self, name: String, st: &super::scene::StemSpec) {
+        let g = self.new_group();
+        let o = self.obstacles.len();
+        self.groups[g].members.push(o);
+        let (h, r) = (m_to_mm(st.height_m), m_to_mm(st.radius_m));
+        let l = h / st.links as f64;
+        let link_mass = st.density_kg_m3 * MG_MM3_PER_KG_M3 * PI * r * r * l;
+        let w_target = cantilever_first_omega(
+            st.youngs_modulus_pa,
+            st.radius_m,
+            st.density_kg_m3,
+            st.height_m,
+        );
+        self.obstacles.push(Obstacle {
+            name,
+            kind: ObstacleKind::Stem,
+            bodies: vec![],
+            colliders: vec![],
+            min_mass_kg: mg_to_kg(link_mass),
+            frequency_hz: Some(w_target / (2.0 * PI)),
+            stem_geometry: Some((point_m_to_mm(st.base_m), l)),
+            group: Some(g),
+            spec: ObstacleSpec::Stem(st.clone()),
+        });
+    }
+
+    /// The box [mm] of a dormant group: its saved poses, or its stems as specified.
+    fn dormant_aabb(&self, g: usize) -> Aabb {
+        let grp = &self.groups[g];
+        let mut b = Aabb::new_invalid();
+        let mut saved = grp.saved.iter();
+        for &o in &grp.members {
+            let ob = &self.obstacles[o];
+            let ObstacleSpec::Stem(st) = &ob.spec else {
+                // leaves never start dormant; asleep, their box is their saved pose's
+                let p = saved.next().expect("a sleeping leaf has its pose");
+                let ObstacleSpec::Leaf(leaf, _) = &ob.spec else {
+                    unreachable!()
+                };
+                let half = 0.5 * m_to_mm(leaf.length_m.max(leaf.width_m));
+                b.take_point(p.translation - Vector::splat(half));
+                b.take_point(p.translation + Vector::splat(half));
+                continue;
+            };
+            let (base, l) = ob.stem_geometry.unwrap();
+            let r = m_to_mm(st.radius_m);
+            for i in 0..st.links {
+                let c = match saved.next() {
+                    Some(p) => p.translation,
+                    None => base + Vector::new(0.0, (i as f64 + 0.5) * l, 0.0),
+                };
+                let e = Vector::splat(0.5 * l + r);
+                b.take_point(c - e);
+                b.take_point(c + e);
+            }
+        }
+        b
+    }
+
+    /// Builds a dormant group's bodies in Rapier at their saved poses (at rest), or as specified.
+    fn materialize(&mut self, g: usize) {
+        let saved = std::mem::take(&mut self.groups[g].saved);
+        let mut poses = saved.into_iter();
+        let members = self.groups[g].members.clone();
+        for o in members {
+            match self.obstacles[o].spec.clone() {
+                ObstacleSpec::Stem(st) => self.build_stem(o, &st, &mut poses),
+                ObstacleSpec::Leaf(leaf, parent) => self.build_leaf(o, &leaf, parent, poses.next()),
+                ObstacleSpec::Shape => unreachable!("shapes have no group"),
+            }
+        }
+        let grp = &mut self.groups[g];
+        grp.awake = true;
+        grp.peak_kinetic_j = 0.0;
+        grp.calm_s = 0.0;
+        if let Err(i) = self.awake.binary_search(&g) {
+            self.awake.insert(i, g);
+        }
+    }
+
+    /// Takes an awake group out of Rapier, keeping its bodies' poses (velocities go, as in
+    /// Rapier's own sleeping).
+    fn dematerialize(&mut self, g: usize) {
+        let members = self.groups[g].members.clone();
+        let mut saved = vec![];
+        for &o in &members {
+            for h in std::mem::take(&mut self.obstacles[o].bodies) {
+                saved.push(*self.bodies[h].position());
+                self.bodies.remove(
+                    h,
+                    &mut self.islands,
+                    &mut self.colliders,
+                    &mut self.impulse_joints,
+                    &mut self.multibody_joints,
+                    &mut self.soft_bodies,
+                    true,
+                );
+            }
+            self.obstacles[o].colliders.clear();
+        }
+        self.groups[g].saved = saved;
+        self.groups[g].awake = false;
+        self.groups[g].sleeps += 1;
+        let b = self.dormant_aabb(g);
+        self.groups[g].aabb = b;
+        self.grid.insert(g, &b);
+        if let Ok(i) = self.awake.binary_search(&g) {
+            self.awake.remove(i);
+        }
+    }
+
+    /// Wakes the dormant groups whose boxes meet `region` [mm]; returns how many woke. Their
+    /// colliders enter the broad phase with the next Rapier step.
+    pub fn wake_near(&mut self, region: &Aabb, scratch: &mut Vec<usize>) -> usize {
+        self.grid.near(region, scratch);
+        let mut n = 0;
+        for &g in scratch.iter() {
+            let grp = &self.groups[g];
+            if grp.awake || !grp.aabb.intersects(region) {
+                continue;
+            }
+            let b = grp.aabb;
+            self.grid.remove(g, &b);
+            self.groups[g].wakes += 1;
+            self.materialize(g);
+            n += 1;
+        }
+        n
+    }
+
+    /// The sleep test of the awake groups after a Rapier step of `dt_s`: a group that is calm
+    /// (kinetic energy below `fraction` of its peak since it woke, and below the floor... see
+    /// `ActivitySpec`) for its window, out of every strike (`busy`) and whose box does not meet
+    /// `keep_awake` [mm], goes dormant. Returns how many went.
+    pub fn sleep_calm(
+        &mut self,
+        dt_s: f64,
+        fraction: f64,
+        keep_awake: &Aabb,
+        busy: &dyn Fn(usize) -> bool,
+    ) -> usize {
+        let mut to_sleep = vec![];
+        for &g in &self.awake {
+            let grp = &self.groups[g];
+            let ke: f64 = grp
+                .members
+                .iter()
+                .flat_map(|&o| self.obstacles[o].bodies.iter())
+                .map(|&h| self.bodies[h].kinetic_energy())
+                .sum::<f64>()
+                * J_PER_MG_MM2_PER_MS2;
+            let grp = &mut self.groups[g];
+            grp.peak_kinetic_j = grp.peak_kinetic_j.max(ke);
+            let threshold = (fraction * grp.peak_kinetic_j).max(SLEEP_ENERGY_FLOOR_J);
+            if ke < threshold {
+                grp.calm_s += dt_s;
+            } else {
+                grp.calm_s = 0.0;
+            }
+            if grp.calm_s >= grp.window_s && !grp.members.iter().any(|&o| busy(o)) {
+                to_sleep.push(g);
+            }
+        }
+        let mut n = 0;
+        for g in to_sleep {
+            let near = self.groups[g]
+                .members
+                .iter()
+                .flat_map(|&o| self.obstacles[o].colliders.iter())
+                .any(|&c| self.colliders[c].compute_aabb().intersects(keep_awake));
+            if !near {
+                self.dematerialize(g);
+                n += 1;
+            }
+        }
+        n
+    }
+
+    /// Names of the tracked obstacles (the time series' columns).
+    pub fn tracked_names(&self) -> impl Iterator<Item = &str> {
+        self.obstacles[..self.tracked]
+            .iter()
+            .map(|o| o.name.as_str())
+    }
+
+    /// Radius [mm] of a stem or of a cylinder or capsule shape (0 for leaves, 0.1 for other
+    /// shapes: what the viewer draws).
+    pub fn radius_mm(&self, o: usize) -> f64 {
+        let ob = &self.obstacles[o];
+        match &ob.spec {
+            ObstacleSpec::Stem(st) => m_to_mm(st.radius_m),
+            ObstacleSpec::Leaf(..) => 0.0,
+            ObstacleSpec::Shape => {
+                let sh = self.colliders[ob.colliders[0]].shape();
+                sh.as_capsule()
+                    .map(|c| c.radius)
+                    .or_else(|| sh.as_cylinder().map(|c| c.radius))
+                    .unwrap_or(0.1)
+            }
+        }
+    }
+
+    /// Half extents [mm] of a leaf's blade (length, thickness, width).
+    pub fn leaf_half_extents_mm(&self, o: usize) -> Vector {
+        match &self.obstacles[o].spec {
+            ObstacleSpec::Leaf(l, _) => {
+                Vector::new(
+                    m_to_mm(l.length_m),
+                    m_to_mm(l.thickness_m),
+                    m_to_mm(l.width_m),
+                ) / 2.0
+            }
+            _ => Vector::ZERO,
+        }
+    }
+
+    /// The awake groups' bodies.
+    pub fn awake_bodies(&self) -> impl Iterator<Item = RigidBodyHandle> + '_ {
+        self.awake.iter().flat_map(move |&g| {
+            self.groups[g]
+                .members
+                .iter()
+                .flat_map(move |&o| self.obstacles[o].bodies.iter().copied())
+        })
+    }
+
+    /// The poses [mm] of an obstacle's bodies, awake or dormant.
+    pub fn poses(&self, o: usize) -> Vec<Pose> {
+        let ob = &self.obstacles[o];
+        if ob.bodies.is_empty() {
+            self.dormant_poses(o)
+        } else {
+            ob.bodies
+                .iter()
+                .map(|h| *self.bodies[*h].position())
+                .collect()
+        }
+    }
+
+    /// Position [mm] of an obstacle's last body (a stem's top link), awake or dormant.
+    pub fn top_position_mm(&self, o: usize) -> Vector {
+        let ob = &self.obstacles[o];
+        if let Some(h) = ob.bodies.last() {
+            return self.bodies[*h].translation();
+        }
+        self.dormant_poses(o)
+            .last()
+            .map_or(Vector::ZERO, |p| p.translation)
+    }
+
+    /// The poses [mm] of a dormant obstacle's bodies (saved, or as specified).
+    pub fn dormant_poses(&self, o: usize) -> Vec<Pose> {
+        let ob = &self.obstacles[o];
+        let Some(g) = ob.group else {
+            return vec![];
+        };
+        let grp = &self.groups[g];
+        // the saved poses of the members before this one
+        let mut skip = 0;
+        for &m in &grp.members {
+            if m == o {
+                break;
+            }
+            skip += match &self.obstacles[m].spec {
+                ObstacleSpec::Stem(st) => st.links,
+                _ => 1,
+            };
+        }
+        match &ob.spec {
+            ObstacleSpec::Stem(st) => {
+                if grp.saved.is_empty() {
+                    let (base, l) = ob.stem_geometry.unwrap();
+                    (0..st.links)
+                        .map(|i| {
+                            Pose::from_translation(
+                                base + Vector::new(0.0, (i as f64 + 0.5) * l, 0.0),
+                            )
+                        })
+                        .collect()
+                } else {
+                    grp.saved[skip..skip + st.links].to_vec()
+                }
+            }
+            _ => grp.saved.get(skip).copied().into_iter().collect(),
+        }
     }
 
     fn attach_collider(
@@ -189,8 +680,13 @@ impl ObstacleWorld {
         j
     }
 
-    fn add_stem(&mut self, index: usize, st: &super::scene::StemSpec) {
-        let idx = self.obstacles.len();
+    /// A stem's links (capsules) and spring joints in Rapier, at `poses` (at rest) or straight.
+    fn build_stem(
+        &mut self,
+        idx: usize,
+        st: &super::scene::StemSpec,
+        poses: &mut impl Iterator<Item = Pose>,
+    ) {
         let n = st.links;
         let (h, r) = (m_to_mm(st.height_m), m_to_mm(st.radius_m));
         let l = h / n as f64;
@@ -200,9 +696,11 @@ impl ObstacleWorld {
         let mut bodies = vec![];
         let mut colliders = vec![];
         for i in 0..n {
+            let straight =
+                Pose::from_translation(base + Vector::new(0.0, (i as f64 + 0.5) * l, 0.0));
             let b = self.bodies.insert(
                 RigidBodyBuilder::dynamic()
-                    .translation(base + Vector::new(0.0, (i as f64 + 0.5) * l, 0.0))
+                    .pose(poses.next().unwrap_or(straight))
                     .can_sleep(false),
             );
             let c = self.attach_collider(
@@ -243,39 +741,36 @@ impl ObstacleWorld {
             let j = Self::spring_joint(a1, Vector::new(0.0, -l / 2.0, 0.0), k[i], c_over_k * k[i]);
             self.impulse_joints.insert(parent, bodies[i], j, true);
         }
-        self.obstacles.push(Obstacle {
-            name: format!("stem{index}"),
-            kind: ObstacleKind::Stem,
-            bodies,
-            colliders,
-            min_mass_kg: mg_to_kg(link_mass),
-            frequency_hz: Some(w_target * MS_PER_S / (2.0 * PI)),
-            stem_geometry: Some((base, l)),
-        });
+        let ob = &mut self.obstacles[idx];
+        ob.bodies = bodies;
+        ob.colliders = colliders;
     }
 
-    fn add_leaf(&mut self, index: usize, leaf: &super::scene::LeafSpec) -> Result<()> {
-        let idx = self.obstacles.len();
+    /// A leaf's blade (cuboid) on its petiole joint in Rapier, at `pose` (at rest) or as specified.
+    fn build_leaf(
+        &mut self,
+        idx: usize,
+        leaf: &super::scene::LeafSpec,
+        parent_stem: Option<usize>,
+        pose: Option<Pose>,
+    ) {
         let (len, wid, th) = (
             m_to_mm(leaf.length_m),
             m_to_mm(leaf.width_m),
             m_to_mm(leaf.thickness_m),
         );
-        // attachment point and parent body
-        let (parent, anchor_world) = match (leaf.stem, leaf.height_m, leaf.position_m) {
+        // attachment point, parent body, and the anchor in the parent's frame as built straight
+        let (parent, anchor_world, a1) = match (parent_stem, leaf.height_m, leaf.position_m) {
             (Some(s), Some(hgt), _) => {
-                let stem = self
-                    .obstacles
-                    .iter()
-                    .filter(|o| o.kind == ObstacleKind::Stem)
-                    .nth(s)
-                    .ok_or_else(|| Error::Other(format!("leaf {index}: no stem {s}")))?;
+                let stem = &self.obstacles[s];
                 let (base, link_len) = stem.stem_geometry.expect("stems record their geometry");
                 let y = m_to_mm(hgt);
                 let i = ((y / link_len).floor() as usize).min(stem.bodies.len() - 1);
-                (stem.bodies[i], base + Vector::new(0.0, y, 0.0))
+                let anchor = base + Vector::new(0.0, y, 0.0);
+                let centre = base + Vector::new(0.0, (i as f64 + 0.5) * link_len, 0.0);
+                (stem.bodies[i], anchor, anchor - centre)
             }
-            (_, _, Some(pos)) => (self.ground, point_m_to_mm(pos)),
+            (_, _, Some(pos)) => (self.ground, point_m_to_mm(pos), point_m_to_mm(pos)),
             _ => unreachable!("validated"),
         };
         let rot = Rotation::from_scaled_axis(Vector::new(0.0, leaf.yaw_deg.to_radians(), 0.0))
@@ -283,7 +778,7 @@ impl ObstacleWorld {
         let center = anchor_world + rot * Vector::new(len / 2.0, 0.0, 0.0);
         let b = self.bodies.insert(
             RigidBodyBuilder::dynamic()
-                .pose(Pose::from_parts(center, rot))
+                .pose(pose.unwrap_or(Pose::from_parts(center, rot)))
                 .can_sleep(false),
         );
         let rho = leaf.density_kg_m3 * MG_MM3_PER_KG_M3;
@@ -292,10 +787,6 @@ impl ObstacleWorld {
             b,
             idx,
         );
-        let parent_pose = *self.bodies[parent].position();
-        let a1 = parent_pose
-            .inv_mul(&Pose::from_parts(anchor_world, Rotation::IDENTITY))
-            .translation;
         let k = leaf.petiole_stiffness_nm_per_rad * MNMM_PER_NM;
         let cd = leaf.petiole_damping_nms_per_rad * MNMMMS_PER_NMS;
         self.impulse_joints.insert(
@@ -304,17 +795,9 @@ impl ObstacleWorld {
             Self::spring_joint(a1, Vector::new(-len / 2.0, 0.0, 0.0), k, cd),
             true,
         );
-        let mass = self.bodies[b].mass();
-        self.obstacles.push(Obstacle {
-            name: format!("leaf{index}"),
-            kind: ObstacleKind::Leaf,
-            bodies: vec![b],
-            colliders: vec![c],
-            min_mass_kg: mg_to_kg(mass),
-            frequency_hz: None,
-            stem_geometry: None,
-        });
-        Ok(())
+        let ob = &mut self.obstacles[idx];
+        ob.bodies = vec![b];
+        ob.colliders = vec![c];
     }
 
     fn add_shape(
@@ -367,6 +850,8 @@ impl ObstacleWorld {
             min_mass_kg: f64::INFINITY,
             frequency_hz: None,
             stem_geometry: None,
+            group: None,
+            spec: ObstacleSpec::Shape,
         });
         Ok(())
     }
