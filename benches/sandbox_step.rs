@@ -32,26 +32,29 @@ fn bench_scenes(c: &mut Criterion) {
     g.finish();
 }
 
+/// Single-stem plus a meadow of N − 1 stems around the root, out of the wing's reach (they stay
+/// dormant): the step should cost what single-stem's does, whatever N.
+fn meadow_text(base: &str, n: usize) -> String {
+    if n <= 1 {
+        return base.to_string();
+    }
+    // 0.1 m × 0.1 m around the root, no stem within 8 mm of it
+    let density = (n - 1) as f64 / 0.01;
+    base.replace(
+        "[contact]",
+        &format!(
+            "[meadow]\nseed = 3\nx_range_m = [-0.05, 0.05]\nz_range_m = [-0.05, 0.05]\nbase_y_m = -5.0e-3\ndensity_per_m2 = {density}\nclear_radius_m = 8.0e-3\nheight_m = 10.0e-3\nradius_m = 0.1e-3\nyoungs_modulus_pa = 0.1e9\ndensity_kg_m3 = 800.0\n\n[contact]"
+        ),
+    )
+}
+
 fn bench_stem_count(c: &mut Criterion) {
     let base = std::fs::read_to_string("scenes/single-stem.toml").unwrap();
-    let stem_block =
-        base[base.find("[[stem]]").unwrap()..base.find("[contact]").unwrap()].to_string();
-    let mut g = c.benchmark_group("sandbox_step_stems");
+    let mut g = c.benchmark_group("sandbox_step_meadow");
     g.sample_size(20);
-    for n in [1usize, 10, 100] {
-        // one stem in the stroke path, the others spread around the root outside the wing's reach
-        let mut extra = String::new();
-        for i in 1..n {
-            let a = i as f64 * 2.0 * std::f64::consts::PI / n as f64;
-            let r = 8.0e-3 + 1.0e-3 * (i % 5) as f64;
-            extra.push_str(&format!(
-                "[[stem]]\nbase_m = [{:e}, -5.0e-3, {:e}]\nheight_m = 10.0e-3\nradius_m = 0.1e-3\nyoungs_modulus_pa = 0.1e9\ndensity_kg_m3 = 800.0\nlinks = 10\n\n",
-                r * a.cos(),
-                -r * a.sin()
-            ));
-        }
-        let text = base.replace(&stem_block, &format!("{stem_block}{extra}"));
-        let mut sb = warm(&text, 0.78e-3);
+    for n in [1usize, 10, 100, 1000, 10_000] {
+        let mut sb = warm(&meadow_text(&base, n), 0.78e-3);
+        assert!(sb.world.obstacles.len() >= n.min(2) && sb.world.awake.len() <= 2);
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
             b.iter(|| sb.step().unwrap())
         });
@@ -63,6 +66,16 @@ fn bench_wingbeat(c: &mut Criterion) {
     let text = std::fs::read_to_string("scenes/single-stem.toml").unwrap();
     let mut g = c.benchmark_group("jobs");
     g.sample_size(10);
+    g.bench_function("meadow_flight_20_wingbeats", |b| {
+        let text = std::fs::read_to_string("scenes/meadow-flight.toml").unwrap();
+        b.iter(|| {
+            let sc = Scene::from_str_named(&text, "meadow-flight").unwrap();
+            let s = wingstrike::sandbox::run::run_scene(sc, &mut |_, _| {})
+                .unwrap()
+                .1;
+            black_box(s.collisions.len())
+        })
+    });
     g.bench_function("single_stem_one_wingbeat", |b| {
         b.iter(|| {
             let sc = Scene::from_str_named(&text, "single-stem").unwrap();

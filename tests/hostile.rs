@@ -30,6 +30,13 @@ rotation_deg = [0.0, 0.0, 0.0]
 "#;
 
 /// single-stem with `from` replaced by `to` (which must occur), and `extra` appended.
+/// Single-stem with a valid meadow around it, `from` replaced by `to` in the meadow.
+fn meadow(from: &str, to: &str) -> String {
+    let m = "[meadow]\nseed = 3\nx_range_m = [-0.05, 0.05]\nz_range_m = [-0.05, 0.05]\nbase_y_m = -5.0e-3\ndensity_per_m2 = 5000.0\nlayout = \"uniform\"\nclear_radius_m = 8.0e-3\nheight_m = 10.0e-3\nradius_m = 0.1e-3\nyoungs_modulus_pa = 0.1e9\ndensity_kg_m3 = 800.0\n";
+    assert!(m.contains(from), "`{from}` is not in the meadow");
+    format!("{STEM}\n{}", m.replacen(from, to, 1))
+}
+
 fn mutate(from: &str, to: &str, extra: &str) -> String {
     assert!(STEM.contains(from), "`{from}` is not in single-stem.toml");
     format!("{}{extra}", STEM.replacen(from, to, 1))
@@ -159,6 +166,24 @@ fn hostile_scenes_are_refused_naming_the_field() {
         (shape("rotation_deg = [0.0, 0.0, 0.0]", "rotation_deg = [nan, 0.0, 0.0]"), "rotation_deg"),
         (shape("kind = \"cylinder\"", "kind = \"torus\""), "kind"),
         (format!("{STEM}\n[random_stems]\ncount = 1000000000000\nseed = 1\nradial_min_m = 0.008\nradial_max_m = 0.06\nangle_min_deg = -60.0\nangle_max_deg = 60.0\nbase_y_m = -5e-3\nheight_m = 10e-3\nradius_m = 0.1e-3\nyoungs_modulus_pa = 0.1e9\ndensity_kg_m3 = 800.0\n"), "random_stems.count"),
+        // meadows, flight and activity
+        (meadow("density_per_m2 = 5000.0", "density_per_m2 = -1.0"), "meadow.density_per_m2"),
+        (meadow("density_per_m2 = 5000.0", "density_per_m2 = 1e9"), "meadow.density_per_m2"),
+        (meadow("layout = \"uniform\"", "layout = \"clustered\""), "clusters_per_m2"),
+        (meadow("height_m = 10.0e-3", "height_m = { kind = \"uniform\", min = 12.0e-3, max = 8.0e-3 }"), "meadow.height_m"),
+        (meadow("height_m = 10.0e-3", "height_m = { kind = \"normal\", mean = 20.0e-3, sd = 1e-3, min = 8.0e-3, max = 12.0e-3 }"), "meadow.height_m.mean"),
+        (meadow("radius_m = 0.1e-3", "radius_m = { kind = \"lognormal\", median = 0.1e-3, sigma = 0.2 }"), "meadow"),
+        (meadow("radius_m = 0.1e-3", "radius_m = nan"), "meadow.radius_m"),
+        (meadow("x_range_m = [-0.05, 0.05]", "x_range_m = [0.05, -0.05]"), "meadow.x_range_m"),
+        (format!("{STEM}\n[flight]\nkind = \"constant-velocity\"\nvelocity_m_s = [1e308, 0.0, 0.0]\n"), "flight.velocity_m_s[0]"),
+        (format!("{STEM}\n[flight]\nkind = \"table\"\ntable_t_s = [0.0, 0.0]\ntable_position_m = [[0.0, 0.0, 0.0], [0.01, 0.0, 0.0]]\n"), "flight.table_t_s[1]"),
+        (format!("{STEM}\n[flight]\nkind = \"table\"\ntable_t_s = [0.0, 0.01]\ntable_position_m = [[0.0, 0.0, 0.0]]\n"), "flight.table_position_m"),
+        (format!("{STEM}\n[flight]\nkind = \"free\"\n"), "flight.mass_kg"),
+        (format!("{STEM}\n[flight]\nkind = \"free\"\nmass_kg = 1e-4\ncruise_speed_m_s = 1.0\n"), "flight.velocity_m_s"),
+        (format!("{STEM}\n[flight]\nkind = \"warp\"\n"), "kind"),
+        (format!("{STEM}\n[activity]\nwake_margin_m = 0.0\n"), "activity.wake_margin_m"),
+        (format!("{STEM}\n[activity]\nsleep_energy_fraction = 2.0\n"), "activity.sleep_energy_fraction"),
+        (format!("{STEM}\n[activity]\nsleep = true\n"), "sleep"),
         // names that become file names, and broken files
         (mutate("name = \"single-stem\"", "name = \"../../escape\"", ""), "name"),
         (mutate("name = \"single-stem\"", &format!("name = \"{}\"", "a".repeat(300)), ""), "name"),

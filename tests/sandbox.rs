@@ -955,8 +955,8 @@ fn a_sleeping_stem_wakes_before_the_strike_and_strikes_as_if_awake() {
     );
     for c in mine.iter().filter(|c| c.start > 0.06) {
         // the stem was dormant before this strike, and woke at least 100 steps before it
-        let slept = slept_at.iter().filter(|&&t| t < c.start).next_back();
-        let woke = woke_at.iter().filter(|&&t| t < c.start).next_back();
+        let slept = slept_at.iter().rfind(|&&t| t < c.start);
+        let woke = woke_at.iter().rfind(|&&t| t < c.start);
         assert!(
             slept.is_some() && woke.unwrap() > slept.unwrap() && c.start - woke.unwrap() > 1e-4,
             "strike at {} s: slept {slept:?}, woke {woke:?}",

@@ -32,11 +32,26 @@ impl Lcg {
 }
 
 /// A stem property: a number, or a distribution drawn per stem.
-#[derive(Debug, Clone, Copy, Deserialize)]
-#[serde(untagged)]
+#[derive(Debug, Clone, Copy)]
 pub enum Distribution {
     Fixed(f64),
     Drawn(DrawnValue),
+}
+
+impl<'de> Deserialize<'de> for Distribution {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        use serde::de::Error as _;
+        match toml::Value::deserialize(d)? {
+            toml::Value::Float(x) => Ok(Distribution::Fixed(x)),
+            toml::Value::Integer(i) => Ok(Distribution::Fixed(i as f64)),
+            toml::Value::Table(t) => DrawnValue::deserialize(toml::Value::Table(t))
+                .map(Distribution::Drawn)
+                .map_err(|e| D::Error::custom(format!("a meadow distribution: {e}"))),
+            _ => Err(D::Error::custom(
+                "a meadow stem property is a number or a distribution { kind = \"uniform\" | \"normal\" | \"lognormal\", … }",
+            )),
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]

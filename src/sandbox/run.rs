@@ -435,11 +435,10 @@ impl Sandbox {
             .count();
         let rapier_step_s = 5e-6 + 1.2e-6 * dynamic_bodies as f64;
         let seconds = fe_steps as f64 * fe_step_s + coupled_steps as f64 * rapier_step_s;
-        let per_obstacle: usize = self
-            .world
-            .obstacles
+        // a sample holds the tracked obstacles (their outlines: a stem's links)
+        let per_obstacle: usize = self.world.obstacles[..self.world.tracked]
             .iter()
-            .map(|o| 64 + 24 * o.bodies.len().max(4))
+            .map(|o| 64 + 24 * self.world.poses_len(o).max(4))
             .sum();
         let sample_bytes = 200 + 16 * (n_el + 1) + per_obstacle;
         let samples = (coupled_steps / sc.record.every).min(sc.record.max_samples);
@@ -918,7 +917,7 @@ impl std::fmt::Display for RunEstimate {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "{} coupled steps ({} FE steps, {} dynamic bodies): about {:.3} s and {:.1} MB of kept samples",
+            "{} coupled steps ({} FE steps, {} dynamic bodies awake at the start): about {:.3} s and {:.1} MB of kept samples",
             self.coupled_steps,
             self.fe_steps,
             self.dynamic_bodies,

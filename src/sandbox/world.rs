@@ -546,6 +546,14 @@ impl ObstacleWorld {
         n
     }
 
+    /// Number of bodies an obstacle has when awake.
+    pub fn poses_len(&self, o: &Obstacle) -> usize {
+        match &o.spec {
+            ObstacleSpec::Stem(st) => st.links,
+            _ => 1,
+        }
+    }
+
     /// Names of the tracked obstacles (the time series' columns).
     pub fn tracked_names(&self) -> impl Iterator<Item = &str> {
         self.obstacles[..self.tracked]
