@@ -744,6 +744,7 @@ pub fn run(cli: Cli) -> Result<()> {
             free.stems.clear();
             free.leaves.clear();
             free.shapes.clear();
+            free.meadow_stems.clear();
             let (sb, summary) = run_with_progress(sc)?;
             let mut fsb = sandbox::run::Sandbox::new(free)?;
             // its moments where the strikes were (memory in the strikes, not the duration)

@@ -1096,3 +1096,37 @@ fn a_free_flying_body_balances_impulse_and_momentum() {
     let x = sb.root_pose(sb.t).offset_m;
     assert!((x.x - 0.012).abs() < 1e-4 && x.x != 0.012, "{x:?}");
 }
+
+/// The cruise control alone (no stems): a free body started at 0.5 m/s approaches the set
+/// 1 m/s as v(t) = 1 − 0.5 e^(−t/τ) (τ = 5 ms), to the first-order error of Rapier's
+/// symplectic Euler step (dt/τ = 2e-4), and the root travels ∫v dt.
+#[test]
+fn the_cruise_control_keeps_the_set_speed() {
+    let text = std::fs::read_to_string("scenes/flight-row.toml")
+        .unwrap()
+        .replace(
+            "kind = \"constant-velocity\"\nvelocity_m_s = [1.0, 0.0, 0.0]",
+            "kind = \"free\"\nvelocity_m_s = [0.5, 0.0, 0.0]\nmass_kg = 1.0e-4\ncruise_speed_m_s = 1.0\nspeed_time_constant_s = 5.0e-3",
+        )
+        .replace("duration_s = 0.035", "duration_s = 0.02");
+    let mut sc = Scene::from_str_named(&text, "cruise.toml").unwrap();
+    sc.stems.clear();
+    let mut sb = Sandbox::new(sc).unwrap();
+    let n = sb.total_steps();
+    for _ in 0..n {
+        sb.step().unwrap();
+    }
+    let t: f64 = sb.t;
+    let tau = 5e-3;
+    let v_exact = 1.0 - 0.5 * (-t / tau).exp();
+    let x_exact = t - 0.5 * tau * (1.0 - (-t / tau).exp());
+    let v = sb.body.v_m_s;
+    let x = sb.root_pose(sb.t).offset_m;
+    assert!((v.x - v_exact).abs() < 2e-4 * 0.5, "{} vs {v_exact}", v.x);
+    assert!(v.y.abs() + v.z.abs() < 1e-15);
+    assert!(
+        (x.x - x_exact).abs() < 2e-4 * x_exact,
+        "{} vs {x_exact}",
+        x.x
+    );
+}
