@@ -185,17 +185,10 @@ pub struct MeadowSpec {
     pub radius_m: Distribution,
     pub youngs_modulus_pa: Distribution,
     pub density_kg_m3: Distribution,
-    #[serde(default = "default_links")]
+    #[serde(default = "super::scene::default_links")]
     pub links: usize,
-    #[serde(default = "default_zeta")]
+    #[serde(default = "super::scene::default_stem_zeta")]
     pub damping_ratio: f64,
-}
-
-fn default_links() -> usize {
-    10
-}
-fn default_zeta() -> f64 {
-    0.05
 }
 
 /// Most meadow stems of an ordinary run (about 1 kB each while dormant).

@@ -180,10 +180,10 @@ pub struct StemSpec {
     pub damping_ratio: f64,
 }
 
-fn default_links() -> usize {
+pub(crate) fn default_links() -> usize {
     10
 }
-fn default_stem_zeta() -> f64 {
+pub(crate) fn default_stem_zeta() -> f64 {
     0.05
 }
 
@@ -212,13 +212,8 @@ pub struct RandomStems {
 impl RandomStems {
     /// The stems, for a stroke about +y with the span along +x at zero angle.
     pub fn generate(&self, root: [f64; 3]) -> Vec<StemSpec> {
-        let mut s = self.seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut uniform = move || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((s >> 11) as f64) / ((1u64 << 53) as f64)
-        };
+        let mut rng = super::meadow::Lcg::new(self.seed);
+        let mut uniform = move || rng.uniform();
         (0..self.count)
             .map(|_| {
                 let r = self.radial_min_m + (self.radial_max_m - self.radial_min_m) * uniform();
