@@ -234,6 +234,27 @@ const WING: &str = include_str!("data/wing.toml");
 #[test]
 fn hostile_wing_files_are_refused_naming_the_field() {
     let cases = [
+        // the rate-dependent hinge options
+        (
+            "theta_c_deg = 19.1",
+            "theta_c_deg = 19.1\ndamping_nms_per_rad = -1e-9",
+            "hinge.damping_nms_per_rad",
+        ),
+        (
+            "theta_c_deg = 19.1",
+            "theta_c_deg = 19.1\ndamping_nms_per_rad = 1e-9\ndamping_ratio = 0.1",
+            "hinge.damping_ratio",
+        ),
+        (
+            "theta_c_deg = 19.1",
+            "theta_c_deg = 19.1\ndamping_ratio = nan",
+            "hinge.damping_ratio",
+        ),
+        (
+            "theta_c_deg = 19.1",
+            "theta_c_deg = 19.1\nsnap_fraction = 1.5",
+            "hinge.snap_fraction",
+        ),
         (
             "density_kg_m3 = 1000.0",
             "density_kg_m3 = 1e308",

@@ -640,11 +640,19 @@ impl CorotModel {
             fint[tm] += m;
             fint[tp] -= m;
             let kc = self.spring_in_damping[i];
-            let md = br * kc * (v[tm] - v[tp]);
+            let mut md = br * kc * (v[tm] - v[tp]);
+            // the hinge dashpot c_h·θ̇
+            let ch = self.law.dashpot;
+            if ch > 0.0 {
+                md += ch * (v[tm] - v[tp]);
+            }
             fd[tm] += md;
             fd[tp] -= md;
             if let Some((jm, [_, ck, cc, _])) = jac.as_mut() {
-                let ks = *ck * k_hinge + *cc * br * kc;
+                let mut ks = *ck * k_hinge + *cc * br * kc;
+                if ch > 0.0 {
+                    ks += *cc * ch;
+                }
                 jm.add(tm, tm, ks);
                 jm.add(tp, tp, ks);
                 jm.add_sym(tm, tp, -ks);

@@ -57,6 +57,11 @@ pub struct HingeLaw {
     pub alpha: f64,
     pub theta_c: f64,
     pub can_buckle: bool,
+    /// Dashpot c_h in parallel with the spring: moment c_h·θ̇ [N·m·s/rad] (0: none).
+    pub dashpot: f64,
+    /// Of the spring energy released at buckling, ½(1 − α)k_Tθ², the fraction a snap
+    /// dissipates from the wing's motion (0: none); see [`snap_scale`].
+    pub snap_fraction: f64,
 }
 
 impl HingeLaw {
@@ -109,6 +114,26 @@ impl HingeLaw {
             }
         }
     }
+}
+
+/// The snap at buckling: the wing's motion relative to its root's rigid motion, v_d = q̇ − q̇_rig,
+/// is scaled by s so that the kinetic energy falls by ΔE, T(q̇_rig + s·v_d) = T(q̇) − ΔE: with
+/// T_d = ½v_dᵀMv_d and X = q̇_rigᵀMv_d, T_d s² + X s − (T_d + X − ΔE) = 0, the root in [0, 1]. (An
+/// impulsive couple at the hinge alone cannot do it: on a fine mesh the hinge DOFs' own inertia
+/// is tiny and such a couple reaches almost none of the motion.) The most a snap can take is
+/// T_d + X (all motion relative to the root's stopped), so ΔE is capped there. Returns
+/// (s, ΔE taken).
+pub fn snap_scale(t_d: f64, x: f64, energy: f64) -> (f64, f64) {
+    let most = t_d + x;
+    if !(energy > 0.0 && t_d > 0.0 && most > 0.0) {
+        return (1.0, 0.0);
+    }
+    if energy >= most {
+        return (0.0, most);
+    }
+    let c = -(t_d + x - energy);
+    let s = (-x + (x * x - 4.0 * t_d * c).max(0.0).sqrt()) / (2.0 * t_d);
+    (s.clamp(0.0, 1.0), energy)
 }
 
 /// Illinois regula falsi on [lo, hi] with g(lo) = glo ≤ 0 < g(hi) = ghi: stops when |g| ≤ tol_g
@@ -189,6 +214,8 @@ mod tests {
 
     fn law() -> HingeLaw {
         HingeLaw {
+            dashpot: 0.0,
+            snap_fraction: 0.0,
             k_t: 7e-6,
             alpha: 0.11,
             theta_c: 0.1,
@@ -231,6 +258,8 @@ mod tests {
     #[test]
     fn cb_never_buckles() {
         let l = HingeLaw {
+            dashpot: 0.0,
+            snap_fraction: 0.0,
             can_buckle: false,
             ..law()
         };

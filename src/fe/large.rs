@@ -15,7 +15,7 @@ use super::band::fma;
 use super::corot::{
     Band5Full, Band5Lu, CorotModel, Frames, Local, FIXED_LARGE, ROOT_ROTATION_LARGE,
 };
-use super::hinge::{locate_crossing, HingeState};
+use super::hinge::{locate_crossing, snap_scale, HingeState};
 use super::model::WingModel;
 use super::newmark::{HingeEvent, StepReport, SwitchMode};
 use crate::error::{Error, Result};
@@ -83,6 +83,16 @@ pub struct LargeLedger {
     pub work_of_root: f64,
     pub damping_dissipation: f64,
     pub spring_work: f64,
+    /// The hinge dashpot's share of `damping_dissipation`, Σ ¼h·c_h(θ̇₀ + θ̇₁)².
+    #[serde(skip_serializing_if = "is_zero")]
+    pub hinge_damping_dissipation: f64,
+    /// Energy the snaps at buckling took from the wing's motion.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub snap_dissipation: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 /// Evolving state of the large-deflection wing.
@@ -360,6 +370,9 @@ impl LargeIntegrator {
             SwitchMode::EndOfStep => {
                 self.commit(st, s, h);
                 st.hinge = next;
+                if self.snap(st, s, next)? {
+                    self.restart(st, load)?;
+                }
                 report.events.push(self.event_at(st, s, next));
             }
             SwitchMode::EventLocation => {
@@ -397,6 +410,7 @@ impl LargeIntegrator {
                     };
                     st.hinge = next;
                     let before = st.clamp_reaction[ROOT_ROTATION_LARGE];
+                    self.snap(st, s, next)?;
                     self.restart(st, load)?;
                     let mut ev = self.event_at(st, s, next);
                     ev.clamp_moment_before = before;
@@ -405,6 +419,42 @@ impl LargeIntegrator {
             }
         }
         Ok(())
+    }
+
+    /// The snap at buckling (`HingeLaw::snap_fraction`, see [`snap_scale`]): the motion relative
+    /// to the root's rigid rotation at ψ̇ scaled, with the mass M(q) of the buckling
+    /// configuration. Returns whether it took energy.
+    fn snap(&self, st: &mut LargeState, from: HingeState, to: HingeState) -> Result<bool> {
+        let m = &self.model;
+        if !(m.law.snap_fraction > 0.0 && m.law.can_buckle) || from.is_buckled() || !to.is_buckled()
+        {
+            return Ok(false);
+        }
+        let n = st.q.len();
+        let mut v_rig = vec![0.0; n];
+        m.rigid_velocity(&st.q, st.v[ROOT_ROTATION_LARGE], &mut v_rig);
+        let v_d: Vec<f64> = (0..n)
+            .map(|j| {
+                if j < FIXED_LARGE {
+                    0.0
+                } else {
+                    st.v[j] - v_rig[j]
+                }
+            })
+            .collect();
+        let mut mv = vec![0.0; n];
+        m.mass_mul_acc(&st.q, &st.frames, &v_d, &mut mv);
+        let t_d = 0.5 * mv.iter().zip(&v_d).map(|(a, b)| a * b).sum::<f64>();
+        // X = q̇_rigᵀ M v_d (M symmetric at a fixed configuration)
+        let x: f64 = mv.iter().zip(&v_rig).map(|(a, b)| a * b).sum();
+        let th = m.hinge_angle(&st.q);
+        let released = 0.5 * (1.0 - m.law.alpha) * m.law.k_t * th * th;
+        let (s, taken) = snap_scale(t_d, x, m.law.snap_fraction * released);
+        for j in FIXED_LARGE..n {
+            st.v[j] = v_rig[j] + s * v_d[j];
+        }
+        st.energy.snap_dissipation += taken;
+        Ok(taken > 0.0)
     }
 
     fn event_at(&self, st: &LargeState, from: HingeState, to: HingeState) -> HingeEvent {
@@ -679,6 +729,11 @@ impl LargeIntegrator {
             }
             st.energy.work_of_loads += work;
             st.energy.damping_dissipation += diss;
+            if let (Some(hd), true) = (m.hinge, m.law.dashpot > 0.0) {
+                let (tm, tp) = (hd.theta_minus, hd.theta_plus);
+                let rate = st.v[tm] - st.v[tp] + s.v1[tm] - s.v1[tp];
+                st.energy.hinge_damping_dissipation += 0.25 * h * m.law.dashpot * rate * rate;
+            }
             st.energy.work_of_root += (psi1 - st.q[ROOT_ROTATION_LARGE])
                 * 0.5
                 * (st.clamp_reaction[ROOT_ROTATION_LARGE] + reaction[ROOT_ROTATION_LARGE]);
@@ -806,7 +861,8 @@ impl LargeIntegrator {
                 + ub
                 + us
                 + st.energy.damping_dissipation
-                + self.hinge_dissipation(st))
+                + self.hinge_dissipation(st)
+                + st.energy.snap_dissipation)
     }
 }
 

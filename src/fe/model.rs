@@ -266,6 +266,8 @@ impl WingModel {
             alpha: params.hinge.alpha,
             theta_c: params.hinge.theta_c_rad,
             can_buckle: case == WingCase::Buckle,
+            dashpot: params.hinge.damping_nms_per_rad,
+            snap_fraction: params.hinge.snap_fraction,
         };
         let mut model = WingModel {
             params: params.clone(),

@@ -12,7 +12,7 @@
 //! from equilibrium with the new stiffness, and the rest of the step taken from there.
 
 use super::band::{fma, BandLdlt, SymBand};
-use super::hinge::{locate_crossing, HingeState};
+use super::hinge::{locate_crossing, snap_scale, HingeState};
 use super::model::{WingModel, FIXED, ROOT_ROTATION};
 use crate::error::{Error, Result};
 
@@ -83,6 +83,16 @@ pub struct EnergyLedger {
     pub damping_dissipation: f64,
     /// Σ Δθ·(m₀ + m₁)/2, the work done on the hinge spring.
     pub spring_work: f64,
+    /// The hinge dashpot's share of `damping_dissipation`, Σ h·c_h·θ̇̄².
+    #[serde(skip_serializing_if = "is_zero")]
+    pub hinge_damping_dissipation: f64,
+    /// Energy the snaps at buckling took from the wing's motion.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub snap_dissipation: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 /// A hinge transition located inside a step.
@@ -155,6 +165,8 @@ pub struct Integrator {
     /// Hinge spring stiffness of each state, and the one inside that state's K_C.
     spring_stiffness_of_state: [f64; 2],
     spring_stiffness_in_kc: [f64; 2],
+    /// The hinge dashpot (θ⁻, θ⁺, c_h) when there is one.
+    dashpot: Option<(usize, usize, f64)>,
 }
 
 impl Integrator {
@@ -210,9 +222,14 @@ impl Integrator {
                 ks(HingeState::Intact)
             },
         ];
+        let dashpot = model
+            .hinge
+            .filter(|_| model.law.dashpot > 0.0)
+            .map(|h| (h.theta_minus, h.theta_plus, model.law.dashpot));
         Ok(Integrator {
             spring_stiffness_of_state,
             spring_stiffness_in_kc,
+            dashpot,
             root_row_m: row(&model.mass),
             root_row_k: row(&model.beam_stiffness),
             root_row_kc: [
@@ -268,7 +285,14 @@ impl Integrator {
             c.gh * d.stiffness_coeff,
             &model.damping_stiffness[i],
         );
-        let keff = SymBand::lin_comb(1.0, &k, 1.0 + c.gh * d.mass_coeff, &model.mass);
+        let mut keff = SymBand::lin_comb(1.0, &k, 1.0 + c.gh * d.mass_coeff, &model.mass);
+        // the hinge dashpot: + γh·c_h e_h e_hᵀ
+        if let (Some(hd), true) = (model.hinge, model.law.dashpot > 0.0) {
+            let ch = c.gh * model.law.dashpot;
+            keff.add(hd.theta_minus, hd.theta_minus, ch);
+            keff.add(hd.theta_plus, hd.theta_plus, ch);
+            keff.add(hd.theta_minus, hd.theta_plus, -ch);
+        }
         BandLdlt::factor(&keff.trailing(FIXED))
             .map_err(|p| Error::Other(format!("effective stiffness singular at row {}", p.row)))
     }
@@ -345,6 +369,11 @@ impl Integrator {
             w,
             scratch,
         );
+        if let Some((tm, tp, ch)) = self.dashpot {
+            let m = ch * (v[tm] - v[tp]);
+            scratch[tm] -= m;
+            scratch[tp] += m;
+        }
         self.mass_free.solve_in_place(&mut scratch[FIXED..]);
         a[FIXED..].copy_from_slice(&scratch[FIXED..]);
         a[..FIXED].iter_mut().for_each(|x| *x = 0.0);
@@ -369,6 +398,9 @@ impl Integrator {
             SwitchMode::EndOfStep => {
                 self.commit(st, s, self.coeffs[i].h);
                 st.hinge = next;
+                if self.snap(st, s, next) {
+                    self.restart(st);
+                }
                 report.events.push(self.event_at(st, s, next));
             }
             SwitchMode::EventLocation => self.step_with_events(st, t1, load, &mut report),
@@ -417,11 +449,27 @@ impl Integrator {
             };
             st.hinge = next;
             let clamp_before = self.clamp_moment(st);
+            self.snap(st, s, next);
             self.restart(st);
             let mut ev = self.event_at(st, s, next);
             ev.clamp_moment_before = clamp_before;
             report.events.push(ev);
         }
+    }
+
+    /// The snap at buckling (`HingeLaw::snap_fraction`, see [`snap_scale`]); the small wing's q̇
+    /// is already relative to its root. Returns whether it took energy.
+    fn snap(&self, st: &mut WingState, from: HingeState, to: HingeState) -> bool {
+        let law = self.model.law;
+        if !(law.snap_fraction > 0.0 && law.can_buckle) || from.is_buckled() || !to.is_buckled() {
+            return false;
+        }
+        let th = self.model.hinge_angle(&st.q);
+        let released = 0.5 * (1.0 - law.alpha) * law.k_t * th * th;
+        let (s, taken) = snap_scale(self.kinetic_energy(st), 0.0, law.snap_fraction * released);
+        st.v.iter_mut().for_each(|v| *v *= s);
+        st.energy.snap_dissipation += taken;
+        taken > 0.0
     }
 
     fn event_at(&self, st: &WingState, from: HingeState, to: HingeState) -> HingeEvent {
@@ -494,6 +542,12 @@ impl Integrator {
                 a1[hd.theta_plus] += m;
             }
         }
+        // the hinge dashpot on the predicted rate
+        if let Some((tm, tp, ch)) = self.dashpot {
+            let m = ch * (v1[tm] - v1[tp]);
+            a1[tm] -= m;
+            a1[tp] += m;
+        }
         keff.solve_in_place(&mut a1[FIXED..]);
         a1[..FIXED].iter_mut().for_each(|x| *x = 0.0);
         for ((q1i, v1i), ai) in q1.iter_mut().zip(v1.iter_mut()).zip(a1.iter()) {
@@ -536,6 +590,12 @@ impl Integrator {
             let vcv: f64 = (0..n).map(|j| 0.5 * (st.v[j] + st.v1[j]) * cv[j]).sum();
             st.energy.work_of_loads += work;
             st.energy.damping_dissipation += h * vcv;
+            if let Some((tm, tp, ch)) = self.dashpot {
+                let rate = 0.5 * (st.v[tm] - st.v[tp] + st.v1[tm] - st.v1[tp]);
+                let d = h * ch * rate * rate;
+                st.energy.damping_dissipation += d;
+                st.energy.hinge_damping_dissipation += d;
+            }
             st.energy.spring_work += (theta1 - theta0) * 0.5 * (st.spring_moment + m1);
         }
         std::mem::swap(&mut st.q, &mut st.q1);
@@ -567,6 +627,10 @@ impl Integrator {
             m += self.root_row_m[j] * (st.a[j] + d.mass_coeff * st.v[j])
                 + self.root_row_kc[i][j] * d.stiffness_coeff * st.v[j]
                 + self.root_row_k[j] * st.q[j];
+        }
+        // the dashpot's θ0-row entry (only when the hinge node is node 1)
+        if let Some((tm, tp, ch)) = self.dashpot.filter(|d| d.0 < 4) {
+            m += ch * (st.v[tm] - st.v[tp]);
         }
         m
     }
@@ -601,7 +665,12 @@ impl Integrator {
         let (ub, us) = self.strain_energy(st);
         let d_hinge = st.hinge_dissipation(&self.model);
         st.energy.work_of_loads
-            - (self.kinetic_energy(st) + ub + us + st.energy.damping_dissipation + d_hinge)
+            - (self.kinetic_energy(st)
+                + ub
+                + us
+                + st.energy.damping_dissipation
+                + d_hinge
+                + st.energy.snap_dissipation)
     }
 }
 

@@ -50,12 +50,29 @@ impl BeamSection {
     }
 }
 
-/// The costal-break spring (paper §2): k_T, post-buckling factor α, critical angle θc.
+/// The costal-break spring (paper §2): k_T, post-buckling factor α, critical angle θc; and the
+/// rate-dependent options (off at 0): a dashpot c_h in parallel with the spring, and the
+/// fraction of the spring energy released at buckling that a snap dissipates.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HingeParams {
     pub k_t_nm_per_rad: f64,
     pub alpha: f64,
     pub theta_c_rad: f64,
+    pub damping_nms_per_rad: f64,
+    pub snap_fraction: f64,
+}
+
+impl HingeParams {
+    /// The paper's spring, without dissipation.
+    pub fn spring(k_t_nm_per_rad: f64, alpha: f64, theta_c_rad: f64) -> Self {
+        HingeParams {
+            k_t_nm_per_rad,
+            alpha,
+            theta_c_rad,
+            damping_nms_per_rad: 0.0,
+            snap_fraction: 0.0,
+        }
+    }
 }
 
 /// The two-beam wing: beam 1 proximal (clamped at x = 0), beam 2 distal, hinge at x = L1.
@@ -88,11 +105,7 @@ impl WingParams {
             name: "yellowjacket-dried".into(),
             beam1: beam(2.85e-3),
             beam2: beam(2.81e-3),
-            hinge: HingeParams {
-                k_t_nm_per_rad: 7.0e-6,
-                alpha: 0.11,
-                theta_c_rad: 19.1f64.to_radians(),
-            },
+            hinge: HingeParams::spring(7.0e-6, 0.11, 19.1f64.to_radians()),
             elements: 100,
             damping_ratio: 0.10,
             deflection: None,
@@ -225,8 +238,29 @@ impl WingParams {
             1e-6,
             90.0,
         )?;
+        within(
+            source,
+            "hinge.damping_nms_per_rad",
+            self.hinge.damping_nms_per_rad,
+            0.0,
+            1e3,
+        )?;
+        within(
+            source,
+            "hinge.snap_fraction",
+            self.hinge.snap_fraction,
+            0.0,
+            1.0,
+        )?;
         count_within(source, "elements", self.elements, (1, MAX_ELEMENTS), None)?;
         Ok(())
+    }
+
+    /// Critical damping of the hinge's own mode [N·m·s/rad]: the distal beam turning rigidly
+    /// about the hinge on the spring, c_crit = 2√(k_T I₂), I₂ = ρA₂L₂³/3.
+    pub fn hinge_critical_damping(&self) -> f64 {
+        let i2 = self.beam2.rho_a() * self.beam2.length_m.powi(3) / 3.0;
+        2.0 * (self.hinge.k_t_nm_per_rad * i2).sqrt()
     }
 
     /// Reads and validates a TOML wing file (see `WingFile`).
@@ -268,6 +302,9 @@ impl WingParams {
                 k_t_nm_per_rad: self.hinge.k_t_nm_per_rad,
                 alpha: self.hinge.alpha,
                 theta_c_deg: self.hinge.theta_c_rad.to_degrees(),
+                damping_nms_per_rad: Some(self.hinge.damping_nms_per_rad).filter(|c| *c != 0.0),
+                damping_ratio: None,
+                snap_fraction: Some(self.hinge.snap_fraction).filter(|f| *f != 0.0),
             },
         };
         toml::to_string(&f).expect("wing parameters serialise")
@@ -308,6 +345,9 @@ fn positive(source: &str, field: &str, v: f64) -> Result<()> {
 /// k_t_nm_per_rad = 7.0e-6
 /// alpha = 0.11
 /// theta_c_deg = 19.1
+/// damping_nms_per_rad = 1e-10  # optional: a dashpot in parallel with the spring, or
+/// # damping_ratio = 0.2        #   as a fraction of the hinge mode's critical damping
+/// snap_fraction = 0.5          # optional: of the spring energy released at buckling, dissipated
 /// ```
 #[derive(Debug, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
@@ -355,6 +395,13 @@ pub struct HingeFile {
     pub k_t_nm_per_rad: f64,
     pub alpha: f64,
     pub theta_c_deg: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub damping_nms_per_rad: Option<f64>,
+    /// The dashpot as a fraction of [`WingParams::hinge_critical_damping`].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub damping_ratio: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub snap_fraction: Option<f64>,
 }
 
 impl WingFile {
@@ -394,18 +441,38 @@ impl WingFile {
                 ),
             ));
         }
-        Ok(WingParams {
+        let mut w = WingParams {
             name: self.name.clone().unwrap_or_else(|| "custom".into()),
             beam1: section("beam1", &self.beam1)?,
             beam2: section("beam2", &self.beam2)?,
             hinge: HingeParams {
-                k_t_nm_per_rad: self.hinge.k_t_nm_per_rad,
-                alpha: self.hinge.alpha,
-                theta_c_rad: self.hinge.theta_c_deg.to_radians(),
+                snap_fraction: self.hinge.snap_fraction.unwrap_or(0.0),
+                ..HingeParams::spring(
+                    self.hinge.k_t_nm_per_rad,
+                    self.hinge.alpha,
+                    self.hinge.theta_c_deg.to_radians(),
+                )
             },
             elements: self.elements,
             damping_ratio: self.damping_ratio.unwrap_or(0.10),
             deflection: self.deflection,
-        })
+        };
+        w.hinge.damping_nms_per_rad =
+            match (self.hinge.damping_nms_per_rad, self.hinge.damping_ratio) {
+                (Some(_), Some(_)) => {
+                    return Err(Error::invalid(
+                        source,
+                        "hinge.damping_ratio",
+                        "give damping_nms_per_rad or damping_ratio, not both",
+                    ))
+                }
+                (Some(c), None) => c,
+                (None, Some(z)) => {
+                    within(source, "hinge.damping_ratio", z, 0.0, 100.0)?;
+                    z * w.hinge_critical_damping()
+                }
+                (None, None) => 0.0,
+            };
+        Ok(w)
     }
 }

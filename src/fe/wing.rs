@@ -321,6 +321,8 @@ impl WingSim {
                     strain_spring: us,
                     damping_dissipation: state.energy.damping_dissipation,
                     hinge_dissipation: state.hinge_dissipation(integ.model()),
+                    hinge_damping_dissipation: state.energy.hinge_damping_dissipation,
+                    snap_dissipation: state.energy.snap_dissipation,
                 }
             }
             WingSim::Large { integ, state, .. } => {
@@ -332,6 +334,8 @@ impl WingSim {
                     strain_spring: us,
                     damping_dissipation: state.energy.damping_dissipation,
                     hinge_dissipation: integ.hinge_dissipation(state),
+                    hinge_damping_dissipation: state.energy.hinge_damping_dissipation,
+                    snap_dissipation: state.energy.snap_dissipation,
                 }
             }
         }
@@ -348,7 +352,8 @@ impl WingSim {
     }
 }
 
-/// Energy terms of the ledger; W = T + U_beams + U_spring + D_damping + D_hinge.
+/// Energy terms of the ledger; W = T + U_beams + U_spring + D_damping + D_hinge + D_snap
+/// (the hinge dashpot's D_dashpot is the part of D_damping it names).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct Energies {
     pub work_of_loads: f64,
@@ -357,6 +362,14 @@ pub struct Energies {
     pub strain_spring: f64,
     pub damping_dissipation: f64,
     pub hinge_dissipation: f64,
+    #[serde(skip_serializing_if = "is_zero")]
+    pub hinge_damping_dissipation: f64,
+    #[serde(skip_serializing_if = "is_zero")]
+    pub snap_dissipation: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 impl Energies {
@@ -367,7 +380,8 @@ impl Energies {
                 + self.strain_beams
                 + self.strain_spring
                 + self.damping_dissipation
-                + self.hinge_dissipation))
+                + self.hinge_dissipation
+                + self.snap_dissipation))
             / self.work_of_loads.abs().max(1e-300)
     }
 }

@@ -128,6 +128,12 @@ pub struct PulseResult {
     pub strain_energy_spring: f64,
     pub damping_dissipation: f64,
     pub hinge_dissipation: f64,
+    /// The hinge dashpot's part of `damping_dissipation`, and the snaps' (wing file `[hinge]`
+    /// options; absent when off).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub hinge_damping_dissipation: f64,
+    #[serde(skip_serializing_if = "is_zero")]
+    pub snap_dissipation: f64,
     pub tip_deflection_end: f64,
     /// Tip shortening along the span at T_d (0 for the small wing).
     pub tip_shortening_end: f64,
@@ -275,6 +281,8 @@ pub fn run_half_sine(
         strain_energy_spring: en.strain_spring,
         damping_dissipation: en.damping_dissipation,
         hinge_dissipation: en.hinge_dissipation,
+        hinge_damping_dissipation: en.hinge_damping_dissipation,
+        snap_dissipation: en.snap_dissipation,
         tip_deflection_end: sim.tip_deflection(),
         tip_shortening_end: sim.tip_shortening(),
         newton_iterations_per_step: sim.newton_iterations_per_step(),
@@ -345,4 +353,8 @@ impl Accum {
         self.h = h;
         self.rf = rf;
     }
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
