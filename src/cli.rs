@@ -182,6 +182,10 @@ pub enum Command {
         max_angle_deg: f64,
         #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
         step_deg: f64,
+        /// intact: run the protocol dynamically, the base turning at this rate [deg/s] (small
+        /// wing; with the wing file's hinge dashpot and snap); the slow limit is the static test.
+        #[arg(long, allow_negative_numbers = true)]
+        rate_deg_per_s: Option<f64>,
         #[command(flatten)]
         wing: WingArgs,
         #[command(flatten)]
@@ -474,11 +478,52 @@ pub fn run(cli: Cli) -> Result<()> {
             theory,
             max_angle_deg,
             step_deg,
+            rate_deg_per_s,
             wing,
             output: o,
         } => {
             let w = wing.load()?;
             let deflection = theory.resolve(&w);
+            if let Some(rate) = rate_deg_per_s {
+                if test != "intact" || deflection != Deflection::Small {
+                    return Err(Error::invalid(
+                        "--rate-deg-per-s",
+                        "rate_deg_per_s",
+                        "the dynamic test runs the intact protocol on the small wing: --test intact --deflection small",
+                    ));
+                }
+                let x = load_cell_x.ok_or_else(|| {
+                    Error::invalid(
+                        "--load-cell-x",
+                        "load_cell_x",
+                        "the intact test needs --load-cell-x X",
+                    )
+                })?;
+                let spec = crate::study::static_dynamic::DynamicStaticSpec {
+                    load_cell_x_m: x,
+                    rate_deg_per_s: rate,
+                    max_angle_deg,
+                    steps_per_period: 200,
+                };
+                let r = crate::study::static_dynamic::run_dynamic_static(&w, &spec)?;
+                if let Some(dir) = open_out(&o.out)? {
+                    let rows = r
+                        .samples
+                        .iter()
+                        .map(|s| vec![s.0, s.1, s.2, s.3 as u8 as f64]);
+                    dir.write_csv(
+                        "static_dynamic.csv",
+                        &[
+                            "base_angle_deg",
+                            "force_n",
+                            "hinge_angle_rad",
+                            "hinge_buckled",
+                        ],
+                        rows,
+                    )?;
+                }
+                return emit(o.json, &r, || r.table());
+            }
             if test == "tip-load" {
                 let p = tip_force_n.ok_or_else(|| {
                     Error::invalid(

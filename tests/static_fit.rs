@@ -368,3 +368,65 @@ fn static_then_fit_from_the_command_line() {
         "{e}"
     );
 }
+
+/// The dynamic intact test (`static --rate-deg-per-s`) tends to the quasi-static protocol as
+/// the rate falls: the buckling base angle within 1e-3 of it at 100 deg/s (errors falling with
+/// the rate), the loop's area ∮F dψ within 2 % (it is 2.3 times the static one at 1e4 deg/s);
+/// a hinge dashpot widens the loop at a finite rate.
+#[test]
+fn the_dynamic_static_test_tends_to_the_quasi_static_one() {
+    use wingstrike::study::static_dynamic::{run_dynamic_static, DynamicStaticSpec};
+    let mut w = wingstrike::fe::WingParams::yellowjacket_dried();
+    w.hinge.theta_c_rad = 2f64.to_radians();
+    let run = |w: &wingstrike::fe::WingParams, rate: f64| {
+        let spec = DynamicStaticSpec {
+            load_cell_x_m: 5e-3,
+            rate_deg_per_s: rate,
+            max_angle_deg: 30.0,
+            steps_per_period: 200,
+        };
+        run_dynamic_static(w, &spec).unwrap()
+    };
+    let errs: Vec<(f64, f64)> = [1e4, 1e3, 1e2]
+        .iter()
+        .map(|&r| {
+            let d = run(&w, r);
+            let qs = d.quasi_static_buckling_deg;
+            (
+                (d.buckled_at_base_angle_deg.unwrap() - qs).abs() / qs,
+                (d.loop_area_n_rad - d.quasi_static_loop_area_n_rad).abs()
+                    / d.quasi_static_loop_area_n_rad,
+            )
+        })
+        .collect();
+    assert!(errs[2].0 < 1e-3 && errs[2].1 < 0.02, "{errs:?}");
+    assert!(
+        errs[0].0 > errs[2].0 && errs[0].1 > errs[1].1 && errs[1].1 > errs[2].1,
+        "{errs:?}"
+    );
+    // the quasi-static buckling angle itself is the paper's: θ = θc on the intact branch
+    let d = run(&w, 1e2);
+    assert!(
+        (d.quasi_static_buckling_deg
+            - wingstrike::study::static_test::buckling_base_angle_deg(&w, 5e-3))
+        .abs()
+            < 1e-12
+    );
+    // a dashpot (ζ_h = 0.5) dissipates and widens the loop at 1e4 deg/s
+    let plain = run(&w, 1e4);
+    let mut damped = w.clone();
+    damped.hinge.damping_nms_per_rad = 0.5 * damped.hinge_critical_damping();
+    let d = run(&damped, 1e4);
+    assert!(d.hinge_damping_dissipation_j > 0.0 && d.loop_area_n_rad > 1.5 * plain.loop_area_n_rad);
+    // the snap is refused here, naming the field
+    let mut snap = w.clone();
+    snap.hinge.snap_fraction = 0.5;
+    let spec = DynamicStaticSpec {
+        load_cell_x_m: 5e-3,
+        rate_deg_per_s: 1e3,
+        max_angle_deg: 30.0,
+        steps_per_period: 200,
+    };
+    let e = run_dynamic_static(&snap, &spec).unwrap_err().to_string();
+    assert!(e.contains("hinge.snap_fraction"), "{e}");
+}

@@ -9,6 +9,7 @@ pub mod output;
 pub mod paper;
 pub mod pulse;
 pub mod spinup;
+pub mod static_dynamic;
 pub mod static_large;
 pub mod static_test;
 pub mod sweep;
