@@ -723,10 +723,7 @@ pub fn run(cli: Cli) -> Result<()> {
             let dir = open_out(&o.out)?;
             if let Some(dir) = &dir {
                 // the time series goes to disk as the run makes it
-                let header = sandbox::observe::timeseries_header(
-                    sb.world.tracked_names(),
-                    sb.scene().flight.is_some(),
-                );
+                let header = sb.timeseries_header();
                 sb.stream_timeseries(Box::new(dir.stream_csv("timeseries.csv", &header)?));
             }
             // a failed run still writes what it had (summary status "failed"), then exits

@@ -5,12 +5,8 @@
 use wingstrike::sandbox::run::Sandbox;
 use wingstrike::sandbox::scene::Scene;
 
-/// Resident memory of this process [bytes] (Linux).
-fn rss_bytes() -> usize {
-    let s = std::fs::read_to_string("/proc/self/statm").unwrap();
-    let pages: usize = s.split_whitespace().nth(1).unwrap().parse().unwrap();
-    pages * 4096
-}
+mod common;
+use common::rss_bytes;
 
 fn with_meadow(n: usize) -> String {
     let base = std::fs::read_to_string("scenes/single-stem.toml").unwrap();

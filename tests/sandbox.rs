@@ -811,7 +811,6 @@ fn a_run_ending_far_out_of_energy_balance_fails() {
 #[test]
 fn the_streamed_time_series_is_the_kept_one_at_full_resolution() {
     use wingstrike::report::{OutDir, RowSink};
-    use wingstrike::sandbox::observe::timeseries_header;
     use wingstrike::sandbox::run::run_sandbox_keeping;
     let text = std::fs::read_to_string("scenes/single-stem.toml")
         .unwrap()
@@ -822,7 +821,7 @@ fn the_streamed_time_series_is_the_kept_one_at_full_resolution() {
         let out = OutDir::create(base.join(dir)).unwrap();
         let mut sb = Sandbox::new(sc).unwrap();
         if stream {
-            let h = timeseries_header(sb.world.tracked_names(), sb.scene().flight.is_some());
+            let h = sb.timeseries_header();
             sb.stream_timeseries(Box::new(out.stream_csv("timeseries.csv", &h).unwrap()));
         }
         let (sb, summary, failure) = run_sandbox_keeping(sb, &mut |_, _| {}).unwrap();

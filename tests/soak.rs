@@ -25,12 +25,8 @@ impl RowSink for Rows {
     }
 }
 
-/// Resident memory of this process [bytes] (Linux).
-fn rss_bytes() -> usize {
-    let s = std::fs::read_to_string("/proc/self/statm").unwrap();
-    let pages: usize = s.split_whitespace().nth(1).unwrap().parse().unwrap();
-    pages * 4096
-}
+mod common;
+use common::rss_bytes;
 
 /// Single-stem flapping for `wingbeats`, 100 samples and 2 strike histories kept: returns (resident memory after the
 /// first 10 % [bytes], at the end, energy balance at 10 %, at the end, strikes, rows streamed).

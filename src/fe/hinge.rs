@@ -99,6 +99,16 @@ impl HingeLaw {
         }
     }
 
+    /// The energy a snap takes at the transition from → to at hinge angle θ: the set fraction
+    /// of the spring energy the buckling releases, ½(1 − α)k_Tθ² (0 unless it buckles now).
+    pub fn snap_energy(&self, from: HingeState, to: HingeState, theta: f64) -> f64 {
+        if self.snap_fraction > 0.0 && self.can_buckle && !from.is_buckled() && to.is_buckled() {
+            self.snap_fraction * 0.5 * (1.0 - self.alpha) * self.k_t * theta * theta
+        } else {
+            0.0
+        }
+    }
+
     /// The crossing function g(θ) whose zero marks the transition out of `s`:
     /// intact: |θ| − θc (positive once buckled); buckled: −θ·sign (positive once past zero).
     /// Used by event location to find the crossing inside a step.

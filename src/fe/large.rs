@@ -84,15 +84,11 @@ pub struct LargeLedger {
     pub damping_dissipation: f64,
     pub spring_work: f64,
     /// The hinge dashpot's share of `damping_dissipation`, Σ ¼h·c_h(θ̇₀ + θ̇₁)².
-    #[serde(skip_serializing_if = "is_zero")]
+    #[serde(skip_serializing_if = "super::is_zero")]
     pub hinge_damping_dissipation: f64,
     /// Energy the snaps at buckling took from the wing's motion.
-    #[serde(skip_serializing_if = "is_zero")]
+    #[serde(skip_serializing_if = "super::is_zero")]
     pub snap_dissipation: f64,
-}
-
-fn is_zero(x: &f64) -> bool {
-    *x == 0.0
 }
 
 /// Evolving state of the large-deflection wing.
@@ -426,8 +422,8 @@ impl LargeIntegrator {
     /// configuration. Returns whether it took energy.
     fn snap(&self, st: &mut LargeState, from: HingeState, to: HingeState) -> Result<bool> {
         let m = &self.model;
-        if !(m.law.snap_fraction > 0.0 && m.law.can_buckle) || from.is_buckled() || !to.is_buckled()
-        {
+        let energy = m.law.snap_energy(from, to, m.hinge_angle(&st.q));
+        if energy == 0.0 {
             return Ok(false);
         }
         let n = st.q.len();
@@ -447,9 +443,7 @@ impl LargeIntegrator {
         let t_d = 0.5 * mv.iter().zip(&v_d).map(|(a, b)| a * b).sum::<f64>();
         // X = q̇_rigᵀ M v_d (M symmetric at a fixed configuration)
         let x: f64 = mv.iter().zip(&v_rig).map(|(a, b)| a * b).sum();
-        let th = m.hinge_angle(&st.q);
-        let released = 0.5 * (1.0 - m.law.alpha) * m.law.k_t * th * th;
-        let (s, taken) = snap_scale(t_d, x, m.law.snap_fraction * released);
+        let (s, taken) = snap_scale(t_d, x, energy);
         for j in FIXED_LARGE..n {
             st.v[j] = v_rig[j] + s * v_d[j];
         }

@@ -19,3 +19,8 @@ pub use model::{DampingSpec, Rayleigh, WingModel};
 pub use newmark::{Integrator, NewmarkScheme, SwitchMode, WingState};
 pub use params::{BeamSection, HingeParams, WingParams};
 pub use wing::{Deflection, LoadDirection, WingSim, WingSimSpec};
+
+/// For `skip_serializing_if`: a ledger term that is off (exactly zero) is left out of outputs.
+pub(crate) fn is_zero(x: &f64) -> bool {
+    *x == 0.0
+}

@@ -84,15 +84,11 @@ pub struct EnergyLedger {
     /// Σ Δθ·(m₀ + m₁)/2, the work done on the hinge spring.
     pub spring_work: f64,
     /// The hinge dashpot's share of `damping_dissipation`, Σ h·c_h·θ̇̄².
-    #[serde(skip_serializing_if = "is_zero")]
+    #[serde(skip_serializing_if = "super::is_zero")]
     pub hinge_damping_dissipation: f64,
     /// Energy the snaps at buckling took from the wing's motion.
-    #[serde(skip_serializing_if = "is_zero")]
+    #[serde(skip_serializing_if = "super::is_zero")]
     pub snap_dissipation: f64,
-}
-
-fn is_zero(x: &f64) -> bool {
-    *x == 0.0
 }
 
 /// A hinge transition located inside a step.
@@ -460,13 +456,11 @@ impl Integrator {
     /// The snap at buckling (`HingeLaw::snap_fraction`, see [`snap_scale`]); the small wing's q̇
     /// is already relative to its root. Returns whether it took energy.
     fn snap(&self, st: &mut WingState, from: HingeState, to: HingeState) -> bool {
-        let law = self.model.law;
-        if !(law.snap_fraction > 0.0 && law.can_buckle) || from.is_buckled() || !to.is_buckled() {
+        let energy = (self.model.law).snap_energy(from, to, self.model.hinge_angle(&st.q));
+        if energy == 0.0 {
             return false;
         }
-        let th = self.model.hinge_angle(&st.q);
-        let released = 0.5 * (1.0 - law.alpha) * law.k_t * th * th;
-        let (s, taken) = snap_scale(self.kinetic_energy(st), 0.0, law.snap_fraction * released);
+        let (s, taken) = snap_scale(self.kinetic_energy(st), 0.0, energy);
         st.v.iter_mut().for_each(|v| *v *= s);
         st.energy.snap_dissipation += taken;
         taken > 0.0

@@ -362,14 +362,10 @@ pub struct Energies {
     pub strain_spring: f64,
     pub damping_dissipation: f64,
     pub hinge_dissipation: f64,
-    #[serde(skip_serializing_if = "is_zero")]
+    #[serde(skip_serializing_if = "super::is_zero")]
     pub hinge_damping_dissipation: f64,
-    #[serde(skip_serializing_if = "is_zero")]
+    #[serde(skip_serializing_if = "super::is_zero")]
     pub snap_dissipation: f64,
-}
-
-fn is_zero(x: &f64) -> bool {
-    *x == 0.0
 }
 
 impl Energies {

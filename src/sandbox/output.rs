@@ -1,7 +1,6 @@
 //! Tables and CSV of a sandbox run.
 
 use super::compare::Comparison;
-use super::observe::timeseries_header;
 use super::run::{Collision, RunSummary, Sandbox};
 use crate::error::Result;
 use crate::report::{OutDir, Table};
@@ -11,7 +10,7 @@ use crate::report::{OutDir, Table};
 pub fn write_run(sb: &Sandbox, summary: &RunSummary, out: &OutDir) -> Result<()> {
     // a streamed run wrote its time series as it went
     if !sb.timeseries_streamed() {
-        let header = timeseries_header(sb.world.tracked_names(), sb.scene().flight.is_some());
+        let header = sb.timeseries_header();
         let rows = sb.obs.samples.iter().map(|s| {
             let mut r = vec![];
             s.row_into(&mut r);

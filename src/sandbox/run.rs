@@ -451,6 +451,14 @@ impl Sandbox {
         }
     }
 
+    /// The columns of this run's time series (see [`timeseries_header`](super::observe::timeseries_header)).
+    pub fn timeseries_header(&self) -> Vec<String> {
+        super::observe::timeseries_header(
+            self.world.tracked_names(),
+            self.model.scene.flight.is_some(),
+        )
+    }
+
     /// Whether the time series went to a sink rather than only to the kept samples.
     pub fn timeseries_streamed(&self) -> bool {
         self.streamed

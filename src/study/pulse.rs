@@ -130,9 +130,9 @@ pub struct PulseResult {
     pub hinge_dissipation: f64,
     /// The hinge dashpot's part of `damping_dissipation`, and the snaps' (wing file `[hinge]`
     /// options; absent when off).
-    #[serde(skip_serializing_if = "is_zero")]
+    #[serde(skip_serializing_if = "crate::fe::is_zero")]
     pub hinge_damping_dissipation: f64,
-    #[serde(skip_serializing_if = "is_zero")]
+    #[serde(skip_serializing_if = "crate::fe::is_zero")]
     pub snap_dissipation: f64,
     pub tip_deflection_end: f64,
     /// Tip shortening along the span at T_d (0 for the small wing).
@@ -353,8 +353,4 @@ impl Accum {
         self.h = h;
         self.rf = rf;
     }
-}
-
-fn is_zero(x: &f64) -> bool {
-    *x == 0.0
 }
