@@ -190,6 +190,11 @@ pub fn chain_first_omega(link_mass: f64, link_len: f64, link_inertia: f64, k: &[
     ev.iter().cloned().fold(f64::INFINITY, f64::min).sqrt()
 }
 
+/// Centre [mm] of link i of a stem standing straight up from `base` [mm], links `link_len` long.
+fn straight_link_centre(base: Vector, link_len: f64, i: usize) -> Vector {
+    base + Vector::new(0.0, (i as f64 + 0.5) * link_len, 0.0)
+}
+
 /// Cantilever first frequency [rad/s]: (1.8751)² √(EI/(ρA H⁴)).
 pub fn cantilever_first_omega(e: f64, radius: f64, density: f64, height: f64) -> f64 {
     let i = PI * radius.powi(4) / 4.0;
@@ -417,7 +422,7 @@ impl ObstacleWorld {
             for i in 0..st.links {
                 let c = match saved.next() {
                     Some(p) => p.translation,
-                    None => base + Vector::new(0.0, (i as f64 + 0.5) * l, 0.0),
+                    None => straight_link_centre(base, l, i),
                 };
                 let e = Vector::splat(0.5 * l + r);
                 b.take_point(c - e);
@@ -649,11 +654,7 @@ impl ObstacleWorld {
                 if grp.saved.is_empty() {
                     let (base, l) = ob.stem_geometry.unwrap();
                     (0..st.links)
-                        .map(|i| {
-                            Pose::from_translation(
-                                base + Vector::new(0.0, (i as f64 + 0.5) * l, 0.0),
-                            )
-                        })
+                        .map(|i| Pose::from_translation(straight_link_centre(base, l, i)))
                         .collect()
                 } else {
                     grp.saved[skip..skip + st.links].to_vec()
@@ -704,8 +705,7 @@ impl ObstacleWorld {
         let mut bodies = vec![];
         let mut colliders = vec![];
         for i in 0..n {
-            let straight =
-                Pose::from_translation(base + Vector::new(0.0, (i as f64 + 0.5) * l, 0.0));
+            let straight = Pose::from_translation(straight_link_centre(base, l, i));
             let b = self.bodies.insert(
                 RigidBodyBuilder::dynamic()
                     .pose(poses.next().unwrap_or(straight))
@@ -775,7 +775,7 @@ impl ObstacleWorld {
                 let y = m_to_mm(hgt);
                 let i = ((y / link_len).floor() as usize).min(stem.bodies.len() - 1);
                 let anchor = base + Vector::new(0.0, y, 0.0);
-                let centre = base + Vector::new(0.0, (i as f64 + 0.5) * link_len, 0.0);
+                let centre = straight_link_centre(base, link_len, i);
                 (stem.bodies[i], anchor, anchor - centre)
             }
             (_, _, Some(pos)) => (self.ground, point_m_to_mm(pos), point_m_to_mm(pos)),

@@ -162,7 +162,11 @@ pub fn run_dynamic_static(
     let mut st = integ.rest_state(&mut |t, f| load(t, t_b, f));
     let mut buckled_at = None;
     let (mut peak, mut area, mut pulled) = (0.0f64, 0.0, false);
-    let force = |st: &crate::fe::WingState, psi: f64| k_cell * (cell.interpolate(&st.q) + psi * x);
+    // the cell's reading: its spring and damper on the wing relative to the cell
+    let force = |st: &crate::fe::WingState, psi: f64, rate_now: f64| {
+        k_cell * (cell.interpolate(&st.q) + psi * x)
+            + k_cell * b_r * (cell.interpolate(&st.v) + rate_now * x)
+    };
     let mut prev = (0.0, 0.0);
     let mut samples = vec![];
     let mut steps = 0usize;
@@ -173,7 +177,7 @@ pub fn run_dynamic_static(
         let report = integ.step(&mut st, &mut |t, f| load(t, tb, f));
         steps += 1;
         let (psi, rate_now, _) = motion(st.t, t_b);
-        let f = force(&st, psi) + k_cell * b_r * (cell.interpolate(&st.v) + rate_now * x);
+        let f = force(&st, psi, rate_now);
         // the loop: ∮F dψ by the trapezoidal rule (dψ < 0 on the way down)
         area += 0.5 * (prev.1 + f) * (psi - prev.0);
         prev = (psi, f);
