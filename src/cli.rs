@@ -245,6 +245,43 @@ pub enum Command {
         #[command(flatten)]
         output: OutputArgs,
     },
+    /// A rate-dependent costal break: the Fig. 8 pulses and a clearance case with the hinge
+    /// dashpot (zeta_h of the hinge mode's critical damping) and the snap at buckling.
+    HingeDissipation {
+        /// Critical hinge angle of the buckling wing in the pulses [deg].
+        #[arg(long, allow_negative_numbers = true, default_value_t = 2.0)]
+        theta_c_deg: f64,
+        /// Hinge dashpot ratios zeta_h, comma-separated.
+        #[arg(
+            long,
+            allow_negative_numbers = true,
+            value_delimiter = ',',
+            default_value = "0,0.05,0.1,0.2,0.5,1,2"
+        )]
+        damping_ratio: Vec<f64>,
+        /// Snap fractions of the spring energy released at buckling, comma-separated.
+        #[arg(
+            long,
+            allow_negative_numbers = true,
+            value_delimiter = ',',
+            default_value = "0,0.5,1"
+        )]
+        snap_fraction: Vec<f64>,
+        #[arg(long, default_value_t = 500)]
+        steps: usize,
+        /// Critical angle of the buckling wing in the clearance case [deg].
+        #[arg(long, allow_negative_numbers = true, default_value_t = 6.0)]
+        clearance_theta_c_deg: f64,
+        /// Pulses only.
+        #[arg(long)]
+        no_clearance: bool,
+        #[command(flatten)]
+        theory: TheoryArgs,
+        #[command(flatten)]
+        wing: WingArgs,
+        #[command(flatten)]
+        output: OutputArgs,
+    },
     /// Validation of the large-deflection wing: the spin-up of Simo & Vu-Quoc (1986), beside the
     /// rotating-frame linear model without geometric stiffening.
     Spinup {
@@ -608,6 +645,53 @@ pub fn run(cli: Cli) -> Result<()> {
             if let Some(dir) = open_out(&o.out)? {
                 dir.write_json("clearance.json", &r)?;
                 crate::study::figures::clearance(&r, &dir)?;
+            }
+            emit(o.json, &r, || r.table())?;
+        }
+        Command::HingeDissipation {
+            theta_c_deg,
+            damping_ratio,
+            snap_fraction,
+            steps,
+            clearance_theta_c_deg,
+            no_clearance,
+            theory,
+            wing,
+            output: o,
+        } => {
+            use crate::study::hinge_dissipation::{run_hinge_dissipation, HingeDissipationSpec};
+            let w = wing.load()?;
+            let spec = HingeDissipationSpec {
+                theta_c_deg,
+                damping_ratios: damping_ratio,
+                snap_fractions: snap_fraction,
+                steps,
+                deflection: theory.resolve(&w),
+                clearance: (!no_clearance).then(|| {
+                    (
+                        crate::study::clearance::ClearanceSpec::default(),
+                        clearance_theta_c_deg,
+                    )
+                }),
+            };
+            let bar = std::io::stdout().is_terminal().then(|| {
+                let b = indicatif::ProgressBar::new(spec.run_count() as u64);
+                b.set_message("hinge-dissipation runs");
+                b
+            });
+            let tick = || {
+                if let Some(b) = &bar {
+                    b.inc(1)
+                }
+            };
+            let r = run_hinge_dissipation(&w, &spec, &tick)?;
+            if let Some(b) = bar {
+                b.finish_and_clear();
+            }
+            if let Some(dir) = open_out(&o.out)? {
+                dir.write_json("hinge_dissipation.json", &r)?;
+                r.write_csv(&dir)?;
+                figures::hinge_dissipation(&r, &dir)?;
             }
             emit(o.json, &r, || r.table())?;
         }

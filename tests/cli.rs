@@ -590,3 +590,56 @@ fn outputs_are_marked_complete_failed_or_incomplete() {
         stderr(&o)
     );
 }
+
+/// The hinge-dissipation study: every (case, ζ_h, snap) row of each pulse, its CSV and figures,
+/// the clearance rows without the snap; bad lists refused naming the flag, no output left.
+#[test]
+fn hinge_dissipation_writes_every_row_and_refuses_bad_lists() {
+    let dir = tmp();
+    let out = dir.path().join("hd");
+    let o = run(&[
+        "hinge-dissipation",
+        "--damping-ratio",
+        "0,0.5",
+        "--snap-fraction",
+        "0,1",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    // per T_d: homog, cb × 2 ζ, buckle × 2 ζ × 2 snaps
+    assert_eq!(v["pulses"].as_array().unwrap().len(), 3 * 7);
+    assert_eq!(v["clearance"].as_array().unwrap().len(), 5);
+    for p in v["pulses"].as_array().unwrap() {
+        assert!(p["energy_error"].as_f64().unwrap().abs() < 1e-6, "{p}");
+    }
+    for f in [
+        "hinge_dissipation.json",
+        "hinge_dissipation_pulses.csv",
+        "hinge_dissipation_clearance.csv",
+        "hinge_dissipation_pulses.png",
+        "hinge_dissipation_clearance.svg",
+    ] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    let csv = std::fs::read_to_string(out.join("hinge_dissipation_pulses.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 3 * 7);
+    let bad = dir.path().join("bad");
+    for (args, needle) in [
+        (vec!["--damping-ratio", "-1"], "--damping-ratio"),
+        (vec!["--snap-fraction", "1.5"], "--snap-fraction"),
+        (vec!["--theta-c-deg", "0"], "--theta-c-deg"),
+    ] {
+        let mut a = vec![
+            "hinge-dissipation",
+            "--no-clearance",
+            "--out",
+            bad.to_str().unwrap(),
+        ];
+        a.extend(args);
+        assert_refused(&a, needle);
+        assert!(!bad.exists(), "{a:?} left output behind");
+    }
+}

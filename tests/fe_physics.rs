@@ -544,3 +544,46 @@ fn the_snap_takes_the_set_fraction_of_the_released_spring_energy() {
         assert!(r0.snap_dissipation == 0.0 && r0.angular_impulse != r.angular_impulse);
     }
 }
+
+/// The hinge dashpot's stiff limit: as c → ∞ the hinge cannot turn within the pulse, and the
+/// costal-break wing becomes the homogeneous one (same Rayleigh coefficients on both, here none).
+/// The difference falls as 1/c, both beam theories.
+#[test]
+fn a_locked_hinge_dashpot_turns_the_costal_break_wing_into_the_homogeneous_one() {
+    let w = wing();
+    for deflection in [Deflection::Small, Deflection::Large] {
+        let mut spec = PulseSpec::paper(WingCase::Homog, 0.02);
+        spec.deflection = deflection;
+        spec.damping = Some(DampingSpec::Coefficients(Rayleigh {
+            mass_coeff: 0.0,
+            stiffness_coeff: 0.0,
+        }));
+        let homog = run_pulse(&w, &spec).unwrap();
+        spec.case = WingCase::Cb;
+        let gap = |zeta: f64| {
+            let mut wz = w.clone();
+            wz.hinge.damping_nms_per_rad = zeta * w.hinge_critical_damping();
+            let r = run_pulse(&wz, &spec).unwrap();
+            assert_eq!(r.hinge_damping_dissipation > 0.0, zeta > 0.0);
+            (
+                (r.angular_impulse / homog.angular_impulse - 1.0).abs(),
+                (r.peak_moment / homog.peak_moment - 1.0).abs(),
+            )
+        };
+        let (free, _) = gap(0.0);
+        let (d1, m1) = gap(100.0);
+        let (d2, m2) = gap(1000.0);
+        assert!(
+            free > 0.1,
+            "{deflection:?}: the free hinge differs by {free}"
+        );
+        assert!(d1 < 1e-3 && m1 < 1e-3, "{deflection:?}: {d1} {m1}");
+        for (a, b) in [(d1, d2), (m1, m2)] {
+            let ratio = a / b;
+            assert!(
+                (7.0..14.0).contains(&ratio),
+                "{deflection:?}: gap ratio {ratio} for 10× the dashpot (1/c expected)"
+            );
+        }
+    }
+}

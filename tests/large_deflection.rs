@@ -685,3 +685,30 @@ fn load_cell_protocol_with_the_large_wing() {
         "{slip}"
     );
 }
+
+/// The hinge dashpot in the clearance study: a locked hinge (c → ∞) clears the post as the
+/// homogeneous wing does, and a snap is refused there (the post holds the wing behind its root's
+/// rigid rotation, so scaling the motion relative to the root cannot remove energy).
+#[test]
+fn clearance_with_a_locked_hinge_dashpot_is_the_homogeneous_wing_and_refuses_the_snap() {
+    use wingstrike::fe::{WingCase, WingParams};
+    use wingstrike::study::clearance::{run_case, ClearanceSpec};
+    let w = WingParams::yellowjacket_dried();
+    let spec = ClearanceSpec::default();
+    let homog = run_case(&w, WingCase::Homog, None, &spec).unwrap();
+    let gap = |zeta: f64| {
+        let mut wz = w.clone();
+        wz.hinge.damping_nms_per_rad = zeta * w.hinge_critical_damping();
+        let c = run_case(&wz, WingCase::Cb, None, &spec).unwrap();
+        assert!(c.cleared);
+        (c.clear_base_angle_deg - homog.clear_base_angle_deg).abs() / homog.clear_base_angle_deg
+    };
+    let (free, locked) = (gap(0.0), gap(1e4));
+    assert!(free > 0.05 && locked < 0.01, "free {free}, locked {locked}");
+    let mut snap = w.clone();
+    snap.hinge.snap_fraction = 0.5;
+    let e = run_case(&snap, WingCase::Buckle, Some(6f64.to_radians()), &spec)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("hinge.snap_fraction"), "{e}");
+}

@@ -1129,3 +1129,40 @@ fn the_cruise_control_keeps_the_set_speed() {
         x.x
     );
 }
+
+/// A hinge snap set in a scene's wing file, with the wing struck by a stem: the stem holds the
+/// wing behind its root's rigid rotation at buckling, the snap can take nothing from that motion,
+/// and the run says so (never a silent zero).
+#[test]
+fn a_snap_that_a_stem_starves_is_a_warning() {
+    let d = tempfile::tempdir().unwrap();
+    let mut wing = WingParams::yellowjacket_dried().to_toml();
+    wing = wing.replace("[hinge]\n", "[hinge]\nsnap_fraction = 1.0\n");
+    std::fs::write(d.path().join("wing.toml"), wing).unwrap();
+    let text = std::fs::read_to_string("scenes/single-stem.toml")
+        .unwrap()
+        .replace("preset = \"yellowjacket-dried\"", "file = \"wing.toml\"");
+    let text = with_theta_c(&text, 1.5);
+    let sc = Scene::from_str_in(&text, "snap.toml", d.path().to_path_buf()).unwrap();
+    let (_, s) = run_scene(sc, &mut |_, _| {}).unwrap();
+    assert!(s.max_hinge_angle > 1.5f64.to_radians(), "it must buckle");
+    assert!(
+        s.warnings.iter().any(|w| w.contains("hinge snap took")),
+        "{:?}",
+        s.warnings
+    );
+}
+
+/// The scene text with its `theta_c_deg` override set to `deg`.
+fn with_theta_c(text: &str, deg: f64) -> String {
+    text.lines()
+        .map(|l| {
+            if l.trim_start().starts_with("theta_c_deg") {
+                format!("theta_c_deg = {deg}")
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}

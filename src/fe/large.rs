@@ -89,6 +89,10 @@ pub struct LargeLedger {
     /// Energy the snaps at buckling took from the wing's motion.
     #[serde(skip_serializing_if = "super::is_zero")]
     pub snap_dissipation: f64,
+    /// Energy the snaps were set to take but could not: the wing's motion relative to its
+    /// root held less (a contact holding the wing back), see [`super::hinge::snap_scale`].
+    #[serde(skip_serializing_if = "super::is_zero")]
+    pub snap_shortfall: f64,
 }
 
 /// Evolving state of the large-deflection wing.
@@ -448,6 +452,7 @@ impl LargeIntegrator {
             st.v[j] = v_rig[j] + s * v_d[j];
         }
         st.energy.snap_dissipation += taken;
+        st.energy.snap_shortfall += energy - taken;
         Ok(taken > 0.0)
     }
 

@@ -89,6 +89,10 @@ pub struct EnergyLedger {
     /// Energy the snaps at buckling took from the wing's motion.
     #[serde(skip_serializing_if = "super::is_zero")]
     pub snap_dissipation: f64,
+    /// Energy the snaps were set to take but could not: the wing's motion relative to its
+    /// root held less (a contact holding the wing back), see [`super::hinge::snap_scale`].
+    #[serde(skip_serializing_if = "super::is_zero")]
+    pub snap_shortfall: f64,
 }
 
 /// A hinge transition located inside a step.
@@ -463,6 +467,7 @@ impl Integrator {
         let (s, taken) = snap_scale(self.kinetic_energy(st), 0.0, energy);
         st.v.iter_mut().for_each(|v| *v *= s);
         st.energy.snap_dissipation += taken;
+        st.energy.snap_shortfall += energy - taken;
         taken > 0.0
     }
 

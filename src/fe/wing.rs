@@ -323,6 +323,7 @@ impl WingSim {
                     hinge_dissipation: state.hinge_dissipation(integ.model()),
                     hinge_damping_dissipation: state.energy.hinge_damping_dissipation,
                     snap_dissipation: state.energy.snap_dissipation,
+                    snap_shortfall: state.energy.snap_shortfall,
                 }
             }
             WingSim::Large { integ, state, .. } => {
@@ -336,6 +337,7 @@ impl WingSim {
                     hinge_dissipation: integ.hinge_dissipation(state),
                     hinge_damping_dissipation: state.energy.hinge_damping_dissipation,
                     snap_dissipation: state.energy.snap_dissipation,
+                    snap_shortfall: state.energy.snap_shortfall,
                 }
             }
         }
@@ -366,6 +368,9 @@ pub struct Energies {
     pub hinge_damping_dissipation: f64,
     #[serde(skip_serializing_if = "super::is_zero")]
     pub snap_dissipation: f64,
+    /// Energy the snaps could not take (see `EnergyLedger::snap_shortfall`).
+    #[serde(skip_serializing_if = "super::is_zero")]
+    pub snap_shortfall: f64,
 }
 
 impl Energies {

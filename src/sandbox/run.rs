@@ -1167,6 +1167,14 @@ impl Sandbox {
                 100.0 * ENERGY_BALANCE_LIMIT
             ));
         }
+        let (taken, short) = self.fe.snap_energies();
+        if short > 1e-6 * (taken + short) {
+            summary.warnings.push(format!(
+                "the hinge snap took {:.3e} J of the {:.3e} J set (hinge.snap_fraction): at buckling the wing moved behind its root's rigid motion (an obstacle holding it), and scaling that motion cannot remove energy",
+                taken,
+                taken + short
+            ));
+        }
         if summary.max_bending_strain > STRAIN_LIMIT {
             summary.warnings.push(format!(
                 "bending strain reached {:.1} %: beyond the linear elastic vein ({:.0} %)",

@@ -145,6 +145,20 @@ pub struct LargeWing {
 }
 
 impl CoupledWing {
+    /// (energy the hinge snaps took, energy they were set to take but could not) [J].
+    pub fn snap_energies(&self) -> (f64, f64) {
+        match self {
+            CoupledWing::Small(w) => (
+                w.state.energy.snap_dissipation,
+                w.state.energy.snap_shortfall,
+            ),
+            CoupledWing::Large(w) => (
+                w.state.energy.snap_dissipation,
+                w.state.energy.snap_shortfall,
+            ),
+        }
+    }
+
     /// The wing at rest in the root frame at t = 0 (the root may already be turning: then the
     /// large wing turns rigidly with it).
     pub fn new(

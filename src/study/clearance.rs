@@ -265,6 +265,13 @@ pub fn run_case(
             "the small-deflection wing cannot slide off a post (its points move only across the span): the clearance study needs --deflection large",
         ));
     }
+    if wing.hinge.snap_fraction > 0.0 {
+        return Err(Error::invalid(
+            "clearance",
+            "hinge.snap_fraction",
+            "the snap scales the wing's motion relative to its root's rigid rotation, and the post holds the wing behind that rotation (its motion relative to the root has negative energy to give): run the clearance study with the dashpot only",
+        ));
+    }
     let mut w = wing.clone();
     if let Some(tc) = theta_c_rad {
         w.hinge.theta_c_rad = tc;

@@ -315,3 +315,122 @@ pub fn spinup(runs: &[super::spinup::SpinUpRun], out: &OutDir) -> Result<()> {
     }
     panels(&out.join("spinup"), &ps, runs.len().max(1), (440, 320))
 }
+
+/// The hinge-dissipation study: per T_d (rows) ΔL and M_peak reductions, σ_peak increase and
+/// buckling time against ζ_h, one line per snap fraction (buckle), cb dashed; and the clearance
+/// case's base angle to clear, σ_peak and M_peak against ζ_h (no snap there), homog flat.
+pub fn hinge_dissipation(
+    st: &super::hinge_dissipation::HingeDissipationStudy,
+    out: &OutDir,
+) -> Result<()> {
+    use super::hinge_dissipation::DissipationPulsePoint as P;
+    use crate::fe::WingCase;
+    type Get = fn(&P) -> Option<f64>;
+    let cols: [(&str, Get); 4] = [
+        ("Delta L reduction [%]", |p| {
+            Some(p.angular_impulse_reduction_pct)
+        }),
+        ("M_peak reduction [%]", |p| {
+            Some(p.peak_moment_reduction_pct)
+        }),
+        ("sigma_peak increase [%]", |p| {
+            Some(p.peak_stress_increase_pct)
+        }),
+        ("buckling time [us]", |p| p.buckling_time_s.map(|t| t * 1e6)),
+    ];
+    let mut snaps: Vec<f64> = st.pulses.iter().map(|p| p.snap_fraction).collect();
+    snaps.sort_by(f64::total_cmp);
+    snaps.dedup();
+    let mut tds: Vec<f64> = st.pulses.iter().map(|p| p.td_frac).collect();
+    tds.sort_by(f64::total_cmp);
+    tds.dedup();
+    let mut ps = vec![];
+    for &td in &tds {
+        for (label, get) in cols {
+            let mut p = Panel::new(
+                format!(
+                    "T_d = {}% T_wb, theta_c = {} deg",
+                    td * 100.0,
+                    st.theta_c_deg
+                ),
+                "hinge damping ratio zeta_h",
+                label,
+            );
+            let line = |case: WingCase, snap: f64| -> Vec<(f64, f64)> {
+                st.pulses
+                    .iter()
+                    .filter(|q| q.td_frac == td && q.case == case && q.snap_fraction == snap)
+                    .filter_map(|q| get(q).map(|y| (q.damping_ratio, y)))
+                    .collect()
+            };
+            for (i, &f) in snaps.iter().enumerate() {
+                p.series.push(
+                    Series::line(
+                        format!("buckle, snap {f}"),
+                        line(WingCase::Buckle, f),
+                        PALETTE[i % PALETTE.len()],
+                    )
+                    .with_markers(),
+                );
+            }
+            let cb = line(WingCase::Cb, 0.0);
+            if !cb.is_empty() {
+                p.series.push(Series::line("cb", cb, PALETTE[5]).dashed());
+            }
+            ps.push(p);
+        }
+    }
+    panels(&out.join("hinge_dissipation_pulses"), &ps, 4, (420, 300))?;
+    if st.clearance.is_empty() {
+        return Ok(());
+    }
+    type GetC = fn(&super::clearance::ClearanceCase) -> f64;
+    let rows: [(&str, GetC); 3] = [
+        ("base angle to clear [deg]", |c| c.clear_base_angle_deg),
+        ("sigma_peak [MPa]", |c| c.peak_stress * 1e-6),
+        ("M_peak [mN mm]", |c| c.peak_moment * 1e6),
+    ];
+    let zs: Vec<f64> = st.clearance.iter().map(|c| c.damping_ratio).collect();
+    let (z0, z1) = (
+        zs.iter().copied().fold(f64::INFINITY, f64::min),
+        zs.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    );
+    let mut ps = vec![];
+    for (label, get) in rows {
+        let mut p = Panel::new(
+            format!(
+                "clearance, buckle at theta_c = {} deg",
+                st.clearance_theta_c_deg.unwrap_or(f64::NAN)
+            ),
+            "hinge damping ratio zeta_h",
+            label,
+        );
+        let line = |case: WingCase| -> Vec<(f64, f64)> {
+            st.clearance
+                .iter()
+                .filter(|c| c.result.case == case)
+                .map(|c| (c.damping_ratio, get(&c.result)))
+                .collect()
+        };
+        p.series
+            .push(Series::line("buckle", line(WingCase::Buckle), PALETTE[0]).with_markers());
+        p.series
+            .push(Series::line("cb", line(WingCase::Cb), PALETTE[5]).dashed());
+        if let Some(h) = st
+            .clearance
+            .iter()
+            .find(|c| c.result.case == WingCase::Homog)
+        {
+            p.series.push(
+                Series::line(
+                    "homog",
+                    vec![(z0, get(&h.result)), (z1, get(&h.result))],
+                    PALETTE[4],
+                )
+                .dashed(),
+            );
+        }
+        ps.push(p);
+    }
+    panels(&out.join("hinge_dissipation_clearance"), &ps, 3, (440, 320))
+}

@@ -4,6 +4,7 @@ pub mod clearance;
 pub mod convergence;
 pub mod figures;
 pub mod fit;
+pub mod hinge_dissipation;
 pub mod modal;
 pub mod output;
 pub mod paper;

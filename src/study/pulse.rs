@@ -134,6 +134,9 @@ pub struct PulseResult {
     pub hinge_damping_dissipation: f64,
     #[serde(skip_serializing_if = "crate::fe::is_zero")]
     pub snap_dissipation: f64,
+    /// What the snaps could not take (the wing's motion relative to the root held less).
+    #[serde(skip_serializing_if = "crate::fe::is_zero")]
+    pub snap_shortfall: f64,
     pub tip_deflection_end: f64,
     /// Tip shortening along the span at T_d (0 for the small wing).
     pub tip_shortening_end: f64,
@@ -283,6 +286,7 @@ pub fn run_half_sine(
         hinge_dissipation: en.hinge_dissipation,
         hinge_damping_dissipation: en.hinge_damping_dissipation,
         snap_dissipation: en.snap_dissipation,
+        snap_shortfall: en.snap_shortfall,
         tip_deflection_end: sim.tip_deflection(),
         tip_shortening_end: sim.tip_shortening(),
         newton_iterations_per_step: sim.newton_iterations_per_step(),

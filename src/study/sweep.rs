@@ -44,6 +44,17 @@ pub struct Sweep {
     pub series: Vec<SweepSeries>,
 }
 
+/// Fig. 8's changes of a run against the homogeneous wing [%]: the reductions of |ΔL| and
+/// |M_peak|, (|homog| − |run|)/|homog|·100, and the increase of σ_peak, (run − homog)/homog·100.
+pub fn change_against_homog(r: &PulseResult, homog: &PulseResult) -> [f64; 3] {
+    let reduction = |a: f64, b: f64| (b.abs() - a.abs()) / b.abs() * 100.0;
+    [
+        reduction(r.angular_impulse, homog.angular_impulse),
+        reduction(r.peak_moment, homog.peak_moment),
+        (r.peak_stress - homog.peak_stress) / homog.peak_stress * 100.0,
+    ]
+}
+
 /// Runs the sweep; `progress` is called once per finished run.
 pub fn run_sweep(wing: &WingParams, steps: usize, progress: &(dyn Fn() + Sync)) -> Result<Sweep> {
     run_sweep_with(wing, steps, crate::fe::Deflection::Small, progress)
@@ -89,7 +100,7 @@ pub fn run_sweep_with(
                 .map(|&tc| {
                     let r = run_pulse(wing, &spec(WingCase::Buckle, Some(tc)))?;
                     progress();
-                    let pct = |a: f64, b: f64| (b.abs() - a.abs()) / b.abs() * 100.0;
+                    let [dl, mp, sg] = change_against_homog(&r, &homog);
                     Ok(SweepPoint {
                         theta_c_deg: tc,
                         buckled: r.buckled_at_frac.is_some(),
@@ -97,14 +108,9 @@ pub fn run_sweep_with(
                         peak_moment: r.peak_moment,
                         peak_stress: r.peak_stress,
                         peak_stress_x: r.peak_stress_x,
-                        angular_impulse_reduction_pct: pct(
-                            r.angular_impulse,
-                            homog.angular_impulse,
-                        ),
-                        peak_moment_reduction_pct: pct(r.peak_moment, homog.peak_moment),
-                        peak_stress_increase_pct: (r.peak_stress - homog.peak_stress)
-                            / homog.peak_stress
-                            * 100.0,
+                        angular_impulse_reduction_pct: dl,
+                        peak_moment_reduction_pct: mp,
+                        peak_stress_increase_pct: sg,
                         buckled_at_frac: r.buckled_at_frac,
                     })
                 })
