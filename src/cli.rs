@@ -282,6 +282,48 @@ pub enum Command {
         #[command(flatten)]
         output: OutputArgs,
     },
+    /// An ensemble: a base scene, pulse or clearance case run over grid axes and random draws
+    /// (see docs/ensembles.md); in parallel here, or a shard of it (Slurm job arrays).
+    Ensemble {
+        /// Ensemble file (TOML).
+        file: PathBuf,
+        /// Ensemble directory: results.csv, statistics and figures (a shard: its records).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Run shard K of N (K/N, 1 <= K <= N), or `slurm`: K and N from the job array.
+        #[arg(long, value_name = "K/N")]
+        shard: Option<String>,
+        /// Print run ID's fully resolved document and stop.
+        #[arg(long, value_name = "ID")]
+        show_run: Option<usize>,
+        /// Print an sbatch job-array script running the ensemble as --shards shards into --out.
+        #[arg(long)]
+        slurm_script: bool,
+        /// Slurm: the number of shards (array tasks).
+        #[arg(long, default_value_t = 4)]
+        shards: usize,
+        /// Slurm: partition (default: the cluster's).
+        #[arg(long)]
+        partition: Option<String>,
+        /// Slurm: time limit per task (HH:MM:SS or D-HH:MM:SS).
+        #[arg(long, default_value = "01:00:00")]
+        time: String,
+        /// Slurm: account to charge (default: the user's).
+        #[arg(long)]
+        account: Option<String>,
+        /// Slurm: CPUs per task (the shard's threads).
+        #[arg(long, default_value_t = 2)]
+        cpus: usize,
+        /// Print the summary as one JSON object instead of tables.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Merge an ensemble's shards in DIR into DIR/results.csv (the same bytes as one machine's run).
+    Merge {
+        dir: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
     /// Validation of the large-deflection wing: the spin-up of Simo & Vu-Quoc (1986), beside the
     /// rotating-frame linear model without geometric stiffening.
     Spinup {
@@ -694,6 +736,111 @@ pub fn run(cli: Cli) -> Result<()> {
                 figures::hinge_dissipation(&r, &dir)?;
             }
             emit(o.json, &r, || r.table())?;
+        }
+        Command::Ensemble {
+            file,
+            out,
+            shard,
+            show_run,
+            slurm_script,
+            shards,
+            partition,
+            time,
+            account,
+            cpus,
+            json,
+        } => {
+            use crate::ensemble::{shard, summary, Ensemble};
+            let e = Ensemble::from_file(&file)?;
+            if let Some(id) = show_run {
+                return say(&e.show_run(id)?);
+            }
+            let dir = out.ok_or_else(|| {
+                Error::invalid(
+                    "ensemble",
+                    "--out",
+                    "give the ensemble directory (--out DIR)",
+                )
+            })?;
+            if slurm_script {
+                let script = shard::slurm_script(
+                    &e,
+                    &file,
+                    &dir,
+                    &shard::SlurmOptions {
+                        shards,
+                        partition,
+                        time,
+                        account,
+                        cpus,
+                    },
+                )?;
+                return say(&script);
+            }
+            let sh = match shard.as_deref() {
+                Some(s) => shard::Shard::parse(s)?,
+                None => match shard::Shard::from_slurm() {
+                    Some(s) => {
+                        let s = s?;
+                        eprintln!(
+                            "wingstrike: inside a Slurm job array: running shard {}/{} (give --shard to choose)",
+                            s.k, s.n
+                        );
+                        s
+                    }
+                    None => shard::Shard::WHOLE,
+                },
+            };
+            OutDir::check(&dir)?;
+            let bar = std::io::stderr().is_terminal().then(|| {
+                let b = indicatif::ProgressBar::new(0);
+                b.set_style(
+                    indicatif::ProgressStyle::with_template(
+                        "{msg} {wide_bar} {pos}/{len} runs, ETA {eta}",
+                    )
+                    .expect("a valid template"),
+                );
+                b.set_message(format!("ensemble {}", e.name));
+                b
+            });
+            let tick = |done: usize, of: usize| {
+                if let Some(b) = &bar {
+                    b.set_length(of as u64);
+                    b.set_position(done as u64);
+                }
+            };
+            if sh == shard::Shard::WHOLE {
+                let records = shard::run_shard(&e, &dir, sh, &tick)?;
+                if let Some(b) = bar {
+                    b.finish_and_clear();
+                }
+                let d = OutDir::create(&dir)?;
+                let s = summary::write_all(&d, &shard::Layout::of(&e), &records)?;
+                emit(json, &s, || s.table())?;
+            } else {
+                let records = shard::run_shard(&e, &dir, sh, &tick)?;
+                if let Some(b) = bar {
+                    b.finish_and_clear();
+                }
+                let failed = records.iter().filter(|r| r.status != "ok").count();
+                say(&format!(
+                    "shard {}/{} of `{}`: {} runs ({} not ok) in {}; when every shard is done: wingstrike merge {}\n",
+                    sh.k,
+                    sh.n,
+                    e.name,
+                    records.len(),
+                    failed,
+                    dir.join(sh.dir_name()).display(),
+                    dir.display()
+                ))?;
+            }
+        }
+        Command::Merge { dir, json } => {
+            use crate::ensemble::{shard, summary};
+            let (layout, records) = shard::collect(&dir)?;
+            let d = OutDir::create(&dir)?;
+            let s = summary::write_all(&d, &layout, &records)?;
+            emit(json, &s, || s.table())?;
         }
         Command::Spinup {
             omega,

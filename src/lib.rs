@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 
 pub mod cli;
+pub mod ensemble;
 pub mod error;
 pub mod fe;
 pub mod report;

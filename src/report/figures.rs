@@ -41,6 +41,8 @@ pub struct Series {
     pub color: RGBColor,
     pub dashed: bool,
     pub markers: bool,
+    /// Markers only, no line (a scatter).
+    pub points_only: bool,
 }
 
 impl Series {
@@ -51,6 +53,15 @@ impl Series {
             color,
             dashed: false,
             markers: false,
+            points_only: false,
+        }
+    }
+    /// A scatter: markers, no line.
+    pub fn points(label: impl Into<String>, points: Vec<(f64, f64)>, color: RGBColor) -> Self {
+        Series {
+            points_only: true,
+            markers: true,
+            ..Series::line(label, points, color)
         }
     }
     pub fn dashed(mut self) -> Self {
@@ -186,7 +197,14 @@ fn draw_panel<DB: DrawingBackend>(
                     filled: false,
                     stroke_width: 2,
                 };
-                let drawn = if s.dashed {
+                let drawn = if s.points_only {
+                    chart
+                        .draw_series(
+                            pts.iter()
+                                .map(|&(x, y)| Circle::new((x, y), 3, s.color.mix(0.7).filled())),
+                        )
+                        .map_err(|e| e.to_string())?
+                } else if s.dashed {
                     chart
                         .draw_series(DashedLineSeries::new(pts.clone(), 6, 4, style))
                         .map_err(|e| e.to_string())?
@@ -202,7 +220,7 @@ fn draw_panel<DB: DrawingBackend>(
                         PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
                     });
                 }
-                if s.markers {
+                if s.markers && !s.points_only {
                     chart
                         .draw_series(
                             pts.iter()

@@ -1,0 +1,410 @@
+//! One run of an ensemble: its document built into a scene, a pulse or a clearance case (with
+//! the same checks and messages as their own files and flags), run, and measured. A run that
+//! cannot be built is `refused`, one that fails on the way `failed`; neither stops the ensemble.
+
+use super::{BaseKind, Ensemble, RunPoint};
+use crate::error::{Error, Result};
+use crate::fe::{Deflection, WingCase, WingParams};
+use crate::sandbox::scene::Scene;
+use crate::study::clearance::{run_case, ClearanceSpec};
+use crate::study::pulse::{run_pulse, PulseSpec};
+use serde::{Deserialize, Serialize};
+
+/// The metrics of every run, in column order (name, meaning). Strike values are of the first
+/// strike (`first_*`) and of the whole run; a pulse is one strike of duration T_d; a clearance
+/// case one contact. Empty where a base does not give the value.
+pub const METRICS: [(&str, &str); 22] = [
+    ("strikes", "number of strikes (collisions) in the run"),
+    ("first_start_s", "time the first strike began [s]"),
+    ("first_duration_s", "duration of the first strike [s]"),
+    (
+        "first_impulse_ns",
+        "first strike: impulse of the transverse contact force on the wing [N s]",
+    ),
+    (
+        "first_peak_force_n",
+        "first strike: peak transverse contact force [N]",
+    ),
+    (
+        "first_angular_impulse_nms",
+        "first strike: ΔL = ∫ M_base dt [N m s]",
+    ),
+    ("first_peak_moment_nm", "first strike: max |M_base| [N m]"),
+    (
+        "first_peak_stress_pa",
+        "first strike: peak bending stress σ_peak [Pa]",
+    ),
+    (
+        "first_peak_stress_x_m",
+        "first strike: where σ_peak occurred along the span [m]",
+    ),
+    (
+        "first_max_hinge_angle_rad",
+        "first strike: max |hinge angle| [rad]",
+    ),
+    (
+        "first_buckled",
+        "first strike: the costal break buckled (1) or not (0)",
+    ),
+    (
+        "first_body_delta_omega_rad_s",
+        "first strike: change of the free body's angular velocity [rad/s]",
+    ),
+    (
+        "angular_impulse_nms",
+        "whole run: Σ ΔL over the strikes [N m s]",
+    ),
+    (
+        "peak_moment_nm",
+        "whole run: max M_peak over the strikes [N m]",
+    ),
+    (
+        "peak_stress_pa",
+        "whole run: max σ_peak over the strikes [Pa]",
+    ),
+    ("max_hinge_angle_rad", "whole run: max |hinge angle| [rad]"),
+    ("buckled", "whole run: buckled in any strike (1) or not (0)"),
+    (
+        "body_delta_omega_rad_s",
+        "whole run: Σ body Δω over the strikes [rad/s]",
+    ),
+    ("time_in_contact_s", "whole run: Σ strike durations [s]"),
+    (
+        "buckling_time_s",
+        "pulse: time of the buckling from the pulse's start [s]",
+    ),
+    (
+        "cleared",
+        "clearance: the wing slid off the post (1) or not (0)",
+    ),
+    (
+        "clear_base_angle_deg",
+        "clearance: base rotation from first contact to release [deg]",
+    ),
+];
+
+/// One run's outcome: its values as text (axis values, then drawn values) and its metrics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    pub run_id: usize,
+    pub draw: usize,
+    /// ok | refused | failed
+    pub status: String,
+    /// The error of a refused or failed run; the warnings of an ok one ("; "-joined).
+    pub message: String,
+    pub values: Vec<String>,
+    pub metrics: Vec<Option<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PulseDoc {
+    case: WingCase,
+    td_frac: f64,
+    theta_c_deg: Option<f64>,
+    steps: Option<usize>,
+    elements: Option<usize>,
+    deflection: Option<Deflection>,
+    #[serde(default)]
+    event_location: bool,
+    #[serde(default)]
+    follower: bool,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ClearanceDoc {
+    case: WingCase,
+    theta_c_deg: Option<f64>,
+    radius_frac: Option<f64>,
+    post_radius_m: Option<f64>,
+    post_angle_deg: Option<f64>,
+    friction: Option<f64>,
+    stiffness_n_per_m: Option<f64>,
+    damping_ns_per_m: Option<f64>,
+    pull_off_n: Option<f64>,
+    slip_velocity_m_s: Option<f64>,
+    rate_rad_per_s: Option<f64>,
+    max_base_angle_deg: Option<f64>,
+    time_step_s: Option<f64>,
+}
+
+/// A run built from its document, ready to go.
+#[derive(Debug)]
+enum Built {
+    Scene(Box<Scene>),
+    Pulse(WingParams, PulseSpec),
+    Clearance(WingParams, WingCase, Option<f64>, ClearanceSpec),
+}
+
+fn table<'a>(doc: &'a toml::Table, key: &str, src: &str) -> Result<&'a toml::Table> {
+    doc.get(key)
+        .and_then(|v| v.as_table())
+        .ok_or_else(|| Error::invalid(src, key, "must be a table"))
+}
+
+fn build(e: &Ensemble, doc: &toml::Table, src: &str) -> Result<Built> {
+    let text = toml::to_string(doc).map_err(|x| Error::Other(format!("{src}: {x}")))?;
+    let wing = || -> Result<WingParams> {
+        let w =
+            toml::to_string(table(doc, "wing", src)?).map_err(|x| Error::Other(x.to_string()))?;
+        WingParams::from_toml_str(&w, &format!("{src} [wing]"))
+    };
+    let parse = |key: &str| -> Result<String> {
+        toml::to_string(table(doc, key, src)?).map_err(|x| Error::Other(x.to_string()))
+    };
+    match e.kind {
+        BaseKind::Scene => Ok(Built::Scene(Box::new(Scene::from_str_in(
+            &text,
+            src,
+            e.base_dir.clone(),
+        )?))),
+        BaseKind::Pulse => {
+            let p: PulseDoc = toml::from_str(&parse("pulse")?).map_err(|x| {
+                Error::Other(format!("{src} [pulse]: {}", x.to_string().trim_end()))
+            })?;
+            let w = wing()?;
+            let mut s = PulseSpec::paper(p.case, p.td_frac);
+            s.theta_c_rad = p.theta_c_deg.map(f64::to_radians);
+            s.steps = p.steps.unwrap_or(s.steps);
+            s.elements = p.elements;
+            s.deflection = p.deflection.or(w.deflection).unwrap_or(Deflection::Small);
+            if p.event_location {
+                s.switch = crate::fe::newmark::SwitchMode::EventLocation;
+            }
+            if p.follower {
+                s.direction = crate::fe::LoadDirection::Follower;
+            }
+            let w = s.wing(&w)?;
+            Ok(Built::Pulse(w, s))
+        }
+        BaseKind::Clearance => {
+            let c: ClearanceDoc = toml::from_str(&parse("clearance")?).map_err(|x| {
+                Error::Other(format!("{src} [clearance]: {}", x.to_string().trim_end()))
+            })?;
+            let w = wing()?;
+            let mut s = ClearanceSpec::default();
+            let set = |v: &mut f64, x: Option<f64>| {
+                if let Some(x) = x {
+                    *v = x
+                }
+            };
+            set(&mut s.radius_frac, c.radius_frac);
+            set(&mut s.post_radius_m, c.post_radius_m);
+            set(&mut s.post_angle_rad, c.post_angle_deg.map(f64::to_radians));
+            set(&mut s.friction, c.friction);
+            set(&mut s.stiffness_n_per_m, c.stiffness_n_per_m);
+            set(&mut s.damping_ns_per_m, c.damping_ns_per_m);
+            set(&mut s.pull_off_n, c.pull_off_n);
+            set(&mut s.slip_velocity_m_s, c.slip_velocity_m_s);
+            set(&mut s.rate_rad_per_s, c.rate_rad_per_s);
+            set(
+                &mut s.max_base_angle_rad,
+                c.max_base_angle_deg.map(f64::to_radians),
+            );
+            set(&mut s.time_step_s, c.time_step_s);
+            s.validate(&w)?;
+            if let Some(tc) = c.theta_c_deg {
+                crate::error::within(src, "clearance.theta_c_deg", tc, 1e-3, 90.0)?;
+            }
+            Ok(Built::Clearance(
+                w,
+                c.case,
+                c.theta_c_deg.map(f64::to_radians),
+                s,
+            ))
+        }
+    }
+}
+
+/// What a document builds, as text: two documents that build the same run give the same text.
+pub(super) fn build_fingerprint(e: &Ensemble, doc: &toml::Table) -> Result<String> {
+    Ok(format!("{:?}", build(e, doc, &e.source)?))
+}
+
+/// A value of the document as a cell: strings bare, numbers in shortest round-trip form.
+pub fn cell(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => s.clone(),
+        toml::Value::Float(x) => x.to_string(),
+        toml::Value::Integer(n) => n.to_string(),
+        toml::Value::Boolean(b) => b.to_string(),
+        other => other.to_string(),
+    }
+}
+
+/// The point's values as cells: axis values, then the drawn ones.
+pub fn value_cells(e: &Ensemble, p: &RunPoint) -> Vec<String> {
+    let mut v: Vec<String> = e
+        .axes
+        .iter()
+        .zip(&p.grid)
+        .map(|(a, &i)| cell(&a.values[i]))
+        .collect();
+    v.extend(p.drawn.iter().map(|d| match d {
+        Some(super::sample::Drawn::Real(x)) => x.to_string(),
+        Some(super::sample::Drawn::Int(n)) => n.to_string(),
+        None => String::new(),
+    }));
+    v
+}
+
+/// Runs one point and measures it; never panics out, never errs: the status says what happened.
+pub fn run_point(e: &Ensemble, p: &RunPoint) -> RunRecord {
+    let src = format!("{} run {}", e.source, p.run_id);
+    let mut rec = RunRecord {
+        run_id: p.run_id,
+        draw: p.draw,
+        status: "ok".into(),
+        message: String::new(),
+        values: value_cells(e, p),
+        metrics: vec![None; METRICS.len()],
+    };
+    let built = e.resolve(p).and_then(|doc| build(e, &doc, &src));
+    let built = match built {
+        Ok(b) => b,
+        Err(err) => {
+            rec.status = "refused".into();
+            rec.message = err.to_string();
+            return rec;
+        }
+    };
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        measure(built, &mut rec.metrics)
+    }));
+    match outcome {
+        Ok(Ok(warnings)) => rec.message = warnings.join("; "),
+        Ok(Err((status, err))) => {
+            rec.status = status.into();
+            rec.message = err.to_string();
+            rec.metrics = vec![None; METRICS.len()];
+        }
+        Err(panic) => {
+            rec.status = "failed".into();
+            rec.message = format!(
+                "panicked: {}",
+                panic
+                    .downcast_ref::<String>()
+                    .cloned()
+                    .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                    .unwrap_or_default()
+            );
+            rec.metrics = vec![None; METRICS.len()];
+        }
+    }
+    rec
+}
+
+type Measured = std::result::Result<Vec<String>, (&'static str, Error)>;
+
+fn put(m: &mut [Option<f64>], name: &str, v: f64) {
+    let k = METRICS
+        .iter()
+        .position(|(n, _)| *n == name)
+        .expect("a metric of METRICS");
+    m[k] = Some(v);
+}
+
+fn measure(b: Built, m: &mut [Option<f64>]) -> Measured {
+    // what the run itself refuses (its own checks) is `refused`; what fails on the way `failed`
+    let refused = |e: Error| match e {
+        Error::Invalid { .. } => ("refused", e),
+        e => ("failed", e),
+    };
+    match b {
+        Built::Scene(sc) => {
+            let (_, s, failure) =
+                crate::sandbox::run::run_scene_keeping(*sc, &mut |_, _| {}).map_err(refused)?;
+            if let Some(e) = failure {
+                return Err(("failed", e));
+            }
+            let c = &s.collisions;
+            put(m, "strikes", c.len() as f64);
+            if let Some(f) = c.first() {
+                put(m, "first_start_s", f.start);
+                put(m, "first_duration_s", f.duration);
+                put(m, "first_impulse_ns", f.impulse);
+                put(m, "first_peak_force_n", f.peak_force);
+                put(m, "first_angular_impulse_nms", f.angular_impulse);
+                put(m, "first_peak_moment_nm", f.peak_moment);
+                put(m, "first_peak_stress_pa", f.peak_stress);
+                put(m, "first_peak_stress_x_m", f.peak_stress_x);
+                put(m, "first_max_hinge_angle_rad", f.max_hinge_angle);
+                put(m, "first_buckled", f.buckled as u8 as f64);
+                put(m, "first_body_delta_omega_rad_s", f.body_delta_omega);
+            }
+            let sum =
+                |g: fn(&crate::sandbox::observe::Collision) -> f64| c.iter().map(g).sum::<f64>();
+            let max = |g: fn(&crate::sandbox::observe::Collision) -> f64| {
+                c.iter().map(g).fold(0.0f64, f64::max)
+            };
+            put(m, "angular_impulse_nms", sum(|x| x.angular_impulse));
+            put(m, "peak_moment_nm", max(|x| x.peak_moment));
+            put(m, "peak_stress_pa", max(|x| x.peak_stress));
+            put(m, "max_hinge_angle_rad", s.max_hinge_angle);
+            put(m, "buckled", c.iter().any(|x| x.buckled) as u8 as f64);
+            put(m, "body_delta_omega_rad_s", sum(|x| x.body_delta_omega));
+            put(m, "time_in_contact_s", sum(|x| x.duration));
+            Ok(s.warnings)
+        }
+        Built::Pulse(w, spec) => {
+            let r = run_pulse(&w, &spec).map_err(refused)?;
+            let td = spec.td_frac / spec.wingbeat_hz;
+            put(m, "strikes", 1.0);
+            put(m, "first_start_s", 0.0);
+            put(m, "first_duration_s", td);
+            // ∫ F sin(πt/T_d) dt = 2 F_max T_d / π
+            put(
+                m,
+                "first_impulse_ns",
+                2.0 * r.f_max * td / std::f64::consts::PI,
+            );
+            put(m, "first_peak_force_n", r.f_max);
+            for (a, b) in [
+                ("first_angular_impulse_nms", r.angular_impulse),
+                ("angular_impulse_nms", r.angular_impulse),
+                ("first_peak_moment_nm", r.peak_moment),
+                ("peak_moment_nm", r.peak_moment),
+                ("first_peak_stress_pa", r.peak_stress),
+                ("peak_stress_pa", r.peak_stress),
+                ("first_max_hinge_angle_rad", r.max_hinge_angle),
+                ("max_hinge_angle_rad", r.max_hinge_angle),
+                ("first_buckled", r.buckled_at_frac.is_some() as u8 as f64),
+                ("buckled", r.buckled_at_frac.is_some() as u8 as f64),
+                ("time_in_contact_s", td),
+            ] {
+                put(m, a, b);
+            }
+            put(m, "first_peak_stress_x_m", r.peak_stress_x);
+            if let Some(f) = r.buckled_at_frac {
+                put(m, "buckling_time_s", f * td);
+            }
+            Ok(vec![])
+        }
+        Built::Clearance(w, case, tc, spec) => {
+            let r = run_case(&w, case, tc, &spec).map_err(refused)?;
+            put(m, "strikes", 1.0);
+            put(m, "first_duration_s", r.contact_duration);
+            for (a, b) in [
+                ("first_angular_impulse_nms", r.angular_impulse),
+                ("angular_impulse_nms", r.angular_impulse),
+                ("first_peak_moment_nm", r.peak_moment),
+                ("peak_moment_nm", r.peak_moment),
+                ("first_peak_stress_pa", r.peak_stress),
+                ("peak_stress_pa", r.peak_stress),
+                ("first_max_hinge_angle_rad", r.max_hinge_angle),
+                ("max_hinge_angle_rad", r.max_hinge_angle),
+                ("first_buckled", r.buckled as u8 as f64),
+                ("buckled", r.buckled as u8 as f64),
+                ("time_in_contact_s", r.contact_duration),
+                ("first_peak_force_n", r.peak_contact_force),
+                ("cleared", r.cleared as u8 as f64),
+                ("clear_base_angle_deg", r.clear_base_angle_deg),
+            ] {
+                put(m, a, b);
+            }
+            put(m, "first_peak_stress_x_m", r.peak_stress_x);
+            Ok(vec![])
+        }
+    }
+}

@@ -1,0 +1,439 @@
+//! Shards, per-run records and the merge. Shard K of N owns the run ids with id mod N = K − 1
+//! and keeps one record per finished run in `DIR/shard-K-of-N/runs/ID.json`, each written whole
+//! (temporary file, then rename): a shard killed and started again redoes only the runs without
+//! a record. `shard.json` names the ensemble (its hash covers the ensemble file, the base files
+//! and the wingstrike version) and the layout the results need, so `merge` works from DIR alone
+//! and refuses shards of another ensemble or version, and missing or duplicated ones.
+
+use super::run::{run_point, RunRecord};
+use super::{BaseKind, Ensemble};
+use crate::error::{Error, Result};
+use crate::report::write_atomic;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Which share of the runs: shard `k` (1-based) of `n`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    pub k: usize,
+    pub n: usize,
+}
+
+impl Shard {
+    pub const WHOLE: Shard = Shard { k: 1, n: 1 };
+
+    /// `K/N` with 1 <= K <= N, or `slurm` (from the job array's environment).
+    pub fn parse(s: &str) -> Result<Shard> {
+        if s == "slurm" {
+            return Shard::from_slurm().unwrap_or_else(|| {
+                Err(Error::invalid(
+                    "--shard",
+                    "shard",
+                    "`slurm` needs SLURM_ARRAY_TASK_ID and SLURM_ARRAY_TASK_COUNT (run it inside an sbatch --array job)",
+                ))
+            });
+        }
+        let bad = || {
+            Error::invalid(
+                "--shard",
+                "shard",
+                format!("`{s}` is not K/N with 1 <= K <= N (e.g. 2/4), nor `slurm`"),
+            )
+        };
+        let (k, n) = s.split_once('/').ok_or_else(bad)?;
+        let (k, n): (usize, usize) = (
+            k.trim().parse().map_err(|_| bad())?,
+            n.trim().parse().map_err(|_| bad())?,
+        );
+        if k == 0 || k > n {
+            return Err(bad());
+        }
+        Ok(Shard { k, n })
+    }
+
+    /// From a Slurm job array: K = SLURM_ARRAY_TASK_ID − SLURM_ARRAY_TASK_MIN + 1,
+    /// N = SLURM_ARRAY_TASK_COUNT (None outside an array job).
+    pub fn from_slurm() -> Option<Result<Shard>> {
+        let get = |k: &str| std::env::var(k).ok();
+        let (id, count) = (get("SLURM_ARRAY_TASK_ID")?, get("SLURM_ARRAY_TASK_COUNT")?);
+        let min = get("SLURM_ARRAY_TASK_MIN").unwrap_or_else(|| "0".into());
+        let num = |name: &str, v: &str| {
+            v.trim().parse::<usize>().map_err(|_| {
+                Error::invalid("environment", name, format!("`{v}` is not a whole number"))
+            })
+        };
+        Some((|| {
+            let (id, count, min) = (
+                num("SLURM_ARRAY_TASK_ID", &id)?,
+                num("SLURM_ARRAY_TASK_COUNT", &count)?,
+                num("SLURM_ARRAY_TASK_MIN", &min)?,
+            );
+            if id < min || id - min >= count {
+                return Err(Error::invalid(
+                    "environment",
+                    "SLURM_ARRAY_TASK_ID",
+                    format!("task {id} is outside the array (min {min}, count {count}): submit a contiguous --array"),
+                ));
+            }
+            Ok(Shard {
+                k: id - min + 1,
+                n: count,
+            })
+        })())
+    }
+
+    pub fn owns(&self, run_id: usize) -> bool {
+        run_id % self.n == self.k - 1
+    }
+
+    pub fn dir_name(&self) -> String {
+        format!("shard-{}-of-{}", self.k, self.n)
+    }
+}
+
+/// An axis of the layout: its path, its values as cells, whether it is the paired one.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LayoutAxis {
+    pub path: String,
+    pub values: Vec<String>,
+    pub paired: bool,
+}
+
+/// What the results need of the ensemble, kept with every shard.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Layout {
+    pub name: String,
+    pub hash: String,
+    pub wingstrike: String,
+    pub kind: BaseKind,
+    pub seed: u64,
+    pub draws: usize,
+    pub total_runs: usize,
+    pub axes: Vec<LayoutAxis>,
+    pub vary: Vec<String>,
+}
+
+impl Layout {
+    pub fn of(e: &Ensemble) -> Self {
+        Layout {
+            name: e.name.clone(),
+            hash: e.hash.clone(),
+            wingstrike: env!("CARGO_PKG_VERSION").into(),
+            kind: e.kind,
+            seed: e.seed,
+            draws: e.draws,
+            total_runs: e.total_runs(),
+            axes: e
+                .axes
+                .iter()
+                .map(|a| LayoutAxis {
+                    path: a.path.text.clone(),
+                    values: a.values.iter().map(super::run::cell).collect(),
+                    paired: a.paired,
+                })
+                .collect(),
+            vary: e.vary.iter().map(|v| v.path.text.clone()).collect(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ShardManifest {
+    pub shard: usize,
+    pub shards: usize,
+    pub layout: Layout,
+    /// Runs this shard owns, and how many have a record.
+    pub runs: usize,
+    pub done: usize,
+    pub complete: bool,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+struct RecordFile {
+    hash: String,
+    record: RunRecord,
+}
+
+const SHARD_FILE: &str = "shard.json";
+
+fn record_path(shard_dir: &Path, run_id: usize) -> PathBuf {
+    shard_dir.join("runs").join(format!("{run_id:08}.json"))
+}
+
+fn read_json<T: for<'a> Deserialize<'a>>(p: &Path) -> Option<T> {
+    serde_json::from_str(&std::fs::read_to_string(p).ok()?).ok()
+}
+
+fn write_json(p: &Path, v: &impl Serialize) -> Result<()> {
+    let text = serde_json::to_string_pretty(v).map_err(|e| Error::Other(e.to_string()))?;
+    write_atomic(p, text.as_bytes())
+}
+
+/// Runs the shard's unfinished runs in parallel into `dir/shard-K-of-N`; `progress(done, of)`
+/// after each. Returns the shard's records, in run order.
+pub fn run_shard(
+    e: &Ensemble,
+    dir: &Path,
+    shard: Shard,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Vec<RunRecord>> {
+    let sdir = dir.join(shard.dir_name());
+    std::fs::create_dir_all(sdir.join("runs"))
+        .map_err(|x| Error::file(&sdir, format!("cannot create the shard directory: {x}")))?;
+    let layout = Layout::of(e);
+    let mpath = sdir.join(SHARD_FILE);
+    if let Some(old) = read_json::<ShardManifest>(&mpath) {
+        if old.layout.hash != layout.hash {
+            return Err(Error::file(
+                &sdir,
+                format!(
+                    "holds a shard of another ensemble or wingstrike version (`{}`, hash {}, wingstrike {}; this is hash {}, wingstrike {}): give another --out",
+                    old.layout.name, old.layout.hash, old.layout.wingstrike, layout.hash, layout.wingstrike
+                ),
+            ));
+        }
+    } else if mpath.exists() {
+        return Err(Error::file(&mpath, "is not a shard manifest"));
+    }
+    let owned: Vec<usize> = (0..e.total_runs()).filter(|&i| shard.owns(i)).collect();
+    let manifest = |done: usize, complete: bool| ShardManifest {
+        shard: shard.k,
+        shards: shard.n,
+        layout: layout.clone(),
+        runs: owned.len(),
+        done,
+        complete,
+    };
+    let valid = |id: usize| {
+        read_json::<RecordFile>(&record_path(&sdir, id))
+            .filter(|r| r.hash == layout.hash && r.record.run_id == id)
+    };
+    let todo: Vec<usize> = owned
+        .iter()
+        .copied()
+        .filter(|&i| valid(i).is_none())
+        .collect();
+    write_json(&mpath, &manifest(owned.len() - todo.len(), false))?;
+    let done = std::sync::atomic::AtomicUsize::new(owned.len() - todo.len());
+    progress(done.load(std::sync::atomic::Ordering::Relaxed), owned.len());
+    todo.par_iter().try_for_each(|&id| -> Result<()> {
+        let record = run_point(e, &e.point(id));
+        write_json(
+            &record_path(&sdir, id),
+            &RecordFile {
+                hash: layout.hash.clone(),
+                record,
+            },
+        )?;
+        let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        progress(d, owned.len());
+        Ok(())
+    })?;
+    let records = owned
+        .iter()
+        .map(|&id| {
+            valid(id).map(|r| r.record).ok_or_else(|| {
+                Error::file(
+                    record_path(&sdir, id),
+                    "the run's record vanished or is unreadable",
+                )
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    write_json(&mpath, &manifest(owned.len(), true))?;
+    Ok(records)
+}
+
+/// Every shard under `dir`, checked: one ensemble and version, N shards each once, each
+/// complete. Returns the layout and all records in run order.
+pub fn collect(dir: &Path) -> Result<(Layout, Vec<RunRecord>)> {
+    let entries = std::fs::read_dir(dir)
+        .map_err(|x| Error::file(dir, format!("cannot read the ensemble directory: {x}")))?;
+    let mut shards: Vec<(PathBuf, ShardManifest)> = vec![];
+    for ent in entries.flatten() {
+        let p = ent.path();
+        let m = p.join(SHARD_FILE);
+        if !p.is_dir() || !m.exists() {
+            continue;
+        }
+        let man = read_json::<ShardManifest>(&m)
+            .ok_or_else(|| Error::file(&m, "is not a readable shard manifest"))?;
+        shards.push((p, man));
+    }
+    shards.sort_by(|a, b| a.0.cmp(&b.0));
+    let Some((first_dir, first)) = shards.first().cloned() else {
+        return Err(Error::file(dir, "holds no shard (no */shard.json): run `wingstrike ensemble FILE --out DIR [--shard K/N]` first"));
+    };
+    let n = first.shards;
+    let mut seen: Vec<Option<PathBuf>> = vec![None; n];
+    for (p, m) in &shards {
+        let name = p.display();
+        if m.layout.hash != first.layout.hash || m.layout.wingstrike != first.layout.wingstrike {
+            return Err(Error::file(
+                p,
+                format!(
+                    "is a shard of another ensemble or wingstrike version (`{}`, hash {}, wingstrike {}) than {} (`{}`, hash {}, wingstrike {})",
+                    m.layout.name, m.layout.hash, m.layout.wingstrike, first_dir.display(),
+                    first.layout.name, first.layout.hash, first.layout.wingstrike
+                ),
+            ));
+        }
+        if m.shards != n || m.shard == 0 || m.shard > n {
+            return Err(Error::file(
+                p,
+                format!(
+                    "is shard {}/{} but {} is of {n} shards: merge shards of one split",
+                    m.shard,
+                    m.shards,
+                    first_dir.display()
+                ),
+            ));
+        }
+        if let Some(other) = &seen[m.shard - 1] {
+            return Err(Error::file(
+                p,
+                format!("duplicates shard {}/{n} of {}", m.shard, other.display()),
+            ));
+        }
+        if !m.complete {
+            return Err(Error::file(
+                p,
+                format!("shard {}/{n} is unfinished ({} of {} runs): run it again with the same --shard to finish it", m.shard, m.done, m.runs),
+            ));
+        }
+        let _ = name;
+        seen[m.shard - 1] = Some(p.clone());
+    }
+    let missing: Vec<String> = seen
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.is_none())
+        .map(|(k, _)| format!("shard-{}-of-{n}", k + 1))
+        .collect();
+    if !missing.is_empty() {
+        return Err(Error::file(
+            dir,
+            format!(
+                "is missing {} of {n} shards: {}",
+                missing.len(),
+                missing.join(", ")
+            ),
+        ));
+    }
+    let layout = first.layout.clone();
+    let mut records: Vec<Option<RunRecord>> = vec![None; layout.total_runs];
+    for (p, m) in &shards {
+        let sh = Shard { k: m.shard, n };
+        for id in (0..layout.total_runs).filter(|&i| sh.owns(i)) {
+            let rp = record_path(p, id);
+            let r = read_json::<RecordFile>(&rp)
+                .filter(|r| r.hash == layout.hash && r.record.run_id == id)
+                .ok_or_else(|| Error::file(&rp, "missing or unreadable run record (the shard says it is complete): run the shard again"))?;
+            records[id] = Some(r.record);
+        }
+    }
+    Ok((
+        layout,
+        records
+            .into_iter()
+            .map(|r| r.expect("every run owned once"))
+            .collect(),
+    ))
+}
+
+/// What a cluster needs of the job array.
+#[derive(Debug, Clone)]
+pub struct SlurmOptions {
+    pub shards: usize,
+    pub partition: Option<String>,
+    pub time: String,
+    pub account: Option<String>,
+    pub cpus: usize,
+}
+
+fn absolute(p: &Path) -> Result<PathBuf> {
+    std::path::absolute(p)
+        .map_err(|e| Error::file(p, format!("cannot make the path absolute: {e}")))
+}
+
+/// An sbatch job-array script: task K runs shard K of N of the ensemble into `dir`, calling this
+/// binary, the ensemble file and `dir` by absolute paths (so `sbatch` runs it from anywhere).
+/// Makes `dir` (Slurm writes the tasks' logs there and does not make it).
+pub fn slurm_script(e: &Ensemble, file: &Path, dir: &Path, o: &SlurmOptions) -> Result<String> {
+    crate::error::count_within("ensemble", "--shards", o.shards, (1, 100_000), None)?;
+    crate::error::count_within("ensemble", "--cpus", o.cpus, (1, 1024), None)?;
+    let ok_time = !o.time.is_empty()
+        && o.time
+            .chars()
+            .all(|c| c.is_ascii_digit() || c == ':' || c == '-');
+    if !ok_time {
+        return Err(Error::invalid(
+            "ensemble",
+            "--time",
+            format!(
+                "`{}` is not a Slurm time (MM, HH:MM:SS or D-HH:MM:SS)",
+                o.time
+            ),
+        ));
+    }
+    for (name, v) in [("--partition", &o.partition), ("--account", &o.account)] {
+        if let Some(v) = v {
+            if v.is_empty()
+                || !v
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c))
+            {
+                return Err(Error::invalid(
+                    "ensemble",
+                    name,
+                    format!("`{v}` is not a Slurm name"),
+                ));
+            }
+        }
+    }
+    std::fs::create_dir_all(dir)
+        .map_err(|x| Error::file(dir, format!("cannot create the ensemble directory: {x}")))?;
+    let exe = std::env::current_exe()
+        .map_err(|x| Error::Other(format!("cannot find this binary's path: {x}")))?;
+    let (exe, file, dir) = (absolute(&exe)?, absolute(file)?, absolute(dir)?);
+    let q = |p: &Path| format!("'{}'", p.display().to_string().replace('\'', "'\\''"));
+    let mut s = format!(
+        "#!/bin/bash\n# wingstrike ensemble `{}` ({} runs) as a Slurm job array of {} shards.\n# Submit: sbatch THIS_FILE; when every task has ended: {} merge {}\n",
+        e.name,
+        e.total_runs(),
+        o.shards,
+        q(&exe),
+        q(&dir)
+    );
+    let name: String = e
+        .name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    s += &format!("#SBATCH --job-name=wingstrike-{name}\n");
+    s += &format!("#SBATCH --array=1-{}\n", o.shards);
+    s += &format!("#SBATCH --cpus-per-task={}\n", o.cpus);
+    s += &format!("#SBATCH --time={}\n", o.time);
+    if let Some(p) = &o.partition {
+        s += &format!("#SBATCH --partition={p}\n");
+    }
+    if let Some(a) = &o.account {
+        s += &format!("#SBATCH --account={a}\n");
+    }
+    s += &format!("#SBATCH --output={}/slurm-%A_%a.out\n", dir.display());
+    s += "set -euo pipefail\nexport RAYON_NUM_THREADS=\"${SLURM_CPUS_PER_TASK:-1}\"\n";
+    s += &format!(
+        "exec {} ensemble {} --out {} --shard slurm\n",
+        q(&exe),
+        q(&file),
+        q(&dir)
+    );
+    Ok(s)
+}
