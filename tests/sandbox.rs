@@ -1166,3 +1166,55 @@ fn with_theta_c(text: &str, deg: f64) -> String {
         .collect::<Vec<_>>()
         .join("\n")
 }
+
+/// Obstacles collide through Rapier's own contacts: the single stem struck by the wing swings
+/// into a short stalk just behind it, out of the wing's reach. With `contact.obstacles_collide`
+/// the stalk is pushed (and the struck stem held back); without, it never moves. The wing
+/// strikes only the first stem either way.
+#[test]
+fn a_struck_stem_pushes_the_stalk_behind_it() {
+    let text = std::fs::read_to_string("scenes/single-stem.toml").unwrap();
+    // 51.4 deg: 0.3 mm behind the first stem's surface along the stroke; top 0.5 mm below the
+    // stroke plane (the vein's radius is 0.05 mm)
+    let stalk = "\n[[stem]]\nbase_m = [2.808e-3, -5.0e-3, -3.517e-3]\nheight_m = 4.5e-3\nradius_m = 0.1e-3\nyoungs_modulus_pa = 0.1e9\ndensity_kg_m3 = 800.0\nlinks = 5\n";
+    let run = |collide: bool| {
+        let t = text.replace(
+            "[contact]\n",
+            &format!("{stalk}\n[contact]\nobstacles_collide = {collide}\n"),
+        );
+        let t = t.replace("duration_wingbeats = 1.0", "duration_wingbeats = 0.5");
+        let sc = Scene::from_str_named(&t, "two-stems.toml").unwrap();
+        let mut sb = Sandbox::new(sc).unwrap();
+        let tip0 = |sb: &Sandbox, o: usize| sb.world.poses(o).last().unwrap().translation;
+        let start = [tip0(&sb, 0), tip0(&sb, 1)];
+        let mut moved = [0.0f64; 2];
+        for _ in 0..sb.total_steps() {
+            sb.step().unwrap();
+            for o in 0..2 {
+                moved[o] = moved[o].max((tip0(&sb, o) - start[o]).length());
+            }
+        }
+        sb.finish().unwrap();
+        let s = sb.summary();
+        assert!(!s.collisions.is_empty());
+        assert!(
+            s.collisions.iter().all(|c| c.obstacle == "stem0"),
+            "{:?}",
+            s.collisions.iter().map(|c| &c.obstacle).collect::<Vec<_>>()
+        );
+        moved
+    };
+    let (with, without) = (run(true), run(false));
+    // tips in mm
+    // (it sags under gravity by 1e-7 mm)
+    assert!(
+        without[1] < 1e-4,
+        "the stalk moved {} mm with no obstacle contacts",
+        without[1]
+    );
+    assert!(with[1] > 0.05, "the stalk moved only {} mm", with[1]);
+    assert!(
+        with[0] < without[0],
+        "the stalk did not hold the struck stem back: {with:?} {without:?}"
+    );
+}

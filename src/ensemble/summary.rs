@@ -37,11 +37,11 @@ pub struct CaseStats {
 #[derive(Debug, Clone, Serialize)]
 pub struct PairedDiff {
     pub n: usize,
-    /// Mean of (to − from) and its bootstrap 95 % interval.
+    /// Mean of |to| − |from| and its bootstrap 95 % interval.
     pub mean: f64,
     pub ci95: (f64, f64),
     pub median: f64,
-    /// Fraction of pairs where `to` is below `from`.
+    /// Fraction of pairs where |to| is below |from|.
     pub fraction_lower: f64,
 }
 
@@ -162,6 +162,7 @@ pub fn summarise(l: &Layout, records: &[RunRecord]) -> Summary {
                                     (a.status == "ok" && b.status == "ok")
                                         .then_some(())
                                         .and(a.metrics[k].zip(b.metrics[k]))
+                                        .map(|(x, y)| (x.abs(), y.abs()))
                                 })
                                 .collect();
                             if d.is_empty() {

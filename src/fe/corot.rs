@@ -47,7 +47,7 @@ pub struct CorotElement {
     pub ei: f64,
     pub rho_a: f64,
     /// Outer-fibre stress per bending moment, (d/2)/I.
-    pub stress_per_moment: f64,
+    pub stress_per_moment: [f64; 2],
     pub beam: usize,
     /// Global DOFs (u_a, w_a, θ_a, u_b, w_b, θ_b).
     pub dofs: [usize; 6],
@@ -146,7 +146,12 @@ impl CorotModel {
                 CorotElement {
                     x0: el.x0,
                     l0: el.length,
-                    ea: sec.youngs_modulus_pa * sec.area_m2(),
+                    // a tapered beam's element: the area at its middle, ρA/ρ
+                    ea: if sec.is_uniform() {
+                        sec.youngs_modulus_pa * sec.area_m2()
+                    } else {
+                        sec.youngs_modulus_pa * el.rho_a / sec.density_kg_m3
+                    },
                     ei: el.ei,
                     rho_a: el.rho_a,
                     stress_per_moment: el.stress_per_moment,
@@ -688,8 +693,8 @@ impl CorotModel {
         let mut best = (0.0f64, 0.0f64);
         for ((e, el), loc) in self.elements.iter().enumerate().zip(locals) {
             let [_, ma, mb] = self.local_forces(e, &loc);
-            let sa = (ma * el.stress_per_moment).abs();
-            let sb = (mb * el.stress_per_moment).abs();
+            let sa = (ma * el.stress_per_moment[0]).abs();
+            let sb = (mb * el.stress_per_moment[1]).abs();
             if sa > best.0 {
                 best = (sa, el.x0);
             }

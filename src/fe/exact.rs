@@ -102,13 +102,82 @@ pub fn natural_frequencies_hz(
 /// The lowest `count` circular frequencies [rad/s]: scan of det(ω) in β1·L, geometric (×1.05)
 /// from 1e-4 to 0.05 (a soft hinge's mode lies far below the beams' first: β1·L = 0.05 is
 /// f ≈ 7e-4·f1) and in steps of 0.01 above, then bisection of each sign change to round-off.
+/// A tapered wing's come from shooting ([`shooting_det`]) in place of the 8×8 determinant.
 pub fn natural_omegas(p: &WingParams, case: WingCase, buckled: bool, count: usize) -> Vec<f64> {
     let k = joint_stiffness(p, case, buckled);
+    if p.is_uniform() {
+        scan_roots(p, count, |w| char_det(p, k, w))
+    } else {
+        scan_roots(p, count, |w| shooting_det(p, k, w, SHOOTING_STEPS))
+    }
+}
+
+/// RK4 steps per beam of the shooting method (its error is below 1e-12 of f₁ at 4000).
+pub const SHOOTING_STEPS: usize = 4000;
+
+/// The tip's free-end determinant of the continuous wing with any section EI(x), ρA(x), by
+/// shooting: y = (w, w′, M = EI w″, V = M′) with y′ = (w′, M/EI, V, ρAω²w) from the clamped root
+/// (w = w′ = 0) for the two starts M = 1 and V = 1; across the hinge w, M, V continue and the
+/// slope jumps by M/k; at the tip M = V = 0 for some mix of the two: det[M_a V_a; M_b V_b] = 0.
+/// RK4 with `n` steps per beam, each start scaled to unit size per beam (no overflow).
+pub fn shooting_det(p: &WingParams, k: Option<f64>, omega: f64, n: usize) -> f64 {
+    let w2 = omega * omega;
+    let beams = [&p.beam1, &p.beam2];
+    let rhs = |b: usize, s: f64, y: [f64; 4]| -> [f64; 4] {
+        let sec = beams[b];
+        [y[1], y[2] / sec.ei_at(s), y[3], sec.rho_a_at(s) * w2 * y[0]]
+    };
+    // a length scale on the state keeps w, w′, M, V comparable: (w, L w′, L²M/EI₀, L³V/EI₀)
+    let run = |mut y: [f64; 4]| -> [f64; 4] {
+        for b in 0..2 {
+            let len = beams[b].length_m;
+            let h = len / n as f64;
+            for i in 0..n {
+                let s = i as f64 * h;
+                let k1 = rhs(b, s, y);
+                let k2 = rhs(
+                    b,
+                    s + 0.5 * h,
+                    std::array::from_fn(|j| y[j] + 0.5 * h * k1[j]),
+                );
+                let k3 = rhs(
+                    b,
+                    s + 0.5 * h,
+                    std::array::from_fn(|j| y[j] + 0.5 * h * k2[j]),
+                );
+                let k4 = rhs(b, s + h, std::array::from_fn(|j| y[j] + h * k3[j]));
+                for j in 0..4 {
+                    y[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+                }
+            }
+            if b == 0 {
+                if let Some(k) = k {
+                    y[1] += y[2] / k;
+                }
+            }
+        }
+        y
+    };
+    let l = p.total_length_m();
+    let ei0 = p.beam1.ei_at(0.0);
+    let a = run([0.0, 0.0, ei0 / (l * l), 0.0]);
+    let b = run([0.0, 0.0, 0.0, ei0 / (l * l * l)]);
+    let (ma, va, mb, vb) = (
+        a[2] * l * l / ei0,
+        a[3] * l * l * l / ei0,
+        b[2] * l * l / ei0,
+        b[3] * l * l * l / ei0,
+    );
+    ma * vb - mb * va
+}
+
+/// The lowest `count` roots of det(ω): scan in β1·L (see [`natural_omegas`]), then bisection.
+fn scan_roots(p: &WingParams, count: usize, det: impl Fn(f64) -> f64) -> Vec<f64> {
     let mut roots = Vec::with_capacity(count);
     let step = 0.01;
     let mut lam = 1e-4;
     let mut w_prev = omega_of_lambda(p, lam);
-    let mut d_prev = char_det(p, k, w_prev);
+    let mut d_prev = det(w_prev);
     while roots.len() < count && lam < 1e5 {
         lam = if lam < 0.05 {
             (lam * 1.05).min(0.05)
@@ -116,7 +185,7 @@ pub fn natural_omegas(p: &WingParams, case: WingCase, buckled: bool, count: usiz
             lam + step
         };
         let w = omega_of_lambda(p, lam);
-        let d = char_det(p, k, w);
+        let d = det(w);
         if d == 0.0 {
             roots.push(w);
         } else if d.signum() != d_prev.signum() && d_prev != 0.0 {
@@ -126,7 +195,7 @@ pub fn natural_omegas(p: &WingParams, case: WingCase, buckled: bool, count: usiz
                 if mid <= lo || mid >= hi {
                     break;
                 }
-                let dm = char_det(p, k, mid);
+                let dm = det(mid);
                 if dm.signum() == dlo.signum() {
                     lo = mid;
                     dlo = dm;
@@ -248,9 +317,20 @@ pub fn static_flexibility(
     let l1 = p.beam1.length_m;
     let mut d = 0.0;
     let a1 = top.min(l1);
-    d += (g(a1) - g(0.0)) / p.beam1.ei();
-    if top > l1 {
-        d += (g(top) - g(l1)) / p.beam2.ei();
+    if p.is_uniform() {
+        d += (g(a1) - g(0.0)) / p.beam1.ei();
+        if top > l1 {
+            d += (g(top) - g(l1)) / p.beam2.ei();
+        }
+    } else {
+        // ∫ (x_l − x)(x_e − x)/EI(x) dx by Gauss–Legendre over each beam's part below `top`
+        let kernel = |x: f64| (xl - x) * (xe - x);
+        d += super::params::gauss_legendre(0.0, a1, 256, |s| kernel(s) / p.beam1.ei_at(s));
+        if top > l1 {
+            d += super::params::gauss_legendre(0.0, top - l1, 256, |s| {
+                kernel(l1 + s) / p.beam2.ei_at(s)
+            });
+        }
     }
     if let Some(k) = joint_stiffness(p, case, buckled) {
         if xl > l1 && xe > l1 {

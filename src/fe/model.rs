@@ -25,8 +25,9 @@ pub struct Element {
     pub length: f64,
     pub ei: f64,
     pub rho_a: f64,
-    /// Outer-fibre stress per unit bending moment, (d/2)/I (Eq. 11).
-    pub stress_per_moment: f64,
+    /// Outer-fibre stress per unit bending moment, (d/2)/I (Eq. 11), at the element's two ends
+    /// (they differ on a tapered beam).
+    pub stress_per_moment: [f64; 2],
     /// Which beam: 0 proximal, 1 distal.
     pub beam: usize,
     /// Global DOFs (w_a, θ_a, w_b, θ_b).
@@ -193,7 +194,8 @@ impl WingModel {
         params.validate(&params.name)?;
         let (n1, n2) = params.element_split();
         let hinged = case.has_hinge();
-        let same_section = params.beam1.diameter_m == params.beam2.diameter_m
+        let same_section = params.is_uniform()
+            && params.beam1.diameter_m == params.beam2.diameter_m
             && params.beam1.youngs_modulus_pa == params.beam2.youngs_modulus_pa
             && params.beam1.density_kg_m3 == params.beam2.density_kg_m3;
         // mesh: nodes of each beam uniform; one element over the whole wing only for a
@@ -233,12 +235,19 @@ impl WingModel {
         let elements: Vec<Element> = (0..n_el)
             .map(|e| {
                 let sec: &BeamSection = params.beam(beam_of[e]);
+                // a tapered beam is meshed as a stepped one: properties at the element's middle
+                let start = if beam_of[e] == 0 {
+                    0.0
+                } else {
+                    params.beam1.length_m
+                };
+                let (sa, sb) = (nodes_x[e] - start, nodes_x[e + 1] - start);
                 Element {
                     x0: nodes_x[e],
                     length: nodes_x[e + 1] - nodes_x[e],
-                    ei: sec.ei(),
-                    rho_a: sec.rho_a(),
-                    stress_per_moment: sec.outer_fibre_m() / sec.second_moment_m4(),
+                    ei: sec.ei_at(0.5 * (sa + sb)),
+                    rho_a: sec.rho_a_at(0.5 * (sa + sb)),
+                    stress_per_moment: [sec.stress_per_moment_at(sa), sec.stress_per_moment_at(sb)],
                     beam: beam_of[e],
                     dofs: [w_dof(e), theta_start(e), w_dof(e + 1), theta_end(e + 1)],
                 }
@@ -380,8 +389,8 @@ impl WingModel {
         let mut best = (0.0f64, 0.0f64);
         for el in &self.elements {
             let (a, b) = el.end_moments(el.dofs.map(|d| q[d]));
-            let sa = (a * el.stress_per_moment).abs();
-            let sb = (b * el.stress_per_moment).abs();
+            let sa = (a * el.stress_per_moment[0]).abs();
+            let sb = (b * el.stress_per_moment[1]).abs();
             if sa > best.0 {
                 best = (sa, el.x0);
             }

@@ -9,23 +9,130 @@ use serde::Deserialize;
 use std::f64::consts::PI;
 use std::path::Path;
 
+/// 5-point Gauss–Legendre nodes and weights on [−1, 1].
+const GAUSS5: [(f64, f64); 5] = [
+    (-0.906_179_845_938_664, 0.236_926_885_056_189_1),
+    (-0.538_469_310_105_683, 0.478_628_670_499_366_5),
+    (0.0, 0.568_888_888_888_888_9),
+    (0.538_469_310_105_683, 0.478_628_670_499_366_5),
+    (0.906_179_845_938_664, 0.236_926_885_056_189_1),
+];
+
+/// ∫ₐᵇ f by 5-point Gauss–Legendre on `panels` equal panels.
+pub fn gauss_legendre(a: f64, b: f64, panels: usize, f: impl Fn(f64) -> f64) -> f64 {
+    let h = (b - a) / panels as f64;
+    let mut sum = 0.0;
+    for k in 0..panels {
+        let mid = a + (k as f64 + 0.5) * h;
+        for (x, wt) in GAUSS5 {
+            sum += 0.5 * h * wt * f(mid + 0.5 * h * x);
+        }
+    }
+    sum
+}
+
 /// Largest element count of the wing (2000 elements already resolve it to 3 µm).
 pub const MAX_ELEMENTS: usize = 2000;
 
+/// Most points of a tabulated diameter.
+pub const MAX_TAPER_POINTS: usize = 32;
+
+/// How a beam's solid circular section varies along it, s measured from the beam's root end
+/// (the vein measured in the paper's §3 thins from about 200 µm at the base to 70 µm at the tip).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Taper {
+    Uniform,
+    /// d(s) = d₀ + (d₁ − d₀)·s/L, d₀ the beam's `diameter_m`.
+    Linear {
+        end_diameter_m: f64,
+    },
+    /// d(s) linear between `points[..len]` = (s_k, d_k), s from 0 to the beam's length.
+    Table {
+        points: [(f64, f64); MAX_TAPER_POINTS],
+        len: usize,
+    },
+}
+
 /// One Euler–Bernoulli beam segment (paper Eq. 1, 10–11): outer diameter d (the contact radius
-/// and the outer fibre), a solid circular section unless A and I are given (a hollow vein).
+/// and the outer fibre), a solid circular section unless A and I are given (a hollow vein); the
+/// solid section may taper along the beam.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BeamSection {
     pub length_m: f64,
+    /// The diameter at the beam's root end (all along it when uniform).
     pub diameter_m: f64,
     pub youngs_modulus_pa: f64,
     pub density_kg_m3: f64,
     /// Section area and second moment, when not the solid circle's.
     pub area_override_m2: Option<f64>,
     pub second_moment_override_m4: Option<f64>,
+    pub taper: Taper,
 }
 
 impl BeamSection {
+    pub fn is_uniform(&self) -> bool {
+        self.taper == Taper::Uniform
+    }
+    /// d(s) at s from the beam's root end (clamped to [0, L]).
+    pub fn diameter_at(&self, s: f64) -> f64 {
+        let s = s.clamp(0.0, self.length_m);
+        match self.taper {
+            Taper::Uniform => self.diameter_m,
+            Taper::Linear { end_diameter_m } => {
+                self.diameter_m + (end_diameter_m - self.diameter_m) * s / self.length_m
+            }
+            Taper::Table { points, len } => {
+                let p = &points[..len];
+                let k = p.partition_point(|(x, _)| *x <= s).clamp(1, len - 1);
+                let ((x0, d0), (x1, d1)) = (p[k - 1], p[k]);
+                d0 + (d1 - d0) * (s - x0) / (x1 - x0)
+            }
+        }
+    }
+    /// The thinnest diameter along the beam (the contact radius of a proxy).
+    pub fn min_diameter_m(&self) -> f64 {
+        match self.taper {
+            Taper::Uniform => self.diameter_m,
+            Taper::Linear { end_diameter_m } => self.diameter_m.min(end_diameter_m),
+            Taper::Table { points, len } => points[..len]
+                .iter()
+                .map(|p| p.1)
+                .fold(f64::INFINITY, f64::min),
+        }
+    }
+    /// E·I(s).
+    pub fn ei_at(&self, s: f64) -> f64 {
+        if self.is_uniform() {
+            return self.ei();
+        }
+        self.youngs_modulus_pa * PI * self.diameter_at(s).powi(4) / 64.0
+    }
+    /// ρ·A(s).
+    pub fn rho_a_at(&self, s: f64) -> f64 {
+        if self.is_uniform() {
+            return self.rho_a();
+        }
+        self.density_kg_m3 * PI * self.diameter_at(s).powi(2) / 4.0
+    }
+    /// Outer-fibre stress per unit moment, (d/2)/I, at s.
+    pub fn stress_per_moment_at(&self, s: f64) -> f64 {
+        if self.is_uniform() {
+            return self.outer_fibre_m() / self.second_moment_m4();
+        }
+        let d = self.diameter_at(s);
+        32.0 / (PI * d.powi(3))
+    }
+    /// ∫₀ᴸ f(s) ds by 5-point Gauss–Legendre on 64 panels between the points of a table.
+    pub fn integrate(&self, f: impl Fn(f64) -> f64) -> f64 {
+        let breaks: Vec<f64> = match self.taper {
+            Taper::Table { points, len } => points[..len].iter().map(|p| p.0).collect(),
+            _ => vec![0.0, self.length_m],
+        };
+        breaks
+            .windows(2)
+            .map(|w| gauss_legendre(w[0], w[1], 64, &f))
+            .sum()
+    }
     /// A (π d²/4 for the solid circle).
     pub fn area_m2(&self) -> f64 {
         self.area_override_m2
@@ -100,6 +207,7 @@ impl WingParams {
             density_kg_m3: 1000.0,
             area_override_m2: None,
             second_moment_override_m4: None,
+            taper: Taper::Uniform,
         };
         WingParams {
             name: "yellowjacket-dried".into(),
@@ -137,7 +245,50 @@ impl WingParams {
     pub fn root_inertia_kg_m2(&self) -> f64 {
         let l1 = self.beam1.length_m;
         let l = self.total_length_m();
-        self.beam1.rho_a() * l1.powi(3) / 3.0 + self.beam2.rho_a() * (l.powi(3) - l1.powi(3)) / 3.0
+        if self.is_uniform() {
+            return self.beam1.rho_a() * l1.powi(3) / 3.0
+                + self.beam2.rho_a() * (l.powi(3) - l1.powi(3)) / 3.0;
+        }
+        self.beam1.integrate(|s| self.beam1.rho_a_at(s) * s * s)
+            + self
+                .beam2
+                .integrate(|s| self.beam2.rho_a_at(s) * (l1 + s).powi(2))
+    }
+
+    /// ρA at x along the span (x ≤ L1: beam 1).
+    pub fn rho_a_along(&self, x: f64) -> f64 {
+        if x <= self.beam1.length_m {
+            self.beam1.rho_a_at(x)
+        } else {
+            self.beam2.rho_a_at(x - self.beam1.length_m)
+        }
+    }
+
+    /// The thinnest diameter of the vein (a contact proxy's radius is half of it).
+    pub fn min_diameter_m(&self) -> f64 {
+        self.beam1.min_diameter_m().min(self.beam2.min_diameter_m())
+    }
+
+    /// Both beams of uniform section (the paper's wing; the closed-form references hold).
+    pub fn is_uniform(&self) -> bool {
+        self.beam1.is_uniform() && self.beam2.is_uniform()
+    }
+
+    /// Refuses a tapered wing where `what` rests on the uniform beams' closed forms.
+    pub fn require_uniform(&self, source: &str, what: &str) -> Result<()> {
+        if self.is_uniform() {
+            return Ok(());
+        }
+        let b = if self.beam1.is_uniform() {
+            "beam2"
+        } else {
+            "beam1"
+        };
+        Err(Error::invalid(
+            source,
+            b,
+            format!("{what} rests on the closed forms of uniform beams; this wing tapers (its modes, pulses and scenes take it)"),
+        ))
     }
 
     /// Elements of beam 1 and beam 2: n1 = round(N·L1/L), each at least 1.
@@ -181,6 +332,37 @@ impl WingParams {
             }
             if let Some(i) = sec.second_moment_override_m4 {
                 positive(source, &format!("{b}.second_moment_m4"), i)?;
+            }
+            match sec.taper {
+                Taper::Uniform => {}
+                _ if sec.area_override_m2.is_some() => {
+                    return Err(Error::invalid(
+                        source,
+                        format!("{b}.area_m2"),
+                        "a tapered beam is a solid circle of the varying diameter: drop area_m2 and second_moment_m4",
+                    ))
+                }
+                Taper::Linear { end_diameter_m } => {
+                    within(source, &format!("{b}.end_diameter_m"), end_diameter_m, 1e-8, 10.0)?
+                }
+                Taper::Table { points, len } => {
+                    let field = format!("{b}.diameter_table");
+                    for (k, (x, d)) in points[..len].iter().enumerate() {
+                        within(source, &format!("{field}[{k}][1]"), *d, 1e-8, 10.0)?;
+                        let ok = if k == 0 {
+                            *x == 0.0
+                        } else {
+                            x.is_finite() && *x > points[k - 1].0
+                        };
+                        if !ok {
+                            return Err(Error::invalid(source, format!("{field}[{k}][0]"), format!("positions must start at 0 and increase strictly, got {x}")));
+                        }
+                    }
+                    let last = points[len - 1].0;
+                    if (last - sec.length_m).abs() > 1e-9 * sec.length_m {
+                        return Err(Error::invalid(source, format!("{field}[{}][0]", len - 1), format!("the last position must be the beam's length {:e} m, got {last:e}", sec.length_m)));
+                    }
+                }
             }
             if sec.area_override_m2.is_some() != sec.second_moment_override_m4.is_some() {
                 return Err(Error::invalid(
@@ -259,8 +441,16 @@ impl WingParams {
     /// Critical damping of the hinge's own mode [N·m·s/rad]: the distal beam turning rigidly
     /// about the hinge on the spring, c_crit = 2√(k_T I₂), I₂ = ρA₂L₂³/3.
     pub fn hinge_critical_damping(&self) -> f64 {
-        let i2 = self.beam2.rho_a() * self.beam2.length_m.powi(3) / 3.0;
-        2.0 * (self.hinge.k_t_nm_per_rad * i2).sqrt()
+        2.0 * (self.hinge.k_t_nm_per_rad * self.distal_inertia_kg_m2()).sqrt()
+    }
+
+    /// I₂ = ∫ ρA₂ s² ds: the distal beam's moment of inertia about the hinge.
+    pub fn distal_inertia_kg_m2(&self) -> f64 {
+        let b = &self.beam2;
+        if b.is_uniform() {
+            return b.rho_a() * b.length_m.powi(3) / 3.0;
+        }
+        b.integrate(|s| b.rho_a_at(s) * s * s)
     }
 
     /// Reads and validates a TOML wing file (see `WingFile`).
@@ -282,11 +472,21 @@ impl WingParams {
     pub fn to_toml(&self) -> String {
         let b = |s: &BeamSection| BeamFile {
             length_m: s.length_m,
-            diameter_m: Some(s.diameter_m),
+            diameter_m: Some(s.diameter_m).filter(|_| !matches!(s.taper, Taper::Table { .. })),
             youngs_modulus_pa: Some(s.youngs_modulus_pa),
             density_kg_m3: Some(s.density_kg_m3),
             area_m2: s.area_override_m2,
             second_moment_m4: s.second_moment_override_m4,
+            end_diameter_m: match s.taper {
+                Taper::Linear { end_diameter_m } => Some(end_diameter_m),
+                _ => None,
+            },
+            diameter_table: match s.taper {
+                Taper::Table { points, len } => {
+                    Some(points[..len].iter().map(|p| [p.0, p.1]).collect())
+                }
+                _ => None,
+            },
         };
         let f = WingFile {
             name: Some(self.name.clone()),
@@ -387,6 +587,12 @@ pub struct BeamFile {
     pub area_m2: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub second_moment_m4: Option<f64>,
+    /// A linear taper: the diameter at the beam's far end (`diameter_m` at its root end).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub end_diameter_m: Option<f64>,
+    /// A tabulated taper: [[s_m, d_m], …] from s = 0 (the beam's root end) to its length.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub diameter_table: Option<Vec<[f64; 2]>>,
 }
 
 #[derive(Debug, Deserialize, serde::Serialize)]
@@ -417,9 +623,58 @@ impl WingFile {
                 })
             };
         let section = |name: &str, b: &BeamFile| -> Result<BeamSection> {
+            let inv = |f: &str, why: String| Error::invalid(source, format!("{name}.{f}"), why);
+            let (diameter, taper) = match (&b.end_diameter_m, &b.diameter_table) {
+                (Some(_), Some(_)) => {
+                    return Err(inv(
+                        "diameter_table",
+                        "give end_diameter_m (a linear taper) or diameter_table, not both".into(),
+                    ))
+                }
+                (Some(d1), None) => (
+                    pick(name, "diameter_m", b.diameter_m, self.diameter_m)?,
+                    Taper::Linear {
+                        end_diameter_m: *d1,
+                    },
+                ),
+                (None, Some(t)) => {
+                    if b.diameter_m.is_some() {
+                        return Err(inv(
+                            "diameter_m",
+                            "the diameter_table gives this beam's diameters: drop diameter_m here"
+                                .into(),
+                        ));
+                    }
+                    if t.len() < 2 || t.len() > MAX_TAPER_POINTS {
+                        return Err(inv(
+                            "diameter_table",
+                            format!(
+                                "needs 2 to {MAX_TAPER_POINTS} points [s_m, d_m], got {}",
+                                t.len()
+                            ),
+                        ));
+                    }
+                    let mut points = [(0.0, 0.0); MAX_TAPER_POINTS];
+                    for (k, [x, d]) in t.iter().enumerate() {
+                        points[k] = (*x, *d);
+                    }
+                    (
+                        t[0][1],
+                        Taper::Table {
+                            points,
+                            len: t.len(),
+                        },
+                    )
+                }
+                (None, None) => (
+                    pick(name, "diameter_m", b.diameter_m, self.diameter_m)?,
+                    Taper::Uniform,
+                ),
+            };
             Ok(BeamSection {
                 length_m: b.length_m,
-                diameter_m: pick(name, "diameter_m", b.diameter_m, self.diameter_m)?,
+                diameter_m: diameter,
+                taper,
                 youngs_modulus_pa: pick(
                     name,
                     "youngs_modulus_pa",

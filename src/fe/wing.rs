@@ -263,8 +263,9 @@ impl WingSim {
         }
     }
 
-    /// Node positions x along the span, and each element's outer-fibre stress per moment.
-    pub fn mesh(&self) -> (Vec<f64>, Vec<f64>) {
+    /// Node positions x along the span, and each element's outer-fibre stress per moment at
+    /// its two ends.
+    pub fn mesh(&self) -> (Vec<f64>, Vec<[f64; 2]>) {
         match self {
             WingSim::Small { integ, .. } => (
                 integ.model().nodes_x.clone(),

@@ -245,7 +245,7 @@ impl Sandbox {
                 format!("{} s is too large for contact.normal_stiffness_n_per_m = {k} on the lightest obstacle body ({m_obst:.3e} kg): the largest stable step is {:.3e} s", scene.time.dt_s, floor_4(dt_max)),
             ));
         }
-        let radius_mm = m_to_mm(wing.beam1.diameter_m.min(wing.beam2.diameter_m) / 2.0);
+        let radius_mm = m_to_mm(wing.min_diameter_m() / 2.0);
         let n_tracked = world.tracked;
         let model = SandboxModel {
             law: ContactLaw {
@@ -564,7 +564,9 @@ impl Sandbox {
             .0
             .loosened(2.0 * m_to_mm(a.wake_margin_m));
         let fraction = a.sleep_energy_fraction;
+        let margin = m_to_mm(a.wake_margin_m);
         self.wake_near_wing();
+        self.world.wake_near_awake(margin, &mut self.scratch.groups);
         let obs = &self.obs;
         self.world
             .sleep_calm(dt, fraction, &keep, &|o| obs.in_strike(o));

@@ -482,6 +482,10 @@ pub struct ContactSpec {
     /// Separations from an obstacle shorter than this are one strike [s].
     #[serde(default = "default_strike_gap")]
     pub strike_gap_s: f64,
+    /// Obstacles collide with one another through Rapier's contacts (a struck stem hitting a
+    /// leaf or another stem); a stem and the leaves on it do not.
+    #[serde(default = "default_true")]
+    pub obstacles_collide: bool,
 }
 
 /// 0.1 ms: merges contact chatter and quick re-contacts within one strike, and keeps the

@@ -182,14 +182,7 @@ impl CoupledWing {
                         .with_energy_tracking(track_energy);
                 let m = integ.model();
                 let mut inertial_load = vec![0.0; m.n_dofs()];
-                let rho_a_at = |x: f64| {
-                    if x <= wing.beam1.length_m {
-                        wing.beam1.rho_a()
-                    } else {
-                        wing.beam2.rho_a()
-                    }
-                };
-                m.add_distributed_force(&mut inertial_load, |x| -rho_a_at(x) * x);
+                m.add_distributed_force(&mut inertial_load, |x| -wing.rho_a_along(x) * x);
                 let n = m.n_dofs();
                 let state = integ.rest_state(&mut |_, _| {});
                 CoupledWing::Small(SmallWing {

@@ -144,12 +144,42 @@ pub struct ObstacleWorld {
     grid: DormantGrid,
     pub insect_body: Option<RigidBodyHandle>,
     ground: RigidBodyHandle,
+    /// Obstacles of different activity groups collide through Rapier's contacts
+    /// (`contact.obstacles_collide`); a stem and the leaves on it never do.
+    pub obstacles_collide: bool,
 }
 
-/// Obstacles do not collide with each other: the wing's contacts are the object of study, and
-/// a leaf overlaps the stem link it hangs from.
-fn obstacle_groups() -> InteractionGroups {
-    InteractionGroups::new(Group::GROUP_1, Group::NONE, InteractionTestMode::And)
+/// Obstacle colliders: each other's, when obstacles collide (the pair filter then drops the
+/// pairs of one group); none else. The wing is not in Rapier: its contacts are parry's.
+fn obstacle_groups(collide: bool) -> InteractionGroups {
+    let filter = if collide { Group::GROUP_1 } else { Group::NONE };
+    InteractionGroups::new(Group::GROUP_1, filter, InteractionTestMode::And)
+}
+
+/// A collider's `user_data`: its obstacle's index in the low 64 bits and its activity group
+/// + 1 (0: none, a fixed shape) in the high ones.
+fn collider_user_data(obstacle: usize, group: Option<usize>) -> u128 {
+    obstacle as u128 | ((group.map_or(0, |g| g + 1) as u128) << 64)
+}
+
+/// Rapier's pair filter for obstacle–obstacle contacts: pairs of one activity group (a leaf and
+/// the stem link it hangs from overlap by construction) and pairs of two non-dynamic bodies
+/// (Rapier's own default, which a filter replaces) are dropped.
+struct ObstaclePairs;
+
+impl PhysicsHooks for ObstaclePairs {
+    fn filter_contact_pair(&self, c: &PairFilterContext) -> Option<SolverFlags> {
+        let group = |h: ColliderHandle| c.colliders[h].user_data >> 64;
+        let (g1, g2) = (group(c.collider1), group(c.collider2));
+        if g1 != 0 && g1 == g2 {
+            return None;
+        }
+        let dynamic = |b: Option<RigidBodyHandle>| b.is_some_and(|b| c.bodies[b].is_dynamic());
+        if !dynamic(c.rigid_body1) && !dynamic(c.rigid_body2) {
+            return None;
+        }
+        Some(SolverFlags::COMPUTE_RIGID_IMPULSES)
+    }
 }
 
 /// First natural frequency [rad/s] of a cantilever chain of rigid links with base-joint
@@ -243,6 +273,7 @@ impl ObstacleWorld {
             },
             insect_body: None,
             ground: RigidBodyHandle::invalid(),
+            obstacles_collide: scene.contact.obstacles_collide,
         };
         w.ground = w.bodies.insert(RigidBodyBuilder::fixed());
         // obstacle order: stems, leaves, shapes (the tracked ones), then the meadow's stems
@@ -503,6 +534,29 @@ impl ObstacleWorld {
         n
     }
 
+    /// Wakes the dormant groups whose box meets an awake group's present box loosened by
+    /// `margin_mm`, when obstacles collide (a struck stem swinging into a dormant one). Returns
+    /// how many woke.
+    pub fn wake_near_awake(&mut self, margin_mm: f64, scratch: &mut Vec<usize>) -> usize {
+        if !self.obstacles_collide {
+            return 0;
+        }
+        let regions: Vec<Aabb> = self
+            .awake
+            .iter()
+            .map(|&g| {
+                let mut b = Aabb::new_invalid();
+                for &o in &self.groups[g].members {
+                    for &c in &self.obstacles[o].colliders {
+                        b.merge(&self.colliders[c].compute_aabb());
+                    }
+                }
+                b.loosened(margin_mm)
+            })
+            .collect();
+        regions.iter().map(|r| self.wake_near(r, scratch)).sum()
+    }
+
     /// The sleep test of the awake groups after a Rapier step of `dt_s`: a group that is calm
     /// (kinetic energy below `fraction` of its peak since it woke, and below the floor... see
     /// `ActivitySpec`) for its window, out of every strike (`busy`) and whose box does not meet
@@ -670,8 +724,16 @@ impl ObstacleWorld {
         body: RigidBodyHandle,
         obstacle: usize,
     ) -> ColliderHandle {
-        let mut co = co.collision_groups(obstacle_groups()).build();
-        co.user_data = obstacle as u128;
+        let mut co = co
+            .collision_groups(obstacle_groups(self.obstacles_collide))
+            .active_hooks(if self.obstacles_collide {
+                ActiveHooks::FILTER_CONTACT_PAIRS
+            } else {
+                ActiveHooks::empty()
+            })
+            .build();
+        co.user_data =
+            collider_user_data(obstacle, self.obstacles.get(obstacle).and_then(|o| o.group));
         self.colliders
             .insert_with_parent(co, body, &mut self.bodies)
     }
@@ -900,12 +962,12 @@ impl ObstacleWorld {
             &mut self.multibody_joints,
             &mut self.soft_bodies,
             &mut self.ccd,
-            &(),
+            &ObstaclePairs,
             &(),
         );
     }
 
     pub fn obstacle_of(&self, c: ColliderHandle) -> usize {
-        self.colliders[c].user_data as usize
+        (self.colliders[c].user_data & u64::MAX as u128) as usize
     }
 }

@@ -119,7 +119,7 @@ impl ClearanceSpec {
                 ),
             ));
         }
-        let r_vein = 0.5 * wing.beam1.diameter_m.min(wing.beam2.diameter_m);
+        let r_vein = 0.5 * wing.min_diameter_m();
         let gap = self.radius_frac * wing.total_length_m() * self.post_angle_rad.sin();
         if gap <= self.post_radius_m + r_vein {
             return Err(Error::invalid(
@@ -278,7 +278,7 @@ pub fn run_case(
     }
     let model = CorotModel::new(&w, case)?;
     let l = w.total_length_m();
-    let r_vein = 0.5 * w.beam1.diameter_m.min(w.beam2.diameter_m);
+    let r_vein = 0.5 * w.min_diameter_m();
     let integ = LargeIntegrator::new(
         model,
         spec.time_step_s,

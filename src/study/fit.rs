@@ -128,6 +128,10 @@ pub fn fit(
     intact_x: f64,
     intact_src: &str,
 ) -> Result<FitResult> {
+    wing.require_uniform(
+        "fit",
+        "the fit of Table 1 (F = 3EIψ/X² and the beam compliances)",
+    )?;
     let l1 = wing.beam1.length_m;
     if !(trimmed_x > 0.0 && trimmed_x <= l1) {
         return Err(Error::invalid(

@@ -90,6 +90,7 @@ pub const FIG9_TD_FRAC: f64 = 0.02;
 pub const FIG9_THETA_C_DEG: f64 = 5.0;
 
 pub fn run_paper(wing: &WingParams) -> Result<PaperReport> {
+    wing.require_uniform("paper", "the paper's report (its exact pulse responses)")?;
     let (modal, (fc, (dc, (hist, (lin, sweep))))) = rayon::join(
         || run_modal(wing, 4, Deflection::Small),
         || {

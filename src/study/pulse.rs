@@ -203,8 +203,8 @@ pub fn run_half_sine(
             let row = (0..nn)
                 .map(|j| {
                     let left =
-                        (j > 0).then(|| end_moments[2 * (j - 1) + 1] * stress_per_moment[j - 1]);
-                    let right = (j + 1 < nn).then(|| end_moments[2 * j] * stress_per_moment[j]);
+                        (j > 0).then(|| end_moments[2 * (j - 1) + 1] * stress_per_moment[j - 1][1]);
+                    let right = (j + 1 < nn).then(|| end_moments[2 * j] * stress_per_moment[j][0]);
                     match (left, right) {
                         (Some(a), Some(b)) => 0.5 * (a + b),
                         (Some(a), None) | (None, Some(a)) => a,

@@ -113,6 +113,12 @@ pub fn test_model(wing: &WingParams, test: StaticTest) -> Result<WingModel> {
 }
 
 pub fn validate(wing: &WingParams, spec: &StaticSpec) -> Result<()> {
+    if spec.test == StaticTest::Trimmed {
+        wing.require_uniform(
+            "static",
+            "the trimmed test (beam 1 split into two halves of its section)",
+        )?;
+    }
     let x = spec.load_cell_x_m;
     let (lo, hi) = match spec.test {
         StaticTest::Trimmed => (0.0, wing.beam1.length_m),

@@ -63,6 +63,7 @@ pub fn run_tip_load(
     deflection: Deflection,
     p: f64,
 ) -> Result<TipLoadResult> {
+    wing.require_uniform("static", "the tip-load test beside the elastica")?;
     if !p.is_finite() || p.abs() > 1e3 {
         return Err(Error::invalid(
             "--tip-force-n",
