@@ -721,12 +721,26 @@ fn the_scene_newton_tolerance_does_not_change_the_strikes() {
     }
 }
 
-/// A coupling energy balance beyond 0.5 % is never silent: the leaf scene (a 0.075 mg blade
-/// whose side of the coupling is explicit) reports it and names the light obstacle, and its
-/// balance closes as the coupled step falls; single-stem stays inside and reports nothing.
+/// A coupling energy balance beyond 0.5 % is never silent: a light leaf (a 0.075 mg blade on
+/// a soft petiole, whose side of the coupling is explicit) reports it and names the light
+/// obstacle, and its balance closes as the coupled step falls; single-stem stays inside and
+/// reports nothing.
 #[test]
 fn a_coupling_balance_beyond_its_limit_is_reported_and_falls_with_the_step() {
-    let leaf = Scene::from_file(std::path::Path::new("scenes/leaf.toml")).unwrap();
+    let text = std::fs::read_to_string("scenes/leaf.toml").unwrap();
+    let light = text
+        .replace("thickness_m = 0.2e-3", "thickness_m = 0.05e-3")
+        .replace("density_kg_m3 = 800.0", "density_kg_m3 = 500.0")
+        .replace(
+            "petiole_stiffness_nm_per_rad = 1.24e-6",
+            "petiole_stiffness_nm_per_rad = 3.6e-9",
+        )
+        .replace(
+            "petiole_damping_nms_per_rad = 8.8e-11",
+            "petiole_damping_nms_per_rad = 2.0e-13",
+        );
+    assert_ne!(light, text);
+    let leaf = Scene::from_str_named(&light, "light-leaf.toml").unwrap();
     let mut errs = vec![];
     for dt in [1e-6, 0.5e-6] {
         let mut sc = leaf.clone();

@@ -129,8 +129,8 @@ pub fn shooting_det(p: &WingParams, k: Option<f64>, omega: f64, n: usize) -> f64
     };
     // a length scale on the state keeps w, w′, M, V comparable: (w, L w′, L²M/EI₀, L³V/EI₀)
     let run = |mut y: [f64; 4]| -> [f64; 4] {
-        for b in 0..2 {
-            let len = beams[b].length_m;
+        for (b, sec) in beams.iter().enumerate() {
+            let len = sec.length_m;
             let h = len / n as f64;
             for i in 0..n {
                 let s = i as f64 * h;

@@ -39,6 +39,8 @@ pub const MAX_TAPER_POINTS: usize = 32;
 
 /// How a beam's solid circular section varies along it, s measured from the beam's root end
 /// (the vein measured in the paper's §3 thins from about 200 µm at the base to 70 µm at the tip).
+// a fixed-size table keeps `BeamSection` `Copy` (512 bytes per tabulated beam)
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Taper {
     Uniform,
