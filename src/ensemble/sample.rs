@@ -60,6 +60,24 @@ pub enum Distribution {
     Integer { low: i64, high: i64 },
 }
 
+/// Truncation by rejection: the first of up to `tries` draws of `f` inside [min, max] (Ok), or
+/// the last draw (Err) when none was. One rule for the ensemble's draws and a meadow's stems.
+pub fn first_within<R>(
+    rng: &mut R,
+    tries: usize,
+    (min, max): (f64, f64),
+    mut f: impl FnMut(&mut R) -> f64,
+) -> std::result::Result<f64, f64> {
+    let mut v = f64::NAN;
+    for _ in 0..tries {
+        v = f(rng);
+        if (min..=max).contains(&v) {
+            return Ok(v);
+        }
+    }
+    Err(v)
+}
+
 /// Most rejections of one truncated draw before the ensemble is refused.
 pub const MAX_REJECTIONS: usize = 10_000;
 
@@ -74,9 +92,8 @@ impl Distribution {
     /// One draw from `s`; None when a truncation rejected MAX_REJECTIONS draws in a row.
     pub fn draw(&self, s: &mut Stream) -> Option<Drawn> {
         let truncated = |min: f64, max: f64, s: &mut Stream, f: &dyn Fn(f64) -> f64| {
-            (0..MAX_REJECTIONS)
-                .map(|_| f(s.normal()))
-                .find(|x| *x >= min && *x <= max)
+            first_within(s, MAX_REJECTIONS, (min, max), |s| f(s.normal()))
+                .ok()
                 .map(Drawn::Real)
         };
         match *self {

@@ -142,16 +142,10 @@ impl DrawnValue {
 }
 
 /// A draw inside [min, max] by rejection (the checked parameters put the mean or median inside,
-/// so at least a fair share of draws land; after 1000 misses, the nearer bound).
-fn truncated(rng: &mut Lcg, min: f64, max: f64, mut f: impl FnMut(&mut Lcg) -> f64) -> f64 {
-    let mut v = f(rng);
-    for _ in 0..1000 {
-        if (min..=max).contains(&v) {
-            return v;
-        }
-        v = f(rng);
-    }
-    v.clamp(min, max)
+/// so at least a fair share of draws land; after 1001 misses, the last clamped to the bounds).
+fn truncated(rng: &mut Lcg, min: f64, max: f64, f: impl FnMut(&mut Lcg) -> f64) -> f64 {
+    crate::ensemble::sample::first_within(rng, 1001, (min, max), f)
+        .unwrap_or_else(|last| last.clamp(min, max))
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
