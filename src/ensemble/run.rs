@@ -305,6 +305,45 @@ fn put(m: &mut [Option<f64>], name: &str, v: f64) {
     m[k] = Some(v);
 }
 
+/// A run that is one strike (a pulse, a clearance contact).
+struct OneStrike {
+    duration_s: f64,
+    angular_impulse: f64,
+    peak_moment: f64,
+    /// σ_peak and where.
+    peak_stress: (f64, f64),
+    max_hinge_angle: f64,
+    buckled: bool,
+    peak_force: f64,
+}
+
+/// A one-strike run's first-strike and whole-run values, which are the same.
+fn put_one_strike(m: &mut [Option<f64>], s: OneStrike) {
+    let buckled = s.buckled as u8 as f64;
+    for (first, whole, v) in [
+        ("first_duration_s", "time_in_contact_s", s.duration_s),
+        (
+            "first_angular_impulse_nms",
+            "angular_impulse_nms",
+            s.angular_impulse,
+        ),
+        ("first_peak_moment_nm", "peak_moment_nm", s.peak_moment),
+        ("first_peak_stress_pa", "peak_stress_pa", s.peak_stress.0),
+        (
+            "first_max_hinge_angle_rad",
+            "max_hinge_angle_rad",
+            s.max_hinge_angle,
+        ),
+        ("first_buckled", "buckled", buckled),
+    ] {
+        put(m, first, v);
+        put(m, whole, v);
+    }
+    put(m, "strikes", 1.0);
+    put(m, "first_peak_stress_x_m", s.peak_stress.1);
+    put(m, "first_peak_force_n", s.peak_force);
+}
+
 fn measure(b: Built, m: &mut [Option<f64>]) -> Measured {
     // what the run itself refuses (its own checks) is `refused`; what fails on the way `failed`
     let refused = |e: Error| match e {
@@ -350,32 +389,25 @@ fn measure(b: Built, m: &mut [Option<f64>]) -> Measured {
         Built::Pulse(w, spec) => {
             let r = run_pulse(&w, &spec).map_err(refused)?;
             let td = spec.td_frac / spec.wingbeat_hz;
-            put(m, "strikes", 1.0);
+            put_one_strike(
+                m,
+                OneStrike {
+                    duration_s: td,
+                    angular_impulse: r.angular_impulse,
+                    peak_moment: r.peak_moment,
+                    peak_stress: (r.peak_stress, r.peak_stress_x),
+                    max_hinge_angle: r.max_hinge_angle,
+                    buckled: r.buckled_at_frac.is_some(),
+                    peak_force: r.f_max,
+                },
+            );
             put(m, "first_start_s", 0.0);
-            put(m, "first_duration_s", td);
             // ∫ F sin(πt/T_d) dt = 2 F_max T_d / π
             put(
                 m,
                 "first_impulse_ns",
                 2.0 * r.f_max * td / std::f64::consts::PI,
             );
-            put(m, "first_peak_force_n", r.f_max);
-            for (a, b) in [
-                ("first_angular_impulse_nms", r.angular_impulse),
-                ("angular_impulse_nms", r.angular_impulse),
-                ("first_peak_moment_nm", r.peak_moment),
-                ("peak_moment_nm", r.peak_moment),
-                ("first_peak_stress_pa", r.peak_stress),
-                ("peak_stress_pa", r.peak_stress),
-                ("first_max_hinge_angle_rad", r.max_hinge_angle),
-                ("max_hinge_angle_rad", r.max_hinge_angle),
-                ("first_buckled", r.buckled_at_frac.is_some() as u8 as f64),
-                ("buckled", r.buckled_at_frac.is_some() as u8 as f64),
-                ("time_in_contact_s", td),
-            ] {
-                put(m, a, b);
-            }
-            put(m, "first_peak_stress_x_m", r.peak_stress_x);
             if let Some(f) = r.buckled_at_frac {
                 put(m, "buckling_time_s", f * td);
             }
@@ -383,27 +415,20 @@ fn measure(b: Built, m: &mut [Option<f64>]) -> Measured {
         }
         Built::Clearance(w, case, tc, spec) => {
             let r = run_case(&w, case, tc, &spec).map_err(refused)?;
-            put(m, "strikes", 1.0);
-            put(m, "first_duration_s", r.contact_duration);
-            for (a, b) in [
-                ("first_angular_impulse_nms", r.angular_impulse),
-                ("angular_impulse_nms", r.angular_impulse),
-                ("first_peak_moment_nm", r.peak_moment),
-                ("peak_moment_nm", r.peak_moment),
-                ("first_peak_stress_pa", r.peak_stress),
-                ("peak_stress_pa", r.peak_stress),
-                ("first_max_hinge_angle_rad", r.max_hinge_angle),
-                ("max_hinge_angle_rad", r.max_hinge_angle),
-                ("first_buckled", r.buckled as u8 as f64),
-                ("buckled", r.buckled as u8 as f64),
-                ("time_in_contact_s", r.contact_duration),
-                ("first_peak_force_n", r.peak_contact_force),
-                ("cleared", r.cleared as u8 as f64),
-                ("clear_base_angle_deg", r.clear_base_angle_deg),
-            ] {
-                put(m, a, b);
-            }
-            put(m, "first_peak_stress_x_m", r.peak_stress_x);
+            put_one_strike(
+                m,
+                OneStrike {
+                    duration_s: r.contact_duration,
+                    angular_impulse: r.angular_impulse,
+                    peak_moment: r.peak_moment,
+                    peak_stress: (r.peak_stress, r.peak_stress_x),
+                    max_hinge_angle: r.max_hinge_angle,
+                    buckled: r.buckled,
+                    peak_force: r.peak_contact_force,
+                },
+            );
+            put(m, "cleared", r.cleared as u8 as f64);
+            put(m, "clear_base_angle_deg", r.clear_base_angle_deg);
             Ok(vec![])
         }
     }
