@@ -268,7 +268,6 @@ pub fn collect(dir: &Path) -> Result<(Layout, Vec<RunRecord>)> {
     let n = first.shards;
     let mut seen: Vec<Option<PathBuf>> = vec![None; n];
     for (p, m) in &shards {
-        let name = p.display();
         if m.layout.hash != first.layout.hash || m.layout.wingstrike != first.layout.wingstrike {
             return Err(Error::file(
                 p,
@@ -302,7 +301,6 @@ pub fn collect(dir: &Path) -> Result<(Layout, Vec<RunRecord>)> {
                 format!("shard {}/{n} is unfinished ({} of {} runs): run it again with the same --shard to finish it", m.shard, m.done, m.runs),
             ));
         }
-        let _ = name;
         seen[m.shard - 1] = Some(p.clone());
     }
     let missing: Vec<String> = seen
