@@ -809,19 +809,15 @@ pub fn run(cli: Cli) -> Result<()> {
                     b.set_position(done as u64);
                 }
             };
+            let records = shard::run_shard(&e, &dir, sh, &tick)?;
+            if let Some(b) = bar {
+                b.finish_and_clear();
+            }
             if sh == shard::Shard::WHOLE {
-                let records = shard::run_shard(&e, &dir, sh, &tick)?;
-                if let Some(b) = bar {
-                    b.finish_and_clear();
-                }
                 let d = OutDir::create(&dir)?;
                 let s = summary::write_all(&d, &shard::Layout::of(&e), &records)?;
                 emit(json, &s, || s.table())?;
             } else {
-                let records = shard::run_shard(&e, &dir, sh, &tick)?;
-                if let Some(b) = bar {
-                    b.finish_and_clear();
-                }
                 let failed = records.iter().filter(|r| r.status != "ok").count();
                 say(&format!(
                     "shard {}/{} of `{}`: {} runs ({} not ok) in {}; when every shard is done: wingstrike merge {}\n",

@@ -209,38 +209,36 @@ pub fn run_shard(
         read_json::<RecordFile>(&record_path(&sdir, id))
             .filter(|r| r.hash == layout.hash && r.record.run_id == id)
     };
-    let todo: Vec<usize> = owned
-        .iter()
-        .copied()
-        .filter(|&i| valid(i).is_none())
-        .collect();
-    write_json(&mpath, &manifest(owned.len() - todo.len(), false))?;
-    let done = std::sync::atomic::AtomicUsize::new(owned.len() - todo.len());
+    // the records already there, and the runs still to do
+    let mut records: Vec<RunRecord> = vec![];
+    let mut todo: Vec<usize> = vec![];
+    for &id in &owned {
+        match valid(id) {
+            Some(r) => records.push(r.record),
+            None => todo.push(id),
+        }
+    }
+    write_json(&mpath, &manifest(records.len(), false))?;
+    let done = std::sync::atomic::AtomicUsize::new(records.len());
     progress(done.load(std::sync::atomic::Ordering::Relaxed), owned.len());
-    todo.par_iter().try_for_each(|&id| -> Result<()> {
-        let record = run_point(e, &e.point(id));
-        write_json(
-            &record_path(&sdir, id),
-            &RecordFile {
-                hash: layout.hash.clone(),
-                record,
-            },
-        )?;
-        let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-        progress(d, owned.len());
-        Ok(())
-    })?;
-    let records = owned
-        .iter()
-        .map(|&id| {
-            valid(id).map(|r| r.record).ok_or_else(|| {
-                Error::file(
-                    record_path(&sdir, id),
-                    "the run's record vanished or is unreadable",
-                )
-            })
+    let new = todo
+        .par_iter()
+        .map(|&id| -> Result<RunRecord> {
+            let record = run_point(e, &e.point(id));
+            write_json(
+                &record_path(&sdir, id),
+                &RecordFile {
+                    hash: layout.hash.clone(),
+                    record: record.clone(),
+                },
+            )?;
+            let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            progress(d, owned.len());
+            Ok(record)
         })
         .collect::<Result<Vec<_>>>()?;
+    records.extend(new);
+    records.sort_by_key(|r| r.run_id);
     write_json(&mpath, &manifest(owned.len(), true))?;
     Ok(records)
 }

@@ -200,7 +200,7 @@ pub fn run_hinge_dissipation(
             })
             .collect::<Result<Vec<_>>>()?,
     };
-    let i2 = wing.beam2.rho_a() * wing.beam2.length_m.powi(3) / 3.0;
+    let i2 = wing.distal_inertia_kg_m2();
     Ok(HingeDissipationStudy {
         theta_c_deg: spec.theta_c_deg,
         deflection: spec.deflection,
