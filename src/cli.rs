@@ -1,10 +1,11 @@
 //! The command line: a thin layer over the library's studies.
 
+use crate::api::{self, WingSource};
 use crate::error::{Error, Result};
-use crate::fe::{Deflection, LoadDirection, SwitchMode, WingCase, WingParams};
+use crate::fe::{Deflection, WingCase, WingParams};
 use crate::report::OutDir;
 use crate::sandbox::{self, scene::Scene};
-use crate::study::{convergence, figures, fit, modal, output, paper, pulse, static_test, sweep};
+use crate::study::output;
 use clap::{Args, Parser, Subcommand};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -32,20 +33,10 @@ pub struct WingArgs {
 
 impl WingArgs {
     pub fn load(&self) -> Result<WingParams> {
-        match &self.wing {
-            Some(p) => WingParams::from_toml_file(p),
-            None => WingParams::preset(&self.preset).ok_or_else(|| {
-                Error::invalid(
-                    "--preset",
-                    "preset",
-                    format!(
-                        "unknown preset `{}`; known: {}",
-                        self.preset,
-                        WingParams::PRESETS.join(", ")
-                    ),
-                )
-            }),
-        }
+        api::load_wing(&match &self.wing {
+            Some(p) => WingSource::File(p),
+            None => WingSource::Preset(&self.preset),
+        })
     }
 }
 
@@ -407,10 +398,6 @@ fn say(text: &str) -> Result<()> {
         })
 }
 
-fn open_out(o: &Option<PathBuf>) -> Result<Option<OutDir>> {
-    o.as_ref().map(OutDir::create).transpose()
-}
-
 /// Runs a parsed command.
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
@@ -421,21 +408,13 @@ pub fn run(cli: Cli) -> Result<()> {
             theory,
             output: o,
         } => {
-            let mut w = wing.load()?;
-            if elements == Some(0) {
-                return Err(Error::invalid(
-                    "--elements",
-                    "elements",
-                    "must be at least 1",
-                ));
-            }
-            crate::error::count_within("--modes", "modes", modes, (1, 50), None)?;
-            w.elements = elements.unwrap_or(w.elements);
-            let m = modal::run_modal(&w, modes, theory.resolve(&w))?;
-            if let Some(dir) = open_out(&o.out)? {
-                output::write_modal(&m, &dir)?;
-                figures::fig7(&m, &dir)?;
-            }
+            let w = wing.load()?;
+            let opts = api::ModalOptions {
+                elements,
+                modes,
+                deflection: theory.deflection,
+            };
+            let m = api::modal(&w, &opts, o.out.as_deref())?;
             emit(o.json, &m, || output::modal_table(&m))?;
         }
         Command::Convergence {
@@ -444,30 +423,8 @@ pub fn run(cli: Cli) -> Result<()> {
             output: o,
         } => {
             let w = wing.load()?;
-            let deflection = theory.resolve(&w);
-            let fc = convergence::frequency_convergence(&w, 4, deflection)?;
-            let dc = convergence::dynamic_convergence(
-                &w,
-                paper::FIG9_TD_FRAC,
-                paper::FIG9_THETA_C_DEG.to_radians(),
-                deflection,
-            )?;
-            if let Some(dir) = open_out(&o.out)? {
-                output::write_frequency_convergence(&fc, &dir)?;
-                output::write_dynamic_convergence(&dc, &dir)?;
-                figures::fig3(&fc, &dir)?;
-            }
-            emit(
-                o.json,
-                &serde_json::json!({ "frequencies": fc, "dynamics": dc }),
-                || {
-                    format!(
-                        "{}\n{}",
-                        output::frequency_convergence_table(&fc),
-                        output::dynamic_convergence_table(&dc)
-                    )
-                },
-            )?;
+            let c = api::convergence(&w, theory.deflection, o.out.as_deref())?;
+            emit(o.json, &c, || c.table())?;
         }
         Command::Pulse {
             case,
@@ -483,41 +440,18 @@ pub fn run(cli: Cli) -> Result<()> {
             output: o,
         } => {
             let w = wing.load()?;
-            let mut spec = pulse::PulseSpec::paper(case, td_frac);
-            spec.deflection = theory.resolve(&w);
-            spec.hht_alpha = hht_alpha;
-            if follower {
-                if spec.deflection == Deflection::Small {
-                    return Err(Error::invalid(
-                        "--follower",
-                        "follower",
-                        "a follower load needs --deflection large (the small wing's load never turns)",
-                    ));
-                }
-                spec.direction = LoadDirection::Follower;
-            }
-            spec.theta_c_rad = theta_c_deg.map(f64::to_radians);
-            spec.steps = steps;
-            spec.elements = elements;
-            spec.switch = if event_location {
-                SwitchMode::EventLocation
-            } else {
-                SwitchMode::EndOfStep
+            let opts = api::PulseOptions {
+                theta_c_deg,
+                steps,
+                elements,
+                event_location,
+                deflection: theory.deflection,
+                follower,
+                hht_alpha,
+                ..api::PulseOptions::new(case, td_frac)
             };
-            spec.record = o.out.is_some();
-            let r = pulse::run_pulse(&w, &spec)?;
-            // the summary: the run without its time series
-            let summary = pulse::PulseResult {
-                series: None,
-                ..r.clone()
-            };
-            if let Some(dir) = open_out(&o.out)? {
-                output::write_pulse_series(&r, &dir, "")?;
-                figures::fig9(&[&r], &dir, "base_moment")?;
-                figures::fig10(&[&r], &dir, "stress_map")?;
-                dir.write_json("summary.json", &summary)?;
-            }
-            emit(o.json, &summary, || output::pulse_table(&r))?;
+            let r = api::pulse(&w, &opts, o.out.as_deref())?;
+            emit(o.json, &api::without_series(&r), || output::pulse_table(&r))?;
         }
         Command::Sweep {
             steps,
@@ -526,9 +460,6 @@ pub fn run(cli: Cli) -> Result<()> {
             output: o,
         } => {
             let w = wing.load()?;
-            if steps == 0 {
-                return Err(Error::invalid("--steps", "steps", "must be at least 1"));
-            }
             let bar = std::io::stdout().is_terminal().then(|| {
                 let b = indicatif::ProgressBar::new_spinner();
                 b.set_message("sweep runs");
@@ -539,13 +470,9 @@ pub fn run(cli: Cli) -> Result<()> {
                     b.inc(1)
                 }
             };
-            let s = sweep::run_sweep_with(&w, steps, theory.resolve(&w), &tick)?;
+            let s = api::sweep(&w, steps, theory.deflection, o.out.as_deref(), &tick)?;
             if let Some(b) = bar {
                 b.finish_and_clear();
-            }
-            if let Some(dir) = open_out(&o.out)? {
-                output::write_sweep(&s, &dir)?;
-                figures::fig8(&s, &dir)?;
             }
             emit(o.json, &s, || output::sweep_table(&s))?;
         }
@@ -562,98 +489,17 @@ pub fn run(cli: Cli) -> Result<()> {
             output: o,
         } => {
             let w = wing.load()?;
-            let deflection = theory.resolve(&w);
-            if let Some(rate) = rate_deg_per_s {
-                if test != "intact" || deflection != Deflection::Small {
-                    return Err(Error::invalid(
-                        "--rate-deg-per-s",
-                        "rate_deg_per_s",
-                        "the dynamic test runs the intact protocol on the small wing: --test intact --deflection small",
-                    ));
-                }
-                let x = load_cell_x.ok_or_else(|| {
-                    Error::invalid(
-                        "--load-cell-x",
-                        "load_cell_x",
-                        "the intact test needs --load-cell-x X",
-                    )
-                })?;
-                let spec = crate::study::static_dynamic::DynamicStaticSpec {
-                    load_cell_x_m: x,
-                    rate_deg_per_s: rate,
-                    max_angle_deg,
-                    steps_per_period: 200,
-                };
-                let r = crate::study::static_dynamic::run_dynamic_static(&w, &spec)?;
-                if let Some(dir) = open_out(&o.out)? {
-                    let rows = r
-                        .samples
-                        .iter()
-                        .map(|s| vec![s.0, s.1, s.2, s.3 as u8 as f64]);
-                    dir.write_csv(
-                        "static_dynamic.csv",
-                        &[
-                            "base_angle_deg",
-                            "force_n",
-                            "hinge_angle_rad",
-                            "hinge_buckled",
-                        ],
-                        rows,
-                    )?;
-                }
-                return emit(o.json, &r, || r.table());
-            }
-            if test == "tip-load" {
-                let p = tip_force_n.ok_or_else(|| {
-                    Error::invalid(
-                        "--tip-force-n",
-                        "tip_force_n",
-                        "the tip-load test needs --tip-force-n P",
-                    )
-                })?;
-                let cfg = match case.as_deref() {
-                    Some("homog") => modal::Configuration::Homog,
-                    Some("cb") => modal::Configuration::Intact,
-                    Some("buckled") => modal::Configuration::Buckled,
-                    _ => {
-                        return Err(Error::invalid(
-                            "--case",
-                            "case",
-                            "the tip-load test needs --case homog|cb|buckled",
-                        ))
-                    }
-                };
-                let r = crate::study::tip_load::run_tip_load(&w, cfg, deflection, p)?;
-                if let Some(dir) = open_out(&o.out)? {
-                    dir.write_json("tip_load.json", &r)?;
-                }
-                return emit(o.json, &r, || r.table());
-            }
-            let load_cell_x = load_cell_x.ok_or_else(|| {
-                Error::invalid(
-                    "--load-cell-x",
-                    "load_cell_x",
-                    format!("the {test} test needs --load-cell-x X"),
-                )
-            })?;
-            let spec = static_test::StaticSpec {
-                test: if test == "trimmed" {
-                    static_test::StaticTest::Trimmed
-                } else {
-                    static_test::StaticTest::Intact
-                },
+            let opts = api::StaticOptions {
                 load_cell_x_m: load_cell_x,
+                tip_force_n,
+                tip_case: case,
+                deflection: theory.deflection,
                 max_angle_deg,
                 step_deg,
+                rate_deg_per_s,
+                ..api::StaticOptions::new(api::StaticKind::from_name(&test)?)
             };
-            let r = match deflection {
-                Deflection::Small => static_test::run_static(&w, &spec)?,
-                Deflection::Large => crate::study::static_large::run_static_large(&w, &spec)?,
-            };
-            if let Some(dir) = open_out(&o.out)? {
-                r.write_csv(&dir, "static.csv")?;
-                figures::fig6(&[&r], &dir, "force_vs_base_angle")?;
-            }
+            let r = api::static_test(&w, &opts, o.out.as_deref())?;
             emit(o.json, &r, || r.table())?;
         }
         Command::Clearance {
@@ -670,24 +516,22 @@ pub fn run(cli: Cli) -> Result<()> {
             output: o,
         } => {
             let w = wing.load()?;
-            let mut spec = crate::study::clearance::ClearanceSpec {
-                radius_frac,
-                post_radius_m,
-                friction,
-                pull_off_n,
-                stiffness_n_per_m,
-                time_step_s,
-                max_base_angle_rad: max_base_angle_deg.to_radians(),
+            let mut opts = api::ClearanceOptions {
+                theta_c_deg,
                 ..Default::default()
             };
+            let s = &mut opts.spec;
+            s.radius_frac = radius_frac;
+            s.post_radius_m = post_radius_m;
+            s.friction = friction;
+            s.pull_off_n = pull_off_n;
+            s.stiffness_n_per_m = stiffness_n_per_m;
+            s.time_step_s = time_step_s;
+            s.max_base_angle_rad = max_base_angle_deg.to_radians();
             if let Some(r) = rate_rad_per_s {
-                spec.rate_rad_per_s = r;
+                s.rate_rad_per_s = r;
             }
-            let r = crate::study::clearance::run_clearance(&w, &spec, &theta_c_deg)?;
-            if let Some(dir) = open_out(&o.out)? {
-                dir.write_json("clearance.json", &r)?;
-                crate::study::figures::clearance(&r, &dir)?;
-            }
+            let r = api::clearance(&w, &opts, o.out.as_deref())?;
             emit(o.json, &r, || r.table())?;
         }
         Command::HingeDissipation {
@@ -701,14 +545,14 @@ pub fn run(cli: Cli) -> Result<()> {
             wing,
             output: o,
         } => {
-            use crate::study::hinge_dissipation::{run_hinge_dissipation, HingeDissipationSpec};
+            use crate::study::hinge_dissipation::HingeDissipationSpec;
             let w = wing.load()?;
             let spec = HingeDissipationSpec {
                 theta_c_deg,
                 damping_ratios: damping_ratio,
                 snap_fractions: snap_fraction,
                 steps,
-                deflection: theory.resolve(&w),
+                deflection: api::theory_of(theory.deflection, &w),
                 clearance: (!no_clearance).then(|| {
                     (
                         crate::study::clearance::ClearanceSpec::default(),
@@ -726,14 +570,9 @@ pub fn run(cli: Cli) -> Result<()> {
                     b.inc(1)
                 }
             };
-            let r = run_hinge_dissipation(&w, &spec, &tick)?;
+            let r = api::hinge_dissipation(&w, &spec, o.out.as_deref(), &tick)?;
             if let Some(b) = bar {
                 b.finish_and_clear();
-            }
-            if let Some(dir) = open_out(&o.out)? {
-                dir.write_json("hinge_dissipation.json", &r)?;
-                r.write_csv(&dir)?;
-                figures::hinge_dissipation(&r, &dir)?;
             }
             emit(o.json, &r, || r.table())?;
         }
@@ -750,17 +589,13 @@ pub fn run(cli: Cli) -> Result<()> {
             cpus,
             json,
         } => {
-            use crate::ensemble::{shard, summary, Ensemble};
+            use crate::ensemble::{shard, Ensemble};
             let e = Ensemble::from_file(&file)?;
             if let Some(id) = show_run {
                 return say(&e.show_run(id)?);
             }
             let dir = out.ok_or_else(|| {
-                Error::invalid(
-                    "ensemble",
-                    "--out",
-                    "give the ensemble directory (--out DIR)",
-                )
+                Error::invalid("ensemble", "out", "give the ensemble directory (--out DIR)")
             })?;
             if slurm_script {
                 let script = shard::slurm_script(
@@ -791,7 +626,6 @@ pub fn run(cli: Cli) -> Result<()> {
                     None => shard::Shard::WHOLE,
                 },
             };
-            OutDir::check(&dir)?;
             let bar = std::io::stderr().is_terminal().then(|| {
                 let b = indicatif::ProgressBar::new(0);
                 b.set_style(
@@ -809,33 +643,29 @@ pub fn run(cli: Cli) -> Result<()> {
                     b.set_position(done as u64);
                 }
             };
-            let records = shard::run_shard(&e, &dir, sh, &tick)?;
+            let run = api::ensemble(&e, &dir, sh, &tick)?;
             if let Some(b) = bar {
                 b.finish_and_clear();
             }
-            if sh == shard::Shard::WHOLE {
-                let d = OutDir::create(&dir)?;
-                let s = summary::write_all(&d, &shard::Layout::of(&e), &records)?;
-                emit(json, &s, || s.table())?;
-            } else {
-                let failed = records.iter().filter(|r| r.status != "ok").count();
-                say(&format!(
-                    "shard {}/{} of `{}`: {} runs ({} not ok) in {}; when every shard is done: wingstrike merge {}\n",
-                    sh.k,
-                    sh.n,
-                    e.name,
-                    records.len(),
-                    failed,
-                    dir.join(sh.dir_name()).display(),
-                    dir.display()
-                ))?;
+            match &run.summary {
+                Some(s) => emit(json, s, || s.table())?,
+                None => {
+                    let failed = run.records.iter().filter(|r| r.status != "ok").count();
+                    say(&format!(
+                        "shard {}/{} of `{}`: {} runs ({} not ok) in {}; when every shard is done: wingstrike merge {}\n",
+                        sh.k,
+                        sh.n,
+                        e.name,
+                        run.records.len(),
+                        failed,
+                        dir.join(sh.dir_name()).display(),
+                        dir.display()
+                    ))?;
+                }
             }
         }
         Command::Merge { dir, json } => {
-            use crate::ensemble::{shard, summary};
-            let (layout, records) = shard::collect(&dir)?;
-            let d = OutDir::create(&dir)?;
-            let s = summary::write_all(&d, &layout, &records)?;
+            let (_, _, s) = api::merge(&dir)?;
             emit(json, &s, || s.table())?;
         }
         Command::Spinup {
@@ -845,54 +675,8 @@ pub fn run(cli: Cli) -> Result<()> {
             elements,
             output: o,
         } => {
-            for om in &omega {
-                if !(om.is_finite() && *om != 0.0 && om.abs() <= 100.0) {
-                    return Err(Error::invalid(
-                        "--omega",
-                        "omega",
-                        format!("each rate must be non-zero and at most 100 rad/s, got {om}"),
-                    ));
-                }
-            }
-            if !(t_end_s.is_finite()
-                && t_end_s > 0.0
-                && time_step_s.is_finite()
-                && time_step_s > 0.0
-                && t_end_s / time_step_s <= 1e6)
-            {
-                return Err(Error::invalid(
-                    "--t-end-s",
-                    "t_end_s",
-                    "need t_end_s > 0, time_step_s > 0 and at most 1e6 steps",
-                ));
-            }
-            if !(2..=1000).contains(&elements) {
-                return Err(Error::invalid(
-                    "--elements",
-                    "elements",
-                    "must lie in 2..=1000",
-                ));
-            }
-            let runs = omega
-                .iter()
-                .map(|om| crate::study::spinup::run_spinup(*om, t_end_s, time_step_s, elements))
-                .collect::<Result<Vec<_>>>()?;
-            if let Some(dir) = open_out(&o.out)? {
-                for r in &runs {
-                    let rows = (0..r.t.len())
-                        .map(|k| vec![r.t[k], r.corotational_tip_m[k], r.linear_tip_m[k]]);
-                    dir.write_csv(
-                        &format!("spinup_{}.csv", r.omega_rad_per_s),
-                        &["t_s", "corotational_tip_m", "linear_tip_m"],
-                        rows,
-                    )?;
-                }
-                figures::spinup(&runs, &dir)?;
-            }
-            let summary: Vec<_> = runs
-                .iter()
-                .map(|r| serde_json::json!({"omega_rad_per_s": r.omega_rad_per_s, "corotational_max_tip_m": r.corotational_max_m, "linear_diverged": r.linear_diverged}))
-                .collect();
+            let runs = api::spinup(&omega, t_end_s, time_step_s, elements, o.out.as_deref())?;
+            let summary = api::spinup_summary(&runs);
             emit(o.json, &summary, || {
                 let mut s = String::from("Spin-up (Simo & Vu-Quoc): largest |tip deflection| in the rotating frame\nOmega [rad/s]  co-rotational [m]  linear, no stiffening\n");
                 for r in &runs {
@@ -919,20 +703,9 @@ pub fn run(cli: Cli) -> Result<()> {
             output: o,
         } => {
             let w = wing.load()?;
-            let t = fit::read_measurements(&trimmed)?;
-            let i = fit::read_measurements(&intact)?;
-            let r = fit::fit(
-                &w,
-                &t,
-                trimmed_load_cell_x,
-                &trimmed.display().to_string(),
-                &i,
-                intact_load_cell_x,
-                &intact.display().to_string(),
-            )?;
-            if let Some(dir) = open_out(&o.out)? {
-                dir.write_json("fit.json", &r)?;
-            }
+            let t = api::Measured::from_csv(&trimmed, trimmed_load_cell_x)?;
+            let i = api::Measured::from_csv(&intact, intact_load_cell_x)?;
+            let r = api::fit(&w, &t, &i, o.out.as_deref())?;
             emit(o.json, &r, || r.table())?;
         }
         Command::Run {
@@ -944,124 +717,37 @@ pub fn run(cli: Cli) -> Result<()> {
             if let Some(p) = &o.out {
                 OutDir::check(p)?;
             }
-            let mut sb = sandbox::run::Sandbox::new(sc)?;
+            let sb = sandbox::run::Sandbox::new(sc)?;
             // what the run will cost, before it starts (stderr: stdout carries the results)
             eprintln!("{}: {}", sb.scene().name, sb.estimate());
-            let dir = open_out(&o.out)?;
-            if let Some(dir) = &dir {
-                // the time series goes to disk as the run makes it
-                let header = sb.timeseries_header();
-                sb.stream_timeseries(Box::new(dir.stream_csv("timeseries.csv", &header)?));
-            }
             // a failed run still writes what it had (summary status "failed"), then exits
             // non-zero with its error
-            let (sb, summary, failure) = run_keeping_with_progress(sb)?;
-            let vd = sandbox::view::ViewData::from_run(&sb, &summary);
-            if let Some(dir) = dir {
-                sandbox::output::write_run(&sb, &summary, &dir)?;
-                sandbox::figures::run_figure(&sb, &summary, &dir)?;
-                dir.write_text(
-                    "view_data.json",
-                    &serde_json::to_string(&vd).map_err(|e| Error::Other(e.to_string()))?,
-                )?;
-                if view {
-                    crate::report::viewer::write(&dir.join("view.html"), &vd)?;
-                }
-            } else if view {
-                crate::report::viewer::write(
-                    std::path::Path::new(&format!("{}-view.html", summary.scene)),
-                    &vd,
-                )?;
-            }
-            emit(o.json, &summary, || sandbox::output::run_table(&summary))?;
-            if let Some(e) = failure {
+            let r = with_progress(|tick| api::run_sandbox(sb, o.out.as_deref(), view, tick))?;
+            emit(o.json, &r.summary, || sandbox::output::run_table(&r.summary))?;
+            if let Some(e) = r.failure {
                 return Err(e);
             }
         }
         Command::View { run_dir } => {
-            if let Some(m) = crate::report::read_manifest(&run_dir)? {
-                if m.status == crate::report::OutputStatus::Incomplete {
-                    return Err(Error::file(
-                        run_dir.join(crate::report::MANIFEST),
-                        "the run that wrote this directory did not finish (status incomplete): run it again",
-                    ));
-                }
-            }
-            let p = run_dir.join("view_data.json");
-            let text = std::fs::read_to_string(&p).map_err(|e| {
-                Error::file(
-                    &p,
-                    format!(
-                        "cannot read (make it with `wingstrike run SCENE --out {}`): {e}",
-                        run_dir.display()
-                    ),
-                )
-            })?;
-            let vd: sandbox::view::ViewData = serde_json::from_str(&text)
-                .map_err(|e| Error::file(&p, format!("not viewer data: {e}")))?;
-            let out = run_dir.join("view.html");
-            crate::report::viewer::write(&out, &vd)?;
+            let out = api::view(&run_dir)?;
             say(&format!("viewer written to {}\n", out.display()))?;
         }
         Command::Compare { scene, json, out } => {
             let sc = Scene::from_file(&scene)?;
-            let inertia = (sc.body.kind == sandbox::scene::BodyKind::Free)
-                .then(|| sc.body.inertia_kg_m2.unwrap());
-            let case = sc.wing.case;
-            // the same flapping without obstacles, for what the collision itself adds
-            let mut free = sc.clone();
-            free.stems.clear();
-            free.leaves.clear();
-            free.shapes.clear();
-            free.meadow_stems.clear();
-            let (sb, summary) = run_with_progress(sc)?;
-            let mut fsb = sandbox::run::Sandbox::new(free)?;
-            // its moments where the strikes were (memory in the strikes, not the duration)
-            fsb.obs
-                .keep_moments_within(summary.collisions.iter().map(|c| (c.start, c.end)));
-            for _ in 0..sb.steps_done {
-                fsb.step()?;
-            }
-            let cmp = sandbox::compare::compare(
-                sb.wing(),
-                case,
-                sb.model.deflection,
-                &summary.collisions,
-                inertia,
-                &fsb.obs.moment_history,
-            )?;
-            if let Some(dir) = open_out(&out)? {
-                dir.write_json(
-                    "compare.json",
-                    &serde_json::json!({ "scene": summary.scene, "collisions": cmp }),
-                )?;
-                let histories: Vec<Vec<(f64, f64)>> = summary
-                    .collisions
-                    .iter()
-                    .filter(|c| c.duration > 0.0 && c.impulse != 0.0)
-                    .map(|c| c.force_history.clone())
-                    .collect();
-                sandbox::figures::compare_figure(&cmp, &histories, &dir)?;
-            }
-            emit(
-                json,
-                &serde_json::json!({ "scene": summary.scene, "collisions": cmp }),
-                || sandbox::output::compare_table(&cmp),
-            )?;
+            let r = with_progress(|tick| api::compare(sc, out.as_deref(), tick))?;
+            emit(json, &r, || sandbox::output::compare_table(&r.collisions))?;
         }
         Command::Paper { wing, json, out } => {
             let w = wing.load()?;
             let t0 = std::time::Instant::now();
-            let rep = paper::run_paper(&w)?;
-            let dir = OutDir::create(&out)?;
-            rep.write(&dir)?;
+            let rep = api::paper(&w, &out)?;
             if json {
                 print_json(&rep)?;
             } else {
                 say(&format!(
                     "{}\nreport written to {} in {:.2} s\n",
                     rep.text(),
-                    dir.path.display(),
+                    out.display(),
                     t0.elapsed().as_secs_f64()
                 ))?;
             }
@@ -1070,22 +756,8 @@ pub fn run(cli: Cli) -> Result<()> {
     Ok(())
 }
 
-fn run_with_progress(sc: Scene) -> Result<(sandbox::run::Sandbox, sandbox::run::RunSummary)> {
-    let (sb, summary, failure) = run_keeping_with_progress(sandbox::run::Sandbox::new(sc)?)?;
-    match failure {
-        Some(e) => Err(e),
-        None => Ok((sb, summary)),
-    }
-}
-
-/// A scene run with a progress bar on a terminal; see [`sandbox::run::run_sandbox_keeping`].
-fn run_keeping_with_progress(
-    sb: sandbox::run::Sandbox,
-) -> Result<(
-    sandbox::run::Sandbox,
-    sandbox::run::RunSummary,
-    Option<Error>,
-)> {
+/// Runs `f` with a progress bar of coupled steps on a terminal.
+fn with_progress<T>(f: impl FnOnce(&mut dyn FnMut(usize, usize)) -> T) -> T {
     let bar = std::io::stderr()
         .is_terminal()
         .then(|| indicatif::ProgressBar::new(0));
@@ -1099,23 +771,59 @@ fn run_keeping_with_progress(
             }
         }
     };
-    let r = sandbox::run::run_sandbox_keeping(sb, &mut tick);
+    let r = f(&mut tick);
     if let Some(b) = bar {
         b.finish_and_clear();
     }
     r
 }
 
+impl Command {
+    /// The subcommand's name, as the facade's errors give it.
+    fn name(&self) -> &'static str {
+        match self {
+            Command::Modal { .. } => "modal",
+            Command::Convergence { .. } => "convergence",
+            Command::Pulse { .. } => "pulse",
+            Command::Sweep { .. } => "sweep",
+            Command::Static { .. } => "static",
+            Command::Fit { .. } => "fit",
+            Command::Clearance { .. } => "clearance",
+            Command::HingeDissipation { .. } => "hinge-dissipation",
+            Command::Ensemble { .. } => "ensemble",
+            Command::Merge { .. } => "merge",
+            Command::Spinup { .. } => "spinup",
+            Command::Run { .. } => "run",
+            Command::Compare { .. } => "compare",
+            Command::View { .. } => "view",
+            Command::Paper { .. } => "paper",
+        }
+    }
+}
+
+/// The facade names a refused option `<command>: field `<option>`` (or `wing` for the preset);
+/// on the command line that option is the flag `--<option>`.
+fn as_flag(e: Error, command: &str) -> Error {
+    match e {
+        Error::Invalid {
+            source_name,
+            field,
+            reason,
+        } if source_name == command || source_name == "wing" => Error::Invalid {
+            source_name: format!("--{}", field.replace('_', "-")),
+            field,
+            reason,
+        },
+        e => e,
+    }
+}
+
 /// Entry point: parse, run, print errors; never panics on bad input.
 pub fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    let result = run(cli);
+    let command = cli.command.name();
     // every output directory's manifest says how the command ended
-    let status = match &result {
-        Ok(()) => crate::report::OutputStatus::Complete,
-        Err(_) => crate::report::OutputStatus::Failed,
-    };
-    let result = result.and(crate::report::finish_outputs(status));
+    let result = api::finishing_outputs(|| run(cli)).map_err(|e| as_flag(e, command));
     // a failure deep in a study (a singular eigenproblem, a Newton step) names the wing file
     // it came from when it does not already
     let wing_file = std::env::args()

@@ -1,5 +1,7 @@
 #![doc = include_str!("../README.md")]
 
+pub mod api;
+#[cfg(feature = "cli")]
 pub mod cli;
 pub mod ensemble;
 pub mod error;

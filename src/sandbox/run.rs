@@ -55,7 +55,7 @@ pub fn stroke(scene: &Scene, t: f64) -> (f64, f64, f64) {
 }
 
 /// t ↦ (x [m], F·e_w [N]).
-pub type PrescribedForce = Box<dyn Fn(f64) -> (f64, f64)>;
+pub type PrescribedForce = Box<dyn Fn(f64) -> (f64, f64) + Send + Sync>;
 
 /// The immutable set-up of a sandbox.
 pub struct SandboxModel {
@@ -756,6 +756,23 @@ impl Sandbox {
         if !keep && self.timeseries.is_none() {
             return Ok(());
         }
+        let sample = self.current_sample();
+        if let Some(sink) = &mut self.timeseries {
+            sample.row_into(&mut self.scratch.row);
+            if let Err(e) = sink.push(&self.scratch.row) {
+                self.timeseries = None;
+                return Err(e);
+            }
+        }
+        if keep {
+            self.obs.keep_sample(sample);
+        }
+        Ok(())
+    }
+
+    /// The wing, the root, the obstacles and the contacts now (a row of the time series, and
+    /// what the viewer draws).
+    pub fn current_sample(&self) -> Sample {
         let root = self.root_pose(self.t);
         let w = &self.world;
         let obstacle_pos = (0..w.tracked)
@@ -791,7 +808,7 @@ impl Sandbox {
                 )
             })
             .collect();
-        let sample = Sample {
+        Sample {
             root_offset: self.model.scene.flight.as_ref().map(|_| arr(root.offset_m)),
             wing_nodes: self.fe.nodes_in_root_frame(root.angle),
             outlines,
@@ -808,18 +825,7 @@ impl Sandbox {
             obstacle_force: self.obs.last_force.iter().map(|f| f.0).collect(),
             obstacle_x: self.obs.last_force.iter().map(|f| f.1).collect(),
             obstacle_pos,
-        };
-        if let Some(sink) = &mut self.timeseries {
-            sample.row_into(&mut self.scratch.row);
-            if let Err(e) = sink.push(&self.scratch.row) {
-                self.timeseries = None;
-                return Err(e);
-            }
         }
-        if keep {
-            self.obs.keep_sample(sample);
-        }
-        Ok(())
     }
 
     /// Number of coupled steps of the scene's duration.

@@ -1,0 +1,676 @@
+//! `wingstrike._native`: the Rust side of the Python package. Each function is a thin call of
+//! `wingstrike::api` with the GIL released; results cross as the CLI's JSON text (the same
+//! serialiser, so the same numbers, bit for bit) and time series as NumPy arrays. The public
+//! Python API, its docstrings and its tables are in `python/wingstrike/__init__.py`.
+
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use wingstrike::api::{self, SceneSource, WingSource};
+use wingstrike::ensemble::{shard, summary, Ensemble};
+use wingstrike::fe::WingParams;
+use wingstrike::sandbox::run::Sandbox;
+use wingstrike::sandbox::scene::Scene;
+use wingstrike::Error;
+
+pyo3::create_exception!(
+    _native,
+    WingstrikeError,
+    PyValueError,
+    "An input wingstrike cannot use, or a run that could not finish. The message names the file \
+     (or option), the field and the reason; `source`, `field` and `reason` hold them apart when \
+     the error is about one field."
+);
+
+/// The Rust error as a `WingstrikeError` with `source`, `field` and `reason` attributes.
+fn py_err(py: Python<'_>, e: Error) -> PyErr {
+    let err = WingstrikeError::new_err(e.to_string());
+    let v = err.value(py);
+    let (source, field, reason) = match &e {
+        Error::Invalid {
+            source_name,
+            field,
+            reason,
+        } => (Some(source_name.clone()), Some(field.clone()), reason.clone()),
+        Error::File { path, reason } => (Some(path.display().to_string()), None, reason.clone()),
+        other => (None, None, other.to_string()),
+    };
+    // attributes of a fresh exception object cannot fail to set
+    let _ = v.setattr("source", source);
+    let _ = v.setattr("field", field);
+    let _ = v.setattr("reason", reason);
+    err
+}
+
+trait OrRaise<T> {
+    fn or_raise(self, py: Python<'_>) -> PyResult<T>;
+}
+
+impl<T> OrRaise<T> for wingstrike::Result<T> {
+    fn or_raise(self, py: Python<'_>) -> PyResult<T> {
+        self.map_err(|e| py_err(py, e))
+    }
+}
+
+fn to_json(py: Python<'_>, v: &impl serde::Serialize) -> PyResult<String> {
+    serde_json::to_string(v)
+        .map_err(|e| py_err(py, Error::Other(format!("cannot serialise a result: {e}"))))
+}
+
+/// The wing: a file, a TOML document given as JSON text (a Python dict), or a preset.
+fn wing(
+    py: Python<'_>,
+    file: Option<PathBuf>,
+    json: Option<String>,
+    preset: &str,
+) -> PyResult<WingParams> {
+    match (file, json) {
+        (Some(p), _) => api::load_wing(&WingSource::File(&p)),
+        (None, Some(j)) => json_as_toml(&j, "wing (dict)").and_then(|t| {
+            api::load_wing(&WingSource::Text {
+                toml: &t,
+                source: "wing (dict)",
+            })
+        }),
+        (None, None) => api::load_wing(&WingSource::Preset(preset)),
+    }
+    .or_raise(py)
+}
+
+/// A dict (as JSON text) as the TOML document it stands for, to be read by the file reader
+/// (the same checks and messages as a file).
+fn json_as_toml(json: &str, source: &str) -> wingstrike::Result<String> {
+    let table: toml::Table = serde_json::from_str(json).map_err(|e| {
+        Error::Other(format!(
+            "{source}: not a TOML document (a dict of numbers, strings, booleans, lists and dicts; no None): {e}"
+        ))
+    })?;
+    toml::to_string(&table).map_err(|e| Error::Other(format!("{source}: {e}")))
+}
+
+fn scene(py: Python<'_>, file: Option<PathBuf>, json: Option<String>) -> PyResult<Scene> {
+    match (file, json) {
+        (Some(p), _) => api::load_scene(&SceneSource::File(&p)),
+        (None, Some(j)) => json_as_toml(&j, "scene (dict)").and_then(|t| {
+            api::load_scene(&SceneSource::Text {
+                toml: &t,
+                source: "scene (dict)",
+                dir: Path::new("."),
+            })
+        }),
+        (None, None) => Err(Error::invalid("run_scene", "scene", "give a scene file or dict")),
+    }
+    .or_raise(py)
+}
+
+fn theory(py: Python<'_>, name: Option<&str>) -> PyResult<Option<wingstrike::fe::Deflection>> {
+    name.map(|n| api::deflection("options", "deflection", n))
+        .transpose()
+        .or_raise(py)
+}
+
+/// Runs `f` without the GIL, finishing the manifests of the output directories it opened.
+fn detached<T: Send>(
+    py: Python<'_>,
+    f: impl FnOnce() -> wingstrike::Result<T> + Send,
+) -> PyResult<T> {
+    py.detach(|| api::finishing_outputs(f)).or_raise(py)
+}
+
+fn array1<'py>(py: Python<'py>, v: Vec<f64>) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_vec(py, v)
+}
+
+/// Rows of equal length as an (n, m) array.
+fn array2<'py>(py: Python<'py>, rows: &[Vec<f64>], m: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let flat: Vec<f64> = rows.iter().flatten().copied().collect();
+    PyArray1::from_vec(py, flat).reshape([rows.len(), m])
+}
+
+#[pyfunction]
+fn presets() -> Vec<&'static str> {
+    WingParams::PRESETS.to_vec()
+}
+
+#[pyfunction]
+#[pyo3(signature = (wing_file, wing_json, preset, elements, modes, deflection, out))]
+#[allow(clippy::too_many_arguments)]
+fn modal(
+    py: Python<'_>,
+    wing_file: Option<PathBuf>,
+    wing_json: Option<String>,
+    preset: &str,
+    elements: Option<usize>,
+    modes: usize,
+    deflection: Option<&str>,
+    out: Option<PathBuf>,
+) -> PyResult<String> {
+    let w = wing(py, wing_file, wing_json, preset)?;
+    let o = api::ModalOptions {
+        elements,
+        modes,
+        deflection: theory(py, deflection)?,
+    };
+    let r = detached(py, || api::modal(&w, &o, out.as_deref()))?;
+    to_json(py, &r)
+}
+
+#[pyfunction]
+#[pyo3(signature = (wing_file, wing_json, preset, deflection, out))]
+fn convergence(
+    py: Python<'_>,
+    wing_file: Option<PathBuf>,
+    wing_json: Option<String>,
+    preset: &str,
+    deflection: Option<&str>,
+    out: Option<PathBuf>,
+) -> PyResult<String> {
+    let w = wing(py, wing_file, wing_json, preset)?;
+    let d = theory(py, deflection)?;
+    let r = detached(py, || api::convergence(&w, d, out.as_deref()))?;
+    to_json(py, &r)
+}
+
+/// One pulse: (the summary as JSON, the time series as arrays or None).
+#[pyfunction]
+#[pyo3(signature = (wing_file, wing_json, preset, case, td_frac, theta_c_deg, steps, elements,
+    event_location, deflection, follower, hht_alpha, series, out))]
+#[allow(clippy::too_many_arguments)]
+fn pulse<'py>(
+    py: Python<'py>,
+    wing_file: Option<PathBuf>,
+    wing_json: Option<String>,
+    preset: &str,
+    case: &str,
+    td_frac: f64,
+    theta_c_deg: Option<f64>,
+    steps: usize,
+    elements: Option<usize>,
+    event_location: bool,
+    deflection: Option<&str>,
+    follower: bool,
+    hht_alpha: f64,
+    series: bool,
+    out: Option<PathBuf>,
+) -> PyResult<(String, Option<Bound<'py, PyDict>>)> {
+    let w = wing(py, wing_file, wing_json, preset)?;
+    let o = api::PulseOptions {
+        theta_c_deg,
+        steps,
+        elements,
+        event_location,
+        deflection: theory(py, deflection)?,
+        follower,
+        hht_alpha,
+        record: series,
+        ..api::PulseOptions::new(api::wing_case("pulse", "case", case).or_raise(py)?, td_frac)
+    };
+    let mut r = detached(py, || api::pulse(&w, &o, out.as_deref()))?;
+    let s = if series { r.series.take() } else { None };
+    r.series = None;
+    let summary = to_json(py, &r)?;
+    let arrays = match s {
+        None => None,
+        Some(s) => {
+            let d = PyDict::new(py);
+            let td = r.td_frac / wingstrike::fe::loads::PAPER_WINGBEAT_HZ;
+            let t_over_td: Vec<f64> = s.t.iter().map(|t| t / td).collect();
+            let n_nodes = s.x_nodes.len();
+            d.set_item("stress_map_pa", array2(py, &s.stress_map, n_nodes)?)?;
+            d.set_item("x_nodes_m", array1(py, s.x_nodes))?;
+            d.set_item("t_s", array1(py, s.t))?;
+            d.set_item("t_over_td", array1(py, t_over_td))?;
+            d.set_item("force_n", array1(py, s.force))?;
+            d.set_item("base_moment_nm", array1(py, s.base_moment))?;
+            d.set_item("clamp_moment_nm", array1(py, s.clamp_moment))?;
+            d.set_item("hinge_angle_rad", array1(py, s.hinge_angle))?;
+            d.set_item(
+                "hinge_buckled",
+                PyArray1::from_vec(py, s.hinge_buckled),
+            )?;
+            d.set_item("tip_deflection_m", array1(py, s.tip_deflection))?;
+            Some(d)
+        }
+    };
+    Ok((summary, arrays))
+}
+
+/// The Rust call alone, timed in Rust: `n` pulses of the given options, the seconds each took
+/// (for the binding's overhead against the library; see `python/bench_overhead.py`).
+#[pyfunction]
+#[pyo3(signature = (case, td_frac, steps, series, n))]
+fn _time_rust_pulse(
+    py: Python<'_>,
+    case: &str,
+    td_frac: f64,
+    steps: usize,
+    series: bool,
+    n: usize,
+) -> PyResult<Vec<f64>> {
+    let w = api::load_wing(&WingSource::Preset("yellowjacket-dried")).or_raise(py)?;
+    let o = api::PulseOptions {
+        steps,
+        record: series,
+        ..api::PulseOptions::new(api::wing_case("pulse", "case", case).or_raise(py)?, td_frac)
+    };
+    detached(py, || {
+        (0..n)
+            .map(|_| {
+                let t0 = std::time::Instant::now();
+                let r = api::pulse(&w, &o, None)?;
+                std::hint::black_box(&r);
+                Ok(t0.elapsed().as_secs_f64())
+            })
+            .collect()
+    })
+}
+
+#[pyfunction]
+#[pyo3(signature = (wing_file, wing_json, preset, steps, deflection, out))]
+fn sweep(
+    py: Python<'_>,
+    wing_file: Option<PathBuf>,
+    wing_json: Option<String>,
+    preset: &str,
+    steps: usize,
+    deflection: Option<&str>,
+    out: Option<PathBuf>,
+) -> PyResult<String> {
+    let w = wing(py, wing_file, wing_json, preset)?;
+    let d = theory(py, deflection)?;
+    let r = detached(py, || {
+        api::sweep(&w, steps, d, out.as_deref(), &api::no_progress)
+    })?;
+    to_json(py, &r)
+}
+
+#[pyfunction]
+#[pyo3(signature = (wing_file, wing_json, preset, test, load_cell_x_m, tip_force_n, case,
+    deflection, max_angle_deg, step_deg, rate_deg_per_s, out))]
+#[allow(clippy::too_many_arguments)]
+fn static_test(
+    py: Python<'_>,
+    wing_file: Option<PathBuf>,
+    wing_json: Option<String>,
+    preset: &str,
+    test: &str,
+    load_cell_x_m: Option<f64>,
+    tip_force_n: Option<f64>,
+    case: Option<String>,
+    deflection: Option<&str>,
+    max_angle_deg: f64,
+    step_deg: f64,
+    rate_deg_per_s: Option<f64>,
+    out: Option<PathBuf>,
+) -> PyResult<String> {
+    let w = wing(py, wing_file, wing_json, preset)?;
+    let o = api::StaticOptions {
+        load_cell_x_m,
+        tip_force_n,
+        tip_case: case,
+        deflection: theory(py, deflection)?,
+        max_angle_deg,
+        step_deg,
+        rate_deg_per_s,
+        ..api::StaticOptions::new(api::StaticKind::from_name(test).or_raise(py)?)
+    };
+    let r = detached(py, || api::static_test(&w, &o, out.as_deref()))?;
+    to_json(py, &r)
+}
+
+#[pyfunction]
+#[pyo3(signature = (wing_file, wing_json, preset, trimmed, trimmed_load_cell_x_m, intact,
+    intact_load_cell_x_m, out))]
+#[allow(clippy::too_many_arguments)]
+fn fit(
+    py: Python<'_>,
+    wing_file: Option<PathBuf>,
+    wing_json: Option<String>,
+    preset: &str,
+    trimmed: PathBuf,
+    trimmed_load_cell_x_m: f64,
+    intact: PathBuf,
+    intact_load_cell_x_m: f64,
+    out: Option<PathBuf>,
+) -> PyResult<String> {
+    let w = wing(py, wing_file, wing_json, preset)?;
+    let r = detached(py, || {
+        let t = api::Measured::from_csv(&trimmed, trimmed_load_cell_x_m)?;
+        let i = api::Measured::from_csv(&intact, intact_load_cell_x_m)?;
+        api::fit(&w, &t, &i, out.as_deref())
+    })?;
+    to_json(py, &r)
+}
+
+#[pyfunction]
+#[pyo3(signature = (wing_file, wing_json, preset, out))]
+fn paper(
+    py: Python<'_>,
+    wing_file: Option<PathBuf>,
+    wing_json: Option<String>,
+    preset: &str,
+    out: PathBuf,
+) -> PyResult<String> {
+    let w = wing(py, wing_file, wing_json, preset)?;
+    let r = detached(py, || api::paper(&w, &out))?;
+    to_json(py, &r)
+}
+
+#[pyfunction]
+#[pyo3(signature = (wing_file, wing_json, preset, radius_frac, post_radius_m, friction,
+    pull_off_n, stiffness_n_per_m, rate_rad_per_s, theta_c_deg, time_step_s, max_base_angle_deg,
+    out))]
+#[allow(clippy::too_many_arguments)]
+fn clearance(
+    py: Python<'_>,
+    wing_file: Option<PathBuf>,
+    wing_json: Option<String>,
+    preset: &str,
+    radius_frac: f64,
+    post_radius_m: f64,
+    friction: f64,
+    pull_off_n: f64,
+    stiffness_n_per_m: f64,
+    rate_rad_per_s: Option<f64>,
+    theta_c_deg: Vec<f64>,
+    time_step_s: f64,
+    max_base_angle_deg: f64,
+    out: Option<PathBuf>,
+) -> PyResult<String> {
+    let w = wing(py, wing_file, wing_json, preset)?;
+    let mut o = api::ClearanceOptions {
+        theta_c_deg,
+        ..Default::default()
+    };
+    let s = &mut o.spec;
+    s.radius_frac = radius_frac;
+    s.post_radius_m = post_radius_m;
+    s.friction = friction;
+    s.pull_off_n = pull_off_n;
+    s.stiffness_n_per_m = stiffness_n_per_m;
+    s.time_step_s = time_step_s;
+    s.max_base_angle_rad = max_base_angle_deg.to_radians();
+    if let Some(r) = rate_rad_per_s {
+        s.rate_rad_per_s = r;
+    }
+    let r = detached(py, || api::clearance(&w, &o, out.as_deref()))?;
+    to_json(py, &r)
+}
+
+#[pyfunction]
+#[pyo3(signature = (wing_file, wing_json, preset, theta_c_deg, damping_ratio, snap_fraction,
+    steps, clearance_theta_c_deg, deflection, out))]
+#[allow(clippy::too_many_arguments)]
+fn hinge_dissipation(
+    py: Python<'_>,
+    wing_file: Option<PathBuf>,
+    wing_json: Option<String>,
+    preset: &str,
+    theta_c_deg: f64,
+    damping_ratio: Vec<f64>,
+    snap_fraction: Vec<f64>,
+    steps: usize,
+    clearance_theta_c_deg: Option<f64>,
+    deflection: Option<&str>,
+    out: Option<PathBuf>,
+) -> PyResult<String> {
+    use wingstrike::study::{clearance::ClearanceSpec, hinge_dissipation::HingeDissipationSpec};
+    let w = wing(py, wing_file, wing_json, preset)?;
+    let spec = HingeDissipationSpec {
+        theta_c_deg,
+        damping_ratios: damping_ratio,
+        snap_fractions: snap_fraction,
+        steps,
+        deflection: api::theory_of(theory(py, deflection)?, &w),
+        clearance: clearance_theta_c_deg.map(|t| (ClearanceSpec::default(), t)),
+    };
+    let r = detached(py, || {
+        api::hinge_dissipation(&w, &spec, out.as_deref(), &api::no_progress)
+    })?;
+    to_json(py, &r)
+}
+
+/// The kept samples of a sandbox as (header, (n, columns) array).
+fn kept_timeseries<'py>(
+    py: Python<'py>,
+    sb: &Sandbox,
+) -> PyResult<(Vec<String>, Bound<'py, PyArray2<f64>>)> {
+    let header = sb.timeseries_header();
+    let mut row = vec![];
+    let rows: Vec<Vec<f64>> = sb
+        .obs
+        .samples
+        .iter()
+        .map(|s| {
+            s.row_into(&mut row);
+            row.clone()
+        })
+        .collect();
+    let m = header.len();
+    Ok((header, array2(py, &rows, m)?))
+}
+
+/// A scene run: (summary JSON, time-series header, kept samples, the error that stopped it).
+#[pyfunction]
+#[pyo3(signature = (scene_file, scene_json, out, view))]
+#[allow(clippy::type_complexity)]
+fn run_scene<'py>(
+    py: Python<'py>,
+    scene_file: Option<PathBuf>,
+    scene_json: Option<String>,
+    out: Option<PathBuf>,
+    view: bool,
+) -> PyResult<(String, Vec<String>, Bound<'py, PyArray2<f64>>, Option<String>)> {
+    let sc = scene(py, scene_file, scene_json)?;
+    let r = detached(py, || {
+        api::run_scene(sc, out.as_deref(), view, &mut |_, _| {})
+    })?;
+    let summary = to_json(py, &r.summary)?;
+    let (header, rows) = kept_timeseries(py, &r.sandbox)?;
+    Ok((summary, header, rows, r.failure.map(|e| e.to_string())))
+}
+
+#[pyfunction]
+#[pyo3(signature = (scene_file, scene_json, out))]
+fn compare(
+    py: Python<'_>,
+    scene_file: Option<PathBuf>,
+    scene_json: Option<String>,
+    out: Option<PathBuf>,
+) -> PyResult<String> {
+    let sc = scene(py, scene_file, scene_json)?;
+    let r = detached(py, || api::compare(sc, out.as_deref(), &mut |_, _| {}))?;
+    to_json(py, &r)
+}
+
+/// An ensemble (or a shard of it) into `out`: (summary JSON or None for a shard, results.csv
+/// text of this run's records).
+#[pyfunction]
+#[pyo3(signature = (file, out, shard))]
+fn ensemble(
+    py: Python<'_>,
+    file: PathBuf,
+    out: PathBuf,
+    shard: Option<&str>,
+) -> PyResult<(Option<String>, String)> {
+    let e = Ensemble::from_file(&file).or_raise(py)?;
+    let sh = match shard {
+        Some(s) => shard::Shard::parse(s).or_raise(py)?,
+        None => shard::Shard::WHOLE,
+    };
+    let r = detached(py, || api::ensemble(&e, &out, sh, &|_, _| {}))?;
+    let csv = summary::results_csv(&shard::Layout::of(&e), &r.records).or_raise(py)?;
+    let s = r.summary.as_ref().map(|s| to_json(py, s)).transpose()?;
+    Ok((s, String::from_utf8_lossy(&csv).into_owned()))
+}
+
+#[pyfunction]
+fn merge(py: Python<'_>, dir: PathBuf) -> PyResult<(String, String)> {
+    let (layout, records, s) = detached(py, || api::merge(&dir))?;
+    let csv = summary::results_csv(&layout, &records).or_raise(py)?;
+    Ok((to_json(py, &s)?, String::from_utf8_lossy(&csv).into_owned()))
+}
+
+#[pyfunction]
+fn show_run(py: Python<'_>, file: PathBuf, run_id: usize) -> PyResult<String> {
+    Ensemble::from_file(&file)
+        .and_then(|e| e.show_run(run_id))
+        .or_raise(py)
+}
+
+/// A scene's sandbox stepped from Python (the public class is `wingstrike.Sandbox`).
+#[pyclass(module = "wingstrike._native")]
+struct NativeSandbox {
+    inner: Mutex<Sandbox>,
+    /// The error that stopped it, if one did: it steps no further.
+    failed: Mutex<Option<String>>,
+    finished: Mutex<bool>,
+}
+
+impl NativeSandbox {
+    fn lock(&self) -> std::sync::MutexGuard<'_, Sandbox> {
+        // a panic while stepping is raised in Python; the sandbox is still whole enough to read
+        self.inner.lock().unwrap_or_else(|p| p.into_inner())
+    }
+}
+
+#[pymethods]
+impl NativeSandbox {
+    #[new]
+    #[pyo3(signature = (scene_file, scene_json))]
+    fn new(py: Python<'_>, scene_file: Option<PathBuf>, scene_json: Option<String>) -> PyResult<Self> {
+        let sc = scene(py, scene_file, scene_json)?;
+        let sb = py.detach(|| Sandbox::new(sc)).or_raise(py)?;
+        Ok(NativeSandbox {
+            inner: Mutex::new(sb),
+            failed: Mutex::new(None),
+            finished: Mutex::new(false),
+        })
+    }
+
+    /// Up to `n` coupled steps (fewer at the scene's end), without the GIL; the steps taken.
+    fn step(&self, py: Python<'_>, n: usize) -> PyResult<usize> {
+        if let Some(e) = self.failed.lock().unwrap().clone() {
+            return Err(py_err(py, Error::Other(format!("the sandbox stopped: {e}"))));
+        }
+        if *self.finished.lock().unwrap() {
+            return Err(py_err(py, Error::Other("the sandbox is finished".into())));
+        }
+        let r = py.detach(|| {
+            let mut sb = self.lock();
+            let left = sb.total_steps().saturating_sub(sb.steps_done);
+            let n = n.min(left);
+            for i in 0..n {
+                if let Err(e) = sb.step() {
+                    return Err((i, e));
+                }
+            }
+            Ok(n)
+        });
+        match r {
+            Ok(n) => Ok(n),
+            Err((_, e)) => {
+                *self.failed.lock().unwrap() = Some(e.to_string());
+                Err(py_err(py, e))
+            }
+        }
+    }
+
+    /// Closes open strikes; the summary JSON (status failed when a step failed).
+    fn finish(&self, py: Python<'_>) -> PyResult<String> {
+        let mut sb = self.lock();
+        if !*self.finished.lock().unwrap() {
+            sb.finish().or_raise(py)?;
+            *self.finished.lock().unwrap() = true;
+        }
+        let mut s = sb.summary();
+        if let Some(e) = self.failed.lock().unwrap().clone() {
+            s.status = wingstrike::sandbox::run::RunStatus::Failed;
+            s.error = Some(e);
+        }
+        to_json(py, &s)
+    }
+
+    /// The summary so far (JSON).
+    fn summary(&self, py: Python<'_>) -> PyResult<String> {
+        to_json(py, &self.lock().summary())
+    }
+
+    #[getter]
+    fn t(&self) -> f64 {
+        self.lock().t
+    }
+    #[getter]
+    fn steps_done(&self) -> usize {
+        self.lock().steps_done
+    }
+    #[getter]
+    fn total_steps(&self) -> usize {
+        self.lock().total_steps()
+    }
+    #[getter]
+    fn dt_s(&self) -> f64 {
+        self.lock().scene().time.dt_s
+    }
+    #[getter]
+    fn obstacle_names(&self) -> Vec<String> {
+        self.lock().world.tracked_names().map(String::from).collect()
+    }
+    #[getter]
+    fn estimate(&self) -> String {
+        self.lock().estimate().to_string()
+    }
+
+    /// The state now: the time-series row (header, values), the FE nodes in the root frame
+    /// (n, 2) [m], and the contacts (obstacle index, point [m], force on the obstacle [N]).
+    #[allow(clippy::type_complexity)]
+    fn state<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(
+        Vec<String>,
+        Vec<f64>,
+        Bound<'py, PyArray2<f64>>,
+        Vec<(usize, [f64; 3], [f64; 3])>,
+    )> {
+        let sb = self.lock();
+        let s = sb.current_sample();
+        let mut row = vec![];
+        s.row_into(&mut row);
+        let nodes: Vec<Vec<f64>> = s.wing_nodes.iter().map(|p| p.to_vec()).collect();
+        Ok((sb.timeseries_header(), row, array2(py, &nodes, 2)?, s.contacts))
+    }
+
+    /// The kept samples: (header, (n, columns) array).
+    #[allow(clippy::type_complexity)]
+    fn timeseries<'py>(&self, py: Python<'py>) -> PyResult<(Vec<String>, Bound<'py, PyArray2<f64>>)> {
+        kept_timeseries(py, &self.lock())
+    }
+}
+
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("WingstrikeError", m.py().get_type::<WingstrikeError>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_class::<NativeSandbox>()?;
+    m.add_function(wrap_pyfunction!(presets, m)?)?;
+    m.add_function(wrap_pyfunction!(modal, m)?)?;
+    m.add_function(wrap_pyfunction!(convergence, m)?)?;
+    m.add_function(wrap_pyfunction!(pulse, m)?)?;
+    m.add_function(wrap_pyfunction!(_time_rust_pulse, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(static_test, m)?)?;
+    m.add_function(wrap_pyfunction!(fit, m)?)?;
+    m.add_function(wrap_pyfunction!(paper, m)?)?;
+    m.add_function(wrap_pyfunction!(clearance, m)?)?;
+    m.add_function(wrap_pyfunction!(hinge_dissipation, m)?)?;
+    m.add_function(wrap_pyfunction!(run_scene, m)?)?;
+    m.add_function(wrap_pyfunction!(compare, m)?)?;
+    m.add_function(wrap_pyfunction!(ensemble, m)?)?;
+    m.add_function(wrap_pyfunction!(merge, m)?)?;
+    m.add_function(wrap_pyfunction!(show_run, m)?)?;
+    Ok(())
+}
