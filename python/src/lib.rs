@@ -288,7 +288,7 @@ fn sweep(
 }
 
 #[pyfunction]
-#[pyo3(signature = (wing_file, wing_json, preset, test, load_cell_x_m, tip_force_n, case,
+#[pyo3(signature = (wing_file, wing_json, preset, test, load_cell_x, tip_force_n, case,
     deflection, max_angle_deg, step_deg, rate_deg_per_s, out))]
 #[allow(clippy::too_many_arguments)]
 fn static_test(
@@ -297,7 +297,7 @@ fn static_test(
     wing_json: Option<String>,
     preset: &str,
     test: &str,
-    load_cell_x_m: Option<f64>,
+    load_cell_x: Option<f64>,
     tip_force_n: Option<f64>,
     case: Option<String>,
     deflection: Option<&str>,
@@ -308,7 +308,7 @@ fn static_test(
 ) -> PyResult<String> {
     let w = wing(py, wing_file, wing_json, preset)?;
     let o = api::StaticOptions {
-        load_cell_x_m,
+        load_cell_x_m: load_cell_x,
         tip_force_n,
         tip_case: case,
         deflection: theory(py, deflection)?,
@@ -322,8 +322,8 @@ fn static_test(
 }
 
 #[pyfunction]
-#[pyo3(signature = (wing_file, wing_json, preset, trimmed, trimmed_load_cell_x_m, intact,
-    intact_load_cell_x_m, out))]
+#[pyo3(signature = (wing_file, wing_json, preset, trimmed, trimmed_load_cell_x, intact,
+    intact_load_cell_x, out))]
 #[allow(clippy::too_many_arguments)]
 fn fit(
     py: Python<'_>,
@@ -331,15 +331,15 @@ fn fit(
     wing_json: Option<String>,
     preset: &str,
     trimmed: PathBuf,
-    trimmed_load_cell_x_m: f64,
+    trimmed_load_cell_x: f64,
     intact: PathBuf,
-    intact_load_cell_x_m: f64,
+    intact_load_cell_x: f64,
     out: Option<PathBuf>,
 ) -> PyResult<String> {
     let w = wing(py, wing_file, wing_json, preset)?;
     let r = detached(py, || {
-        let t = api::Measured::from_csv(&trimmed, trimmed_load_cell_x_m)?;
-        let i = api::Measured::from_csv(&intact, intact_load_cell_x_m)?;
+        let t = api::Measured::from_csv(&trimmed, trimmed_load_cell_x)?;
+        let i = api::Measured::from_csv(&intact, intact_load_cell_x)?;
         api::fit(&w, &t, &i, out.as_deref())
     })?;
     to_json(py, &r)
@@ -453,7 +453,14 @@ fn kept_timeseries<'py>(
     Ok((header, array2(py, &rows, m)?))
 }
 
-/// A scene run: (summary JSON, time-series header, kept samples, the error that stopped it).
+/// (t, value) pairs as an (n, 2) array.
+fn pairs<'py>(py: Python<'py>, h: &[(f64, f64)]) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let flat: Vec<f64> = h.iter().flat_map(|&(t, v)| [t, v]).collect();
+    PyArray1::from_vec(py, flat).reshape([h.len(), 2])
+}
+
+/// A scene run: (summary JSON, time-series header, kept samples, per strike its force and
+/// moment histories, the error that stopped it).
 #[pyfunction]
 #[pyo3(signature = (scene_file, scene_json, out, view))]
 #[allow(clippy::type_complexity)]
@@ -463,14 +470,26 @@ fn run_scene<'py>(
     scene_json: Option<String>,
     out: Option<PathBuf>,
     view: bool,
-) -> PyResult<(String, Vec<String>, Bound<'py, PyArray2<f64>>, Option<String>)> {
+) -> PyResult<(
+    String,
+    Vec<String>,
+    Bound<'py, PyArray2<f64>>,
+    Vec<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)>,
+    Option<String>,
+)> {
     let sc = scene(py, scene_file, scene_json)?;
     let r = detached(py, || {
         api::run_scene(sc, out.as_deref(), view, &mut |_, _| {})
     })?;
     let summary = to_json(py, &r.summary)?;
     let (header, rows) = kept_timeseries(py, &r.sandbox)?;
-    Ok((summary, header, rows, r.failure.map(|e| e.to_string())))
+    let histories = r
+        .summary
+        .collisions
+        .iter()
+        .map(|c| Ok((pairs(py, &c.force_history)?, pairs(py, &c.moment_history)?)))
+        .collect::<PyResult<Vec<_>>>()?;
+    Ok((summary, header, rows, histories, r.failure.map(|e| e.to_string())))
 }
 
 #[pyfunction]

@@ -135,7 +135,7 @@ pub fn fit(
     let l1 = wing.beam1.length_m;
     if !(trimmed_x > 0.0 && trimmed_x <= l1) {
         return Err(Error::invalid(
-            "--trimmed-load-cell-x",
+            "fit",
             "trimmed_load_cell_x",
             format!("{trimmed_x} m is not on the trimmed wing (0, {l1}] m"),
         ));
@@ -144,14 +144,14 @@ pub fn fit(
     let (l2, gap1) = (wing.beam2.length_m, 0.01 * l1);
     if trimmed_x.is_nan() || trimmed_x < gap1 {
         return Err(Error::invalid(
-            "--trimmed-load-cell-x",
+            "fit",
             "trimmed_load_cell_x",
             format!("{trimmed_x} m is closer to the root than 1 % of the beam ({gap1} m)"),
         ));
     }
     if !(intact_x >= l1 + 0.01 * l2 && intact_x <= wing.total_length_m()) {
         return Err(Error::invalid(
-            "--intact-load-cell-x",
+            "fit",
             "intact_load_cell_x",
             format!(
                 "{intact_x} m is not distal of the costal break by at least 1 % of the outer beam: [{}, {}] m",

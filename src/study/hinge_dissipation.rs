@@ -119,15 +119,15 @@ pub fn run_hinge_dissipation(
     progress: &(dyn Fn() + Sync),
 ) -> Result<HingeDissipationStudy> {
     let src = "hinge-dissipation";
-    within(src, "--theta-c-deg", spec.theta_c_deg, 1e-3, 90.0)?;
+    within(src, "theta_c_deg", spec.theta_c_deg, 1e-3, 90.0)?;
     for &z in &spec.damping_ratios {
-        within(src, "--damping-ratio", z, 0.0, 1e4)?;
+        within(src, "damping_ratio", z, 0.0, 1e4)?;
     }
     for &f in &spec.snap_fractions {
-        within(src, "--snap-fraction", f, 0.0, 1.0)?;
+        within(src, "snap_fraction", f, 0.0, 1.0)?;
     }
     if let Some((_, tc)) = &spec.clearance {
-        within(src, "--clearance-theta-c-deg", *tc, 1e-3, 90.0)?;
+        within(src, "clearance_theta_c_deg", *tc, 1e-3, 90.0)?;
     }
     let cases = grid(spec);
     let pulses = SWEEP_TD_FRACS

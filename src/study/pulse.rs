@@ -58,19 +58,19 @@ impl PulseSpec {
         }
     }
 
-    /// The wing with this spec's overrides, validated (errors name the option).
+    /// The wing with this spec's overrides, validated (errors name the option: `pulse: field `<option>``).
     pub fn wing(&self, base: &WingParams) -> Result<WingParams> {
         // T_d from 1e-4 of the wingbeat (0.7 µs at 150 Hz) to a whole one
-        within("--td-frac", "td_frac", self.td_frac, 1e-4, 1.0)?;
-        count_within("--steps", "steps", self.steps, (1, MAX_PULSE_STEPS), None)?;
-        within("--wingbeat-hz", "wingbeat_hz", self.wingbeat_hz, 1e-3, 1e4)?;
+        within("pulse", "td_frac", self.td_frac, 1e-4, 1.0)?;
+        count_within("pulse", "steps", self.steps, (1, MAX_PULSE_STEPS), None)?;
+        within("pulse", "wingbeat_hz", self.wingbeat_hz, 1e-3, 1e4)?;
         let mut w = base.clone();
         if let Some(tc) = self.theta_c_rad {
-            within("--theta-c-deg", "theta_c_deg", tc.to_degrees(), 1e-6, 90.0)?;
+            within("pulse", "theta_c_deg", tc.to_degrees(), 1e-6, 90.0)?;
             w.hinge.theta_c_rad = tc;
         }
         if let Some(n) = self.elements {
-            count_within("--elements", "elements", n, (1, MAX_ELEMENTS), None)?;
+            count_within("pulse", "elements", n, (1, MAX_ELEMENTS), None)?;
             w.elements = n;
         }
         w.validate("pulse")?;

@@ -55,14 +55,14 @@ pub fn run_dynamic_static(
     spec: &DynamicStaticSpec,
 ) -> Result<DynamicStaticResult> {
     let src = "static";
-    within(src, "--rate-deg-per-s", spec.rate_deg_per_s, 1e-6, 1e7)?;
-    within(src, "--max-angle-deg", spec.max_angle_deg, 1e-3, 90.0)?;
+    within(src, "rate_deg_per_s", spec.rate_deg_per_s, 1e-6, 1e7)?;
+    within(src, "max_angle_deg", spec.max_angle_deg, 1e-3, 90.0)?;
     let x = spec.load_cell_x_m;
     let l1 = wing.beam1.length_m;
     if !(x > l1 * 1.01 && x <= wing.total_length_m()) {
         return Err(Error::invalid(
             src,
-            "--load-cell-x",
+            "load_cell_x",
             format!(
                 "the dynamic intact test needs the cell distal of the costal break: {} < X <= {} m, got {x}",
                 1.01 * l1,
@@ -101,8 +101,8 @@ pub fn run_dynamic_static(
     if est_steps > MAX_DYNAMIC_STEPS {
         return Err(Error::invalid(
             src,
-            "--rate-deg-per-s",
-            format!("{} deg/s needs about {est_steps:.2e} steps of {h:.3e} s (more than {MAX_DYNAMIC_STEPS:e}): a faster rate or a smaller --max-angle-deg", spec.rate_deg_per_s),
+            "rate_deg_per_s",
+            format!("{} deg/s needs about {est_steps:.2e} steps of {h:.3e} s (more than {MAX_DYNAMIC_STEPS:e}): a faster rate or a smaller max_angle_deg", spec.rate_deg_per_s),
         ));
     }
     let r = model.rigid_rotation();

@@ -130,19 +130,19 @@ pub fn validate(wing: &WingParams, spec: &StaticSpec) -> Result<()> {
             StaticTest::Intact => "distal of the costal break, L1 < X <= L1 + L2",
         };
         return Err(Error::invalid(
-            "--load-cell-x",
+            "static",
             "load_cell_x",
             format!("{x} m is not {where_} = ({lo}, {hi}] m"),
         ));
     }
     // at most 1e5 loading steps
-    crate::error::within("--step-deg", "step_deg", spec.step_deg, 1e-3, 45.0)?;
+    crate::error::within("static", "step_deg", spec.step_deg, 1e-3, 45.0)?;
     if !(spec.max_angle_deg.is_finite()
         && spec.max_angle_deg >= spec.step_deg
         && spec.max_angle_deg < 90.0)
     {
         return Err(Error::invalid(
-            "--max-angle-deg",
+            "static",
             "max_angle_deg",
             format!(
                 "must be at least one step and below 90, got {}",

@@ -66,7 +66,7 @@ pub fn run_tip_load(
     wing.require_uniform("static", "the tip-load test beside the elastica")?;
     if !p.is_finite() || p.abs() > 1e3 {
         return Err(Error::invalid(
-            "--tip-force-n",
+            "static",
             "tip_force_n",
             format!("must be a finite force of at most 1e3 N, got {p}"),
         ));
