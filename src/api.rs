@@ -21,8 +21,8 @@ use crate::fe::{Deflection, LoadDirection, SwitchMode, WingCase, WingParams};
 use crate::report::{OutDir, OutputStatus};
 use crate::sandbox::{self, run::RunSummary, run::Sandbox, scene::Scene};
 use crate::study::{
-    clearance, convergence, figures, fit, hinge_dissipation, modal, output, paper, pulse,
-    spinup, static_dynamic, static_large, static_test, sweep, tip_load,
+    clearance, convergence, figures, fit, hinge_dissipation, modal, output, paper, pulse, spinup,
+    static_dynamic, static_large, static_test, sweep, tip_load,
 };
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -151,8 +151,8 @@ pub fn modal(w: &WingParams, o: &ModalOptions, out: Option<&Path>) -> Result<mod
 /// Fig. 3: frequencies against element count, and the dynamic convergence of a buckling run.
 #[derive(Debug, Clone, Serialize)]
 pub struct ConvergenceStudy {
-    pub frequencies: Vec<convergence::FrequencySeries>,
     pub dynamics: convergence::DynamicConvergence,
+    pub frequencies: Vec<convergence::FrequencySeries>,
 }
 
 impl ConvergenceStudy {
@@ -581,9 +581,9 @@ pub fn hinge_dissipation(
 /// One rate of the spin-up: the largest tip deflection, and whether the linear model diverged.
 #[derive(Debug, Clone, Serialize)]
 pub struct SpinupSummary {
-    pub omega_rad_per_s: f64,
     pub corotational_max_tip_m: f64,
     pub linear_diverged: bool,
+    pub omega_rad_per_s: f64,
 }
 
 /// The spin-up of Simo & Vu-Quoc (1986) at each final rate [rad/s]; `out`: a CSV per rate and
@@ -617,11 +617,7 @@ pub fn spinup(
         ));
     }
     if !(2..=1000).contains(&elements) {
-        return Err(Error::invalid(
-            "spinup",
-            "elements",
-            "must lie in 2..=1000",
-        ));
+        return Err(Error::invalid("spinup", "elements", "must lie in 2..=1000"));
     }
     let runs = omega
         .iter()
@@ -727,10 +723,7 @@ pub fn run_sandbox(
                 crate::report::viewer::write(&dir.join("view.html"), &vd)?;
             }
         } else {
-            crate::report::viewer::write(
-                Path::new(&format!("{}-view.html", summary.scene)),
-                &vd,
-            )?;
+            crate::report::viewer::write(Path::new(&format!("{}-view.html", summary.scene)), &vd)?;
         }
     }
     Ok(SceneRun {
@@ -744,8 +737,8 @@ pub fn run_sandbox(
 /// (what `compare --json` prints).
 #[derive(Debug, Clone, Serialize)]
 pub struct CompareReport {
-    pub scene: String,
     pub collisions: Vec<sandbox::compare::Comparison>,
+    pub scene: String,
 }
 
 /// Runs the scene, then the same flapping without obstacles (for what the collision itself
@@ -781,8 +774,8 @@ pub fn compare(
         &fsb.obs.moment_history,
     )?;
     let r = CompareReport {
-        scene: summary.scene,
         collisions,
+        scene: summary.scene,
     };
     if let Some(dir) = open(out)? {
         dir.write_json("compare.json", &r)?;

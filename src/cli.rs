@@ -723,7 +723,9 @@ pub fn run(cli: Cli) -> Result<()> {
             // a failed run still writes what it had (summary status "failed"), then exits
             // non-zero with its error
             let r = with_progress(|tick| api::run_sandbox(sb, o.out.as_deref(), view, tick))?;
-            emit(o.json, &r.summary, || sandbox::output::run_table(&r.summary))?;
+            emit(o.json, &r.summary, || {
+                sandbox::output::run_table(&r.summary)
+            })?;
             if let Some(e) = r.failure {
                 return Err(e);
             }

@@ -202,6 +202,11 @@ fn bad_cli_values_are_refused() {
         "theta_c",
     );
     assert_refused(&["modal", "--elements", "0"], "elements");
+    // a load cell at the clamp: its force grows as 1/X² without bound
+    assert_refused(
+        &["static", "--test", "trimmed", "--load-cell-x", "1e-9"],
+        "closer to the root than 1 %",
+    );
     assert_refused(&["sweep", "--steps", "0"], "steps");
     assert_refused(&["paper", "--preset", "dragonfly"], "preset");
     assert_refused(

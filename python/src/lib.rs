@@ -34,7 +34,11 @@ fn py_err(py: Python<'_>, e: Error) -> PyErr {
             source_name,
             field,
             reason,
-        } => (Some(source_name.clone()), Some(field.clone()), reason.clone()),
+        } => (
+            Some(source_name.clone()),
+            Some(field.clone()),
+            reason.clone(),
+        ),
         Error::File { path, reason } => (Some(path.display().to_string()), None, reason.clone()),
         other => (None, None, other.to_string()),
     };
@@ -101,7 +105,11 @@ fn scene(py: Python<'_>, file: Option<PathBuf>, json: Option<String>) -> PyResul
                 dir: Path::new("."),
             })
         }),
-        (None, None) => Err(Error::invalid("run_scene", "scene", "give a scene file or dict")),
+        (None, None) => Err(Error::invalid(
+            "run_scene",
+            "scene",
+            "give a scene file or dict",
+        )),
     }
     .or_raise(py)
 }
@@ -124,9 +132,26 @@ fn array1<'py>(py: Python<'py>, v: Vec<f64>) -> Bound<'py, PyArray1<f64>> {
     PyArray1::from_vec(py, v)
 }
 
-/// Rows of equal length as an (n, m) array.
-fn array2<'py>(py: Python<'py>, rows: &[Vec<f64>], m: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let flat: Vec<f64> = rows.iter().flatten().copied().collect();
+/// Rows of length m as an (n, m) array (copied once).
+fn array2<'py>(
+    py: Python<'py>,
+    rows: &[Vec<f64>],
+    m: usize,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    if let Some(r) = rows.iter().find(|r| r.len() != m) {
+        return Err(py_err(
+            py,
+            Error::Other(format!(
+                "a row of {} values where {m} were expected",
+                r.len()
+            )),
+        ));
+    }
+    // a Rust Vec becomes the array's buffer (numpy's own fresh buffer costs page faults)
+    let mut flat = Vec::with_capacity(rows.len() * m);
+    for r in rows {
+        flat.extend_from_slice(r);
+    }
     PyArray1::from_vec(py, flat).reshape([rows.len(), m])
 }
 
@@ -219,7 +244,12 @@ fn pulse<'py>(
             let td = r.td_frac / wingstrike::fe::loads::PAPER_WINGBEAT_HZ;
             let t_over_td: Vec<f64> = s.t.iter().map(|t| t / td).collect();
             let n_nodes = s.x_nodes.len();
-            d.set_item("stress_map_pa", array2(py, &s.stress_map, n_nodes)?)?;
+            let n_t = s.t.len();
+            // the map's own buffer becomes the array's
+            d.set_item(
+                "stress_map_pa",
+                PyArray1::from_vec(py, s.stress_map.values).reshape([n_t, n_nodes])?,
+            )?;
             d.set_item("x_nodes_m", array1(py, s.x_nodes))?;
             d.set_item("t_s", array1(py, s.t))?;
             d.set_item("t_over_td", array1(py, t_over_td))?;
@@ -227,10 +257,7 @@ fn pulse<'py>(
             d.set_item("base_moment_nm", array1(py, s.base_moment))?;
             d.set_item("clamp_moment_nm", array1(py, s.clamp_moment))?;
             d.set_item("hinge_angle_rad", array1(py, s.hinge_angle))?;
-            d.set_item(
-                "hinge_buckled",
-                PyArray1::from_vec(py, s.hinge_buckled),
-            )?;
+            d.set_item("hinge_buckled", PyArray1::from_vec(py, s.hinge_buckled))?;
             d.set_item("tip_deflection_m", array1(py, s.tip_deflection))?;
             Some(d)
         }
@@ -489,7 +516,13 @@ fn run_scene<'py>(
         .iter()
         .map(|c| Ok((pairs(py, &c.force_history)?, pairs(py, &c.moment_history)?)))
         .collect::<PyResult<Vec<_>>>()?;
-    Ok((summary, header, rows, histories, r.failure.map(|e| e.to_string())))
+    Ok((
+        summary,
+        header,
+        rows,
+        histories,
+        r.failure.map(|e| e.to_string()),
+    ))
 }
 
 #[pyfunction]
@@ -560,7 +593,11 @@ impl NativeSandbox {
 impl NativeSandbox {
     #[new]
     #[pyo3(signature = (scene_file, scene_json))]
-    fn new(py: Python<'_>, scene_file: Option<PathBuf>, scene_json: Option<String>) -> PyResult<Self> {
+    fn new(
+        py: Python<'_>,
+        scene_file: Option<PathBuf>,
+        scene_json: Option<String>,
+    ) -> PyResult<Self> {
         let sc = scene(py, scene_file, scene_json)?;
         let sb = py.detach(|| Sandbox::new(sc)).or_raise(py)?;
         Ok(NativeSandbox {
@@ -573,7 +610,10 @@ impl NativeSandbox {
     /// Up to `n` coupled steps (fewer at the scene's end), without the GIL; the steps taken.
     fn step(&self, py: Python<'_>, n: usize) -> PyResult<usize> {
         if let Some(e) = self.failed.lock().unwrap().clone() {
-            return Err(py_err(py, Error::Other(format!("the sandbox stopped: {e}"))));
+            return Err(py_err(
+                py,
+                Error::Other(format!("the sandbox stopped: {e}")),
+            ));
         }
         if *self.finished.lock().unwrap() {
             return Err(py_err(py, Error::Other("the sandbox is finished".into())));
@@ -636,7 +676,11 @@ impl NativeSandbox {
     }
     #[getter]
     fn obstacle_names(&self) -> Vec<String> {
-        self.lock().world.tracked_names().map(String::from).collect()
+        self.lock()
+            .world
+            .tracked_names()
+            .map(String::from)
+            .collect()
     }
     #[getter]
     fn estimate(&self) -> String {
@@ -660,12 +704,20 @@ impl NativeSandbox {
         let mut row = vec![];
         s.row_into(&mut row);
         let nodes: Vec<Vec<f64>> = s.wing_nodes.iter().map(|p| p.to_vec()).collect();
-        Ok((sb.timeseries_header(), row, array2(py, &nodes, 2)?, s.contacts))
+        Ok((
+            sb.timeseries_header(),
+            row,
+            array2(py, &nodes, 2)?,
+            s.contacts,
+        ))
     }
 
     /// The kept samples: (header, (n, columns) array).
     #[allow(clippy::type_complexity)]
-    fn timeseries<'py>(&self, py: Python<'py>) -> PyResult<(Vec<String>, Bound<'py, PyArray2<f64>>)> {
+    fn timeseries<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Vec<String>, Bound<'py, PyArray2<f64>>)> {
         kept_timeseries(py, &self.lock())
     }
 }

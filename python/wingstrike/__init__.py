@@ -178,14 +178,17 @@ class PulseRun(Result):
 
     def __init__(self, data, arrays):
         super().__init__(data)
-        if arrays is None:
-            self.series = None
-            self.x_nodes_m = None
-            self.stress_map_pa = None
-        else:
-            self.x_nodes_m = arrays.pop("x_nodes_m")
-            self.stress_map_pa = arrays.pop("stress_map_pa")
-            self.series = _frame(arrays)
+        self._arrays = arrays
+        self._series = None
+        self.x_nodes_m = None if arrays is None else arrays.pop("x_nodes_m")
+        self.stress_map_pa = None if arrays is None else arrays.pop("stress_map_pa")
+
+    @property
+    def series(self):
+        """The time series (a DataFrame, made on first access from the arrays), or None."""
+        if self._series is None and self._arrays is not None:
+            self._series = _frame(self._arrays)
+        return self._series
 
 
 class SceneRun(Result):

@@ -226,9 +226,8 @@ pub fn fig10(runs: &[&PulseResult], out: &OutDir, name: &str) -> Result<()> {
                 y_label: "t / T_d".into(),
                 x: s.x_nodes.iter().map(|x| x * 1e3).collect(),
                 y: s.t.iter().map(|t| t / td).collect(),
-                z: s.stress_map
-                    .iter()
-                    .map(|row| row.iter().map(|v| v * 1e-6).collect())
+                z: (0..s.t.len())
+                    .map(|i| s.stress_map.row(i).iter().map(|v| v * 1e-6).collect())
                     .collect(),
             })
         })

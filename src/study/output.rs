@@ -311,9 +311,9 @@ pub fn write_pulse_series(r: &PulseResult, out: &OutDir, prefix: &str) -> Result
     let mut header = vec!["t_over_td".to_string()];
     header.extend(s.x_nodes.iter().map(|x| format!("sigma_pa_at_x_{x:.6e}")));
     let h: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
-    let rows = s.t.iter().zip(&s.stress_map).map(|(t, row)| {
+    let rows = s.t.iter().enumerate().map(|(i, t)| {
         let mut r = vec![t / td];
-        r.extend(row);
+        r.extend(s.stress_map.row(i));
         r
     });
     out.write_csv(&format!("{prefix}stress_map.csv"), &h, rows)

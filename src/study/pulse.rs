@@ -91,7 +91,34 @@ pub struct PulseSeries {
     /// Node positions [m] of the stress map.
     pub x_nodes: Vec<f64>,
     /// σ at the nodes (mean of the adjacent element ends), one row per time.
-    pub stress_map: Vec<Vec<f64>>,
+    pub stress_map: RowMajor,
+}
+
+/// A table of numbers stored row after row in one buffer (serialised as a list of rows).
+#[derive(Debug, Clone, Default)]
+pub struct RowMajor {
+    pub columns: usize,
+    pub values: Vec<f64>,
+}
+
+impl RowMajor {
+    pub fn row(&self, i: usize) -> &[f64] {
+        &self.values[i * self.columns..(i + 1) * self.columns]
+    }
+    pub fn rows(&self) -> usize {
+        self.values.len().checked_div(self.columns).unwrap_or(0)
+    }
+}
+
+impl Serialize for RowMajor {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        use serde::ser::SerializeSeq;
+        let mut seq = s.serialize_seq(Some(self.rows()))?;
+        for i in 0..self.rows() {
+            seq.serialize_element(self.row(i))?;
+        }
+        seq.end()
+    }
 }
 
 /// The results of SPEC §6 for one pulse (SI; signed values keep their sign).
@@ -200,19 +227,17 @@ pub fn run_half_sine(
             s.tip_deflection.push(sim.tip_deflection());
             sim.element_end_moments(&mut end_moments);
             let nn = x_nodes.len();
-            let row = (0..nn)
-                .map(|j| {
-                    let left =
-                        (j > 0).then(|| end_moments[2 * (j - 1) + 1] * stress_per_moment[j - 1][1]);
-                    let right = (j + 1 < nn).then(|| end_moments[2 * j] * stress_per_moment[j][0]);
-                    match (left, right) {
-                        (Some(a), Some(b)) => 0.5 * (a + b),
-                        (Some(a), None) | (None, Some(a)) => a,
-                        (None, None) => 0.0,
-                    }
-                })
-                .collect();
-            s.stress_map.push(row);
+            s.stress_map.columns = nn;
+            s.stress_map.values.extend((0..nn).map(|j| {
+                let left =
+                    (j > 0).then(|| end_moments[2 * (j - 1) + 1] * stress_per_moment[j - 1][1]);
+                let right = (j + 1 < nn).then(|| end_moments[2 * j] * stress_per_moment[j][0]);
+                match (left, right) {
+                    (Some(a), Some(b)) => 0.5 * (a + b),
+                    (Some(a), None) | (None, Some(a)) => a,
+                    (None, None) => 0.0,
+                }
+            }));
         }
     };
     record(&sim, &mut series);

@@ -135,6 +135,19 @@ pub fn validate(wing: &WingParams, spec: &StaticSpec) -> Result<()> {
             format!("{x} m is not {where_} = ({lo}, {hi}] m"),
         ));
     }
+    // a cell at the clamp measures the clamp: the force grows as 1/X² without bound (the fit
+    // asks the same 1 % of the beam)
+    if spec.test == StaticTest::Trimmed && x < 0.01 * hi {
+        return Err(Error::invalid(
+            "static",
+            "load_cell_x",
+            format!(
+                "{} m is closer to the root than 1 % of the beam ({} m): the cell would measure the clamp (its force grows as 1/X^2)",
+                crate::error::number(x),
+                crate::error::number(0.01 * hi)
+            ),
+        ));
+    }
     // at most 1e5 loading steps
     crate::error::within("static", "step_deg", spec.step_deg, 1e-3, 45.0)?;
     if !(spec.max_angle_deg.is_finite()
