@@ -526,22 +526,56 @@ pub fn paper(w: &WingParams, out: &Path) -> Result<paper::PaperReport> {
 
 // ----- clearance, hinge dissipation, spin-up ---------------------------------------------------
 
+/// The post, the contact and the base motion of the clearance study (the large wing).
 #[derive(Debug, Clone)]
 pub struct ClearanceOptions {
-    /// The post, the contact and the base motion (deflection: large).
-    pub spec: clearance::ClearanceSpec,
+    /// Post position r/L along the span.
+    pub radius_frac: f64,
+    pub post_radius_m: f64,
+    /// Coulomb friction between wing and post.
+    pub friction: f64,
+    /// Adhesive pull-off force per node [N] (0: none).
+    pub pull_off_n: f64,
+    pub stiffness_n_per_m: f64,
+    /// Base rotation rate (None: the paper's 2π·150 rad/s).
+    pub rate_rad_per_s: Option<f64>,
     /// θc of the buckling wings [deg].
     pub theta_c_deg: Vec<f64>,
+    pub time_step_s: f64,
+    /// Largest base rotation after first contact.
+    pub max_base_angle_deg: f64,
 }
 
 impl Default for ClearanceOptions {
     fn default() -> Self {
+        let s = clearance::ClearanceSpec::default();
         ClearanceOptions {
-            spec: clearance::ClearanceSpec {
-                max_base_angle_rad: 70f64.to_radians(),
-                ..Default::default()
-            },
+            radius_frac: s.radius_frac,
+            post_radius_m: s.post_radius_m,
+            friction: s.friction,
+            pull_off_n: s.pull_off_n,
+            stiffness_n_per_m: s.stiffness_n_per_m,
+            rate_rad_per_s: None,
             theta_c_deg: vec![2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 19.1],
+            time_step_s: s.time_step_s,
+            max_base_angle_deg: 70.0,
+        }
+    }
+}
+
+impl ClearanceOptions {
+    pub fn spec(&self) -> clearance::ClearanceSpec {
+        let d = clearance::ClearanceSpec::default();
+        clearance::ClearanceSpec {
+            radius_frac: self.radius_frac,
+            post_radius_m: self.post_radius_m,
+            friction: self.friction,
+            pull_off_n: self.pull_off_n,
+            stiffness_n_per_m: self.stiffness_n_per_m,
+            rate_rad_per_s: self.rate_rad_per_s.unwrap_or(d.rate_rad_per_s),
+            time_step_s: self.time_step_s,
+            max_base_angle_rad: self.max_base_angle_deg.to_radians(),
+            ..d
         }
     }
 }
@@ -553,7 +587,7 @@ pub fn clearance(
     o: &ClearanceOptions,
     out: Option<&Path>,
 ) -> Result<clearance::ClearanceStudy> {
-    let r = clearance::run_clearance(w, &o.spec, &o.theta_c_deg)?;
+    let r = clearance::run_clearance(w, &o.spec(), &o.theta_c_deg)?;
     if let Some(dir) = open(out)? {
         dir.write_json("clearance.json", &r)?;
         figures::clearance(&r, &dir)?;

@@ -408,21 +408,17 @@ fn clearance(
     out: Option<PathBuf>,
 ) -> PyResult<String> {
     let w = wing(py, wing_file, wing_json, preset)?;
-    let mut o = api::ClearanceOptions {
+    let o = api::ClearanceOptions {
+        radius_frac,
+        post_radius_m,
+        friction,
+        pull_off_n,
+        stiffness_n_per_m,
+        rate_rad_per_s,
         theta_c_deg,
-        ..Default::default()
+        time_step_s,
+        max_base_angle_deg,
     };
-    let s = &mut o.spec;
-    s.radius_frac = radius_frac;
-    s.post_radius_m = post_radius_m;
-    s.friction = friction;
-    s.pull_off_n = pull_off_n;
-    s.stiffness_n_per_m = stiffness_n_per_m;
-    s.time_step_s = time_step_s;
-    s.max_base_angle_rad = max_base_angle_deg.to_radians();
-    if let Some(r) = rate_rad_per_s {
-        s.rate_rad_per_s = r;
-    }
     let r = detached(py, || api::clearance(&w, &o, out.as_deref()))?;
     to_json(py, &r)
 }
