@@ -89,7 +89,8 @@ pub fn theory_of(option: Option<Deflection>, w: &WingParams) -> Deflection {
 }
 
 /// Runs `f` and then writes the final manifest of every output directory it opened (on this
-/// thread): `complete` when it succeeded, `failed` when not.
+/// thread): `complete` when it succeeded, `failed` when not. Every function here that writes
+/// into `out` runs so: its directory's manifest is final when it returns.
 pub fn finishing_outputs<T>(f: impl FnOnce() -> Result<T>) -> Result<T> {
     let r = f();
     let status = if r.is_ok() {
@@ -134,18 +135,20 @@ impl Default for ModalOptions {
 /// FE and exact natural frequencies and mode shapes of the three wings (Fig. 7); `out`: the
 /// modal CSVs and Fig. 7.
 pub fn modal(w: &WingParams, o: &ModalOptions, out: Option<&Path>) -> Result<modal::ModalStudy> {
-    let mut w = w.clone();
-    if o.elements == Some(0) {
-        return Err(Error::invalid("modal", "elements", "must be at least 1"));
-    }
-    count_within("modal", "modes", o.modes, (1, 50), None)?;
-    w.elements = o.elements.unwrap_or(w.elements);
-    let m = modal::run_modal(&w, o.modes, theory_of(o.deflection, &w))?;
-    if let Some(dir) = open(out)? {
-        output::write_modal(&m, &dir)?;
-        figures::fig7(&m, &dir)?;
-    }
-    Ok(m)
+    finishing_outputs(|| {
+        let mut w = w.clone();
+        if o.elements == Some(0) {
+            return Err(Error::invalid("modal", "elements", "must be at least 1"));
+        }
+        count_within("modal", "modes", o.modes, (1, 50), None)?;
+        w.elements = o.elements.unwrap_or(w.elements);
+        let m = modal::run_modal(&w, o.modes, theory_of(o.deflection, &w))?;
+        if let Some(dir) = open(out)? {
+            output::write_modal(&m, &dir)?;
+            figures::fig7(&m, &dir)?;
+        }
+        Ok(m)
+    })
 }
 
 /// Fig. 3: frequencies against element count, and the dynamic convergence of a buckling run.
@@ -170,22 +173,24 @@ pub fn convergence(
     deflection: Option<Deflection>,
     out: Option<&Path>,
 ) -> Result<ConvergenceStudy> {
-    let deflection = theory_of(deflection, w);
-    let frequencies = convergence::frequency_convergence(w, 4, deflection)?;
-    let dynamics = convergence::dynamic_convergence(
-        w,
-        paper::FIG9_TD_FRAC,
-        paper::FIG9_THETA_C_DEG.to_radians(),
-        deflection,
-    )?;
-    if let Some(dir) = open(out)? {
-        output::write_frequency_convergence(&frequencies, &dir)?;
-        output::write_dynamic_convergence(&dynamics, &dir)?;
-        figures::fig3(&frequencies, &dir)?;
-    }
-    Ok(ConvergenceStudy {
-        frequencies,
-        dynamics,
+    finishing_outputs(|| {
+        let deflection = theory_of(deflection, w);
+        let frequencies = convergence::frequency_convergence(w, 4, deflection)?;
+        let dynamics = convergence::dynamic_convergence(
+            w,
+            paper::FIG9_TD_FRAC,
+            paper::FIG9_THETA_C_DEG.to_radians(),
+            deflection,
+        )?;
+        if let Some(dir) = open(out)? {
+            output::write_frequency_convergence(&frequencies, &dir)?;
+            output::write_dynamic_convergence(&dynamics, &dir)?;
+            figures::fig3(&frequencies, &dir)?;
+        }
+        Ok(ConvergenceStudy {
+            frequencies,
+            dynamics,
+        })
     })
 }
 
@@ -257,16 +262,18 @@ impl PulseOptions {
 
 /// One half-sine tip pulse (§4.2); `out`: the time series, Figs. 9-10 and `summary.json`.
 pub fn pulse(w: &WingParams, o: &PulseOptions, out: Option<&Path>) -> Result<pulse::PulseResult> {
-    let mut spec = o.spec(w)?;
-    spec.record = o.record || out.is_some();
-    let r = pulse::run_pulse(w, &spec)?;
-    if let Some(dir) = open(out)? {
-        output::write_pulse_series(&r, &dir, "")?;
-        figures::fig9(&[&r], &dir, "base_moment")?;
-        figures::fig10(&[&r], &dir, "stress_map")?;
-        dir.write_json("summary.json", &without_series(&r))?;
-    }
-    Ok(r)
+    finishing_outputs(|| {
+        let mut spec = o.spec(w)?;
+        spec.record = o.record || out.is_some();
+        let r = pulse::run_pulse(w, &spec)?;
+        if let Some(dir) = open(out)? {
+            output::write_pulse_series(&r, &dir, "")?;
+            figures::fig9(&[&r], &dir, "base_moment")?;
+            figures::fig10(&[&r], &dir, "stress_map")?;
+            dir.write_json("summary.json", &without_series(&r))?;
+        }
+        Ok(r)
+    })
 }
 
 /// The pulse's summary: the result without its time series (what `pulse --json` prints).
@@ -286,15 +293,17 @@ pub fn sweep(
     out: Option<&Path>,
     progress: &(dyn Fn() + Sync),
 ) -> Result<sweep::Sweep> {
-    if steps == 0 {
-        return Err(Error::invalid("sweep", "steps", "must be at least 1"));
-    }
-    let s = sweep::run_sweep_with(w, steps, theory_of(deflection, w), progress)?;
-    if let Some(dir) = open(out)? {
-        output::write_sweep(&s, &dir)?;
-        figures::fig8(&s, &dir)?;
-    }
-    Ok(s)
+    finishing_outputs(|| {
+        if steps == 0 {
+            return Err(Error::invalid("sweep", "steps", "must be at least 1"));
+        }
+        let s = sweep::run_sweep_with(w, steps, theory_of(deflection, w), progress)?;
+        if let Some(dir) = open(out)? {
+            output::write_sweep(&s, &dir)?;
+            figures::fig8(&s, &dir)?;
+        }
+        Ok(s)
+    })
 }
 
 // ----- static tests (Fig. 6, a tip load) -------------------------------------------------------
@@ -384,94 +393,96 @@ impl StaticOutcome {
 
 /// A static test; `out`: its CSV or JSON (and Fig. 6 for the protocol).
 pub fn static_test(w: &WingParams, o: &StaticOptions, out: Option<&Path>) -> Result<StaticOutcome> {
-    let deflection = theory_of(o.deflection, w);
-    let load_cell = || {
-        o.load_cell_x_m.ok_or_else(|| {
-            Error::invalid(
-                "static",
-                "load_cell_x",
-                format!("the {} test needs a load cell position X", o.test.name()),
-            )
-        })
-    };
-    if let Some(rate) = o.rate_deg_per_s {
-        if o.test != StaticKind::Intact || deflection != Deflection::Small {
-            return Err(Error::invalid(
+    finishing_outputs(|| {
+        let deflection = theory_of(o.deflection, w);
+        let load_cell = || {
+            o.load_cell_x_m.ok_or_else(|| {
+                Error::invalid(
+                    "static",
+                    "load_cell_x",
+                    format!("the {} test needs a load cell position X", o.test.name()),
+                )
+            })
+        };
+        if let Some(rate) = o.rate_deg_per_s {
+            if o.test != StaticKind::Intact || deflection != Deflection::Small {
+                return Err(Error::invalid(
                 "static",
                 "rate_deg_per_s",
                 "the dynamic test runs the intact protocol on the small wing: test intact, deflection small",
             ));
-        }
-        let spec = static_dynamic::DynamicStaticSpec {
-            load_cell_x_m: load_cell()?,
-            rate_deg_per_s: rate,
-            max_angle_deg: o.max_angle_deg,
-            steps_per_period: 200,
-        };
-        let r = static_dynamic::run_dynamic_static(w, &spec)?;
-        if let Some(dir) = open(out)? {
-            let rows = r
-                .samples
-                .iter()
-                .map(|s| vec![s.0, s.1, s.2, s.3 as u8 as f64]);
-            dir.write_csv(
-                "static_dynamic.csv",
-                &[
-                    "base_angle_deg",
-                    "force_n",
-                    "hinge_angle_rad",
-                    "hinge_buckled",
-                ],
-                rows,
-            )?;
-        }
-        return Ok(StaticOutcome::Dynamic(r));
-    }
-    if o.test == StaticKind::TipLoad {
-        let p = o.tip_force_n.ok_or_else(|| {
-            Error::invalid(
-                "static",
-                "tip_force_n",
-                "the tip-load test needs a tip force P",
-            )
-        })?;
-        let cfg = match o.tip_case.as_deref() {
-            Some("homog") => modal::Configuration::Homog,
-            Some("cb") => modal::Configuration::Intact,
-            Some("buckled") => modal::Configuration::Buckled,
-            _ => {
-                return Err(Error::invalid(
-                    "static",
-                    "case",
-                    "the tip-load test needs case homog, cb or buckled",
-                ))
             }
-        };
-        let r = tip_load::run_tip_load(w, cfg, deflection, p)?;
-        if let Some(dir) = open(out)? {
-            dir.write_json("tip_load.json", &r)?;
+            let spec = static_dynamic::DynamicStaticSpec {
+                load_cell_x_m: load_cell()?,
+                rate_deg_per_s: rate,
+                max_angle_deg: o.max_angle_deg,
+                steps_per_period: 200,
+            };
+            let r = static_dynamic::run_dynamic_static(w, &spec)?;
+            if let Some(dir) = open(out)? {
+                let rows = r
+                    .samples
+                    .iter()
+                    .map(|s| vec![s.0, s.1, s.2, s.3 as u8 as f64]);
+                dir.write_csv(
+                    "static_dynamic.csv",
+                    &[
+                        "base_angle_deg",
+                        "force_n",
+                        "hinge_angle_rad",
+                        "hinge_buckled",
+                    ],
+                    rows,
+                )?;
+            }
+            return Ok(StaticOutcome::Dynamic(r));
         }
-        return Ok(StaticOutcome::TipLoad(r));
-    }
-    let spec = static_test::StaticSpec {
-        test: if o.test == StaticKind::Trimmed {
-            static_test::StaticTest::Trimmed
-        } else {
-            static_test::StaticTest::Intact
-        },
-        load_cell_x_m: load_cell()?,
-        max_angle_deg: o.max_angle_deg,
-        step_deg: o.step_deg,
-    };
-    let r = match deflection {
-        Deflection::Small => static_test::run_static(w, &spec)?,
-        Deflection::Large => static_large::run_static_large(w, &spec)?,
-    };
-    if let Some(dir) = open(out)? {
-        r.write_csv(&dir, "static.csv")?;
-        figures::fig6(&[&r], &dir, "force_vs_base_angle")?;
-    }
-    Ok(StaticOutcome::Protocol(r))
+        if o.test == StaticKind::TipLoad {
+            let p = o.tip_force_n.ok_or_else(|| {
+                Error::invalid(
+                    "static",
+                    "tip_force_n",
+                    "the tip-load test needs a tip force P",
+                )
+            })?;
+            let cfg = match o.tip_case.as_deref() {
+                Some("homog") => modal::Configuration::Homog,
+                Some("cb") => modal::Configuration::Intact,
+                Some("buckled") => modal::Configuration::Buckled,
+                _ => {
+                    return Err(Error::invalid(
+                        "static",
+                        "case",
+                        "the tip-load test needs case homog, cb or buckled",
+                    ))
+                }
+            };
+            let r = tip_load::run_tip_load(w, cfg, deflection, p)?;
+            if let Some(dir) = open(out)? {
+                dir.write_json("tip_load.json", &r)?;
+            }
+            return Ok(StaticOutcome::TipLoad(r));
+        }
+        let spec = static_test::StaticSpec {
+            test: if o.test == StaticKind::Trimmed {
+                static_test::StaticTest::Trimmed
+            } else {
+                static_test::StaticTest::Intact
+            },
+            load_cell_x_m: load_cell()?,
+            max_angle_deg: o.max_angle_deg,
+            step_deg: o.step_deg,
+        };
+        let r = match deflection {
+            Deflection::Small => static_test::run_static(w, &spec)?,
+            Deflection::Large => static_large::run_static_large(w, &spec)?,
+        };
+        if let Some(dir) = open(out)? {
+            r.write_csv(&dir, "static.csv")?;
+            figures::fig6(&[&r], &dir, "force_vs_base_angle")?;
+        }
+        Ok(StaticOutcome::Protocol(r))
+    })
 }
 
 // ----- Table 1 fit, the paper ------------------------------------------------------------------
@@ -502,26 +513,30 @@ pub fn fit(
     intact: &Measured,
     out: Option<&Path>,
 ) -> Result<fit::FitResult> {
-    let r = fit::fit(
-        w,
-        &trimmed.samples,
-        trimmed.load_cell_x_m,
-        &trimmed.source,
-        &intact.samples,
-        intact.load_cell_x_m,
-        &intact.source,
-    )?;
-    if let Some(dir) = open(out)? {
-        dir.write_json("fit.json", &r)?;
-    }
-    Ok(r)
+    finishing_outputs(|| {
+        let r = fit::fit(
+            w,
+            &trimmed.samples,
+            trimmed.load_cell_x_m,
+            &trimmed.source,
+            &intact.samples,
+            intact.load_cell_x_m,
+            &intact.source,
+        )?;
+        if let Some(dir) = open(out)? {
+            dir.write_json("fit.json", &r)?;
+        }
+        Ok(r)
+    })
 }
 
 /// Every study and the reproduction table against the paper, written into `out`.
 pub fn paper(w: &WingParams, out: &Path) -> Result<paper::PaperReport> {
-    let rep = paper::run_paper(w)?;
-    rep.write(&OutDir::create(out)?)?;
-    Ok(rep)
+    finishing_outputs(|| {
+        let rep = paper::run_paper(w)?;
+        rep.write(&OutDir::create(out)?)?;
+        Ok(rep)
+    })
 }
 
 // ----- clearance, hinge dissipation, spin-up ---------------------------------------------------
@@ -587,12 +602,14 @@ pub fn clearance(
     o: &ClearanceOptions,
     out: Option<&Path>,
 ) -> Result<clearance::ClearanceStudy> {
-    let r = clearance::run_clearance(w, &o.spec(), &o.theta_c_deg)?;
-    if let Some(dir) = open(out)? {
-        dir.write_json("clearance.json", &r)?;
-        figures::clearance(&r, &dir)?;
-    }
-    Ok(r)
+    finishing_outputs(|| {
+        let r = clearance::run_clearance(w, &o.spec(), &o.theta_c_deg)?;
+        if let Some(dir) = open(out)? {
+            dir.write_json("clearance.json", &r)?;
+            figures::clearance(&r, &dir)?;
+        }
+        Ok(r)
+    })
 }
 
 /// The rate-dependent costal break: Fig. 8's pulses and a clearance case over the hinge dashpot
@@ -603,13 +620,15 @@ pub fn hinge_dissipation(
     out: Option<&Path>,
     progress: &(dyn Fn() + Sync),
 ) -> Result<hinge_dissipation::HingeDissipationStudy> {
-    let r = hinge_dissipation::run_hinge_dissipation(w, spec, progress)?;
-    if let Some(dir) = open(out)? {
-        dir.write_json("hinge_dissipation.json", &r)?;
-        r.write_csv(&dir)?;
-        figures::hinge_dissipation(&r, &dir)?;
-    }
-    Ok(r)
+    finishing_outputs(|| {
+        let r = hinge_dissipation::run_hinge_dissipation(w, spec, progress)?;
+        if let Some(dir) = open(out)? {
+            dir.write_json("hinge_dissipation.json", &r)?;
+            r.write_csv(&dir)?;
+            figures::hinge_dissipation(&r, &dir)?;
+        }
+        Ok(r)
+    })
 }
 
 /// One rate of the spin-up: the largest tip deflection, and whether the linear model diverged.
@@ -629,47 +648,49 @@ pub fn spinup(
     elements: usize,
     out: Option<&Path>,
 ) -> Result<Vec<spinup::SpinUpRun>> {
-    for om in omega {
-        if !(om.is_finite() && *om != 0.0 && om.abs() <= 100.0) {
+    finishing_outputs(|| {
+        for om in omega {
+            if !(om.is_finite() && *om != 0.0 && om.abs() <= 100.0) {
+                return Err(Error::invalid(
+                    "spinup",
+                    "omega",
+                    format!("each rate must be non-zero and at most 100 rad/s, got {om}"),
+                ));
+            }
+        }
+        if !(t_end_s.is_finite()
+            && t_end_s > 0.0
+            && time_step_s.is_finite()
+            && time_step_s > 0.0
+            && t_end_s / time_step_s <= 1e6)
+        {
             return Err(Error::invalid(
                 "spinup",
-                "omega",
-                format!("each rate must be non-zero and at most 100 rad/s, got {om}"),
+                "t_end_s",
+                "need t_end_s > 0, time_step_s > 0 and at most 1e6 steps",
             ));
         }
-    }
-    if !(t_end_s.is_finite()
-        && t_end_s > 0.0
-        && time_step_s.is_finite()
-        && time_step_s > 0.0
-        && t_end_s / time_step_s <= 1e6)
-    {
-        return Err(Error::invalid(
-            "spinup",
-            "t_end_s",
-            "need t_end_s > 0, time_step_s > 0 and at most 1e6 steps",
-        ));
-    }
-    if !(2..=1000).contains(&elements) {
-        return Err(Error::invalid("spinup", "elements", "must lie in 2..=1000"));
-    }
-    let runs = omega
-        .iter()
-        .map(|om| spinup::run_spinup(*om, t_end_s, time_step_s, elements))
-        .collect::<Result<Vec<_>>>()?;
-    if let Some(dir) = open(out)? {
-        for r in &runs {
-            let rows =
-                (0..r.t.len()).map(|k| vec![r.t[k], r.corotational_tip_m[k], r.linear_tip_m[k]]);
-            dir.write_csv(
-                &format!("spinup_{}.csv", r.omega_rad_per_s),
-                &["t_s", "corotational_tip_m", "linear_tip_m"],
-                rows,
-            )?;
+        if !(2..=1000).contains(&elements) {
+            return Err(Error::invalid("spinup", "elements", "must lie in 2..=1000"));
         }
-        figures::spinup(&runs, &dir)?;
-    }
-    Ok(runs)
+        let runs = omega
+            .iter()
+            .map(|om| spinup::run_spinup(*om, t_end_s, time_step_s, elements))
+            .collect::<Result<Vec<_>>>()?;
+        if let Some(dir) = open(out)? {
+            for r in &runs {
+                let rows = (0..r.t.len())
+                    .map(|k| vec![r.t[k], r.corotational_tip_m[k], r.linear_tip_m[k]]);
+                dir.write_csv(
+                    &format!("spinup_{}.csv", r.omega_rad_per_s),
+                    &["t_s", "corotational_tip_m", "linear_tip_m"],
+                    rows,
+                )?;
+            }
+            figures::spinup(&runs, &dir)?;
+        }
+        Ok(runs)
+    })
 }
 
 /// The spin-up runs' summaries (what `spinup --json` prints).
@@ -737,33 +758,42 @@ pub fn run_sandbox(
     view: bool,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<SceneRun> {
-    let dir = open(out)?;
-    if let Some(dir) = &dir {
-        // the time series goes to disk as the run makes it
-        let header = sb.timeseries_header();
-        sb.stream_timeseries(Box::new(dir.stream_csv("timeseries.csv", &header)?));
-    }
-    let (sb, summary, failure) = sandbox::run::run_sandbox_keeping(sb, progress)?;
-    if dir.is_some() || view {
-        let vd = sandbox::view::ViewData::from_run(&sb, &summary);
+    finishing_outputs(|| {
+        let dir = open(out)?;
         if let Some(dir) = &dir {
-            sandbox::output::write_run(&sb, &summary, dir)?;
-            sandbox::figures::run_figure(&sb, &summary, dir)?;
-            dir.write_text(
-                "view_data.json",
-                &serde_json::to_string(&vd).map_err(|e| Error::Other(e.to_string()))?,
-            )?;
-            if view {
-                crate::report::viewer::write(&dir.join("view.html"), &vd)?;
-            }
-        } else {
-            crate::report::viewer::write(Path::new(&format!("{}-view.html", summary.scene)), &vd)?;
+            // the time series goes to disk as the run makes it
+            let header = sb.timeseries_header();
+            sb.stream_timeseries(Box::new(dir.stream_csv("timeseries.csv", &header)?));
         }
-    }
-    Ok(SceneRun {
-        sandbox: sb,
-        summary,
-        failure,
+        let (sb, summary, failure) = sandbox::run::run_sandbox_keeping(sb, progress)?;
+        if dir.is_some() || view {
+            let vd = sandbox::view::ViewData::from_run(&sb, &summary);
+            if let Some(dir) = &dir {
+                sandbox::output::write_run(&sb, &summary, dir)?;
+                sandbox::figures::run_figure(&sb, &summary, dir)?;
+                dir.write_text(
+                    "view_data.json",
+                    &serde_json::to_string(&vd).map_err(|e| Error::Other(e.to_string()))?,
+                )?;
+                if view {
+                    crate::report::viewer::write(&dir.join("view.html"), &vd)?;
+                }
+            } else {
+                crate::report::viewer::write(
+                    Path::new(&format!("{}-view.html", summary.scene)),
+                    &vd,
+                )?;
+            }
+        }
+        if failure.is_some() {
+            // the files keep what the run had; their manifests say it failed
+            crate::report::finish_outputs(OutputStatus::Failed)?;
+        }
+        Ok(SceneRun {
+            sandbox: sb,
+            summary,
+            failure,
+        })
     })
 }
 
@@ -783,72 +813,76 @@ pub fn compare(
     out: Option<&Path>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<CompareReport> {
-    let inertia = (scene.body.kind == sandbox::scene::BodyKind::Free)
-        .then(|| scene.body.inertia_kg_m2.unwrap());
-    let case = scene.wing.case;
-    let mut free = scene.clone();
-    free.stems.clear();
-    free.leaves.clear();
-    free.shapes.clear();
-    free.meadow_stems.clear();
-    let (sb, summary) = sandbox::run::run_scene(scene, progress)?;
-    let mut fsb = Sandbox::new(free)?;
-    // its moments where the strikes were (memory in the strikes, not the duration)
-    fsb.obs
-        .keep_moments_within(summary.collisions.iter().map(|c| (c.start, c.end)));
-    for _ in 0..sb.steps_done {
-        fsb.step()?;
-    }
-    let collisions = sandbox::compare::compare(
-        sb.wing(),
-        case,
-        sb.model.deflection,
-        &summary.collisions,
-        inertia,
-        &fsb.obs.moment_history,
-    )?;
-    let r = CompareReport {
-        collisions,
-        scene: summary.scene,
-    };
-    if let Some(dir) = open(out)? {
-        dir.write_json("compare.json", &r)?;
-        let histories: Vec<Vec<(f64, f64)>> = summary
-            .collisions
-            .iter()
-            .filter(|c| c.duration > 0.0 && c.impulse != 0.0)
-            .map(|c| c.force_history.clone())
-            .collect();
-        sandbox::figures::compare_figure(&r.collisions, &histories, &dir)?;
-    }
-    Ok(r)
+    finishing_outputs(|| {
+        let inertia = (scene.body.kind == sandbox::scene::BodyKind::Free)
+            .then(|| scene.body.inertia_kg_m2.unwrap());
+        let case = scene.wing.case;
+        let mut free = scene.clone();
+        free.stems.clear();
+        free.leaves.clear();
+        free.shapes.clear();
+        free.meadow_stems.clear();
+        let (sb, summary) = sandbox::run::run_scene(scene, progress)?;
+        let mut fsb = Sandbox::new(free)?;
+        // its moments where the strikes were (memory in the strikes, not the duration)
+        fsb.obs
+            .keep_moments_within(summary.collisions.iter().map(|c| (c.start, c.end)));
+        for _ in 0..sb.steps_done {
+            fsb.step()?;
+        }
+        let collisions = sandbox::compare::compare(
+            sb.wing(),
+            case,
+            sb.model.deflection,
+            &summary.collisions,
+            inertia,
+            &fsb.obs.moment_history,
+        )?;
+        let r = CompareReport {
+            collisions,
+            scene: summary.scene,
+        };
+        if let Some(dir) = open(out)? {
+            dir.write_json("compare.json", &r)?;
+            let histories: Vec<Vec<(f64, f64)>> = summary
+                .collisions
+                .iter()
+                .filter(|c| c.duration > 0.0 && c.impulse != 0.0)
+                .map(|c| c.force_history.clone())
+                .collect();
+            sandbox::figures::compare_figure(&r.collisions, &histories, &dir)?;
+        }
+        Ok(r)
+    })
 }
 
 /// Writes the HTML viewer of a run directory made by `run_scene(.., out)`; returns its path.
 pub fn view(run_dir: &Path) -> Result<PathBuf> {
-    if let Some(m) = crate::report::read_manifest(run_dir)? {
-        if m.status == OutputStatus::Incomplete {
-            return Err(Error::file(
+    finishing_outputs(|| {
+        if let Some(m) = crate::report::read_manifest(run_dir)? {
+            if m.status == OutputStatus::Incomplete {
+                return Err(Error::file(
                 run_dir.join(crate::report::MANIFEST),
                 "the run that wrote this directory did not finish (status incomplete): run it again",
             ));
+            }
         }
-    }
-    let p = run_dir.join("view_data.json");
-    let text = std::fs::read_to_string(&p).map_err(|e| {
-        Error::file(
-            &p,
-            format!(
-                "cannot read (make it with `wingstrike run SCENE --out {}`): {e}",
-                run_dir.display()
-            ),
-        )
-    })?;
-    let vd: sandbox::view::ViewData = serde_json::from_str(&text)
-        .map_err(|e| Error::file(&p, format!("not viewer data: {e}")))?;
-    let out = run_dir.join("view.html");
-    crate::report::viewer::write(&out, &vd)?;
-    Ok(out)
+        let p = run_dir.join("view_data.json");
+        let text = std::fs::read_to_string(&p).map_err(|e| {
+            Error::file(
+                &p,
+                format!(
+                    "cannot read (make it with `wingstrike run SCENE --out {}`): {e}",
+                    run_dir.display()
+                ),
+            )
+        })?;
+        let vd: sandbox::view::ViewData = serde_json::from_str(&text)
+            .map_err(|e| Error::file(&p, format!("not viewer data: {e}")))?;
+        let out = run_dir.join("view.html");
+        crate::report::viewer::write(&out, &vd)?;
+        Ok(out)
+    })
 }
 
 // ----- ensembles -------------------------------------------------------------------------------
@@ -873,25 +907,29 @@ pub fn ensemble(
     sh: shard::Shard,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<EnsembleRun> {
-    OutDir::check(dir)?;
-    let records = shard::run_shard(e, dir, sh, progress)?;
-    let summary = if sh == shard::Shard::WHOLE {
-        let d = OutDir::create(dir)?;
-        Some(summary::write_all(&d, &shard::Layout::of(e), &records)?)
-    } else {
-        None
-    };
-    Ok(EnsembleRun {
-        shard: sh,
-        records,
-        summary,
+    finishing_outputs(|| {
+        OutDir::check(dir)?;
+        let records = shard::run_shard(e, dir, sh, progress)?;
+        let summary = if sh == shard::Shard::WHOLE {
+            let d = OutDir::create(dir)?;
+            Some(summary::write_all(&d, &shard::Layout::of(e), &records)?)
+        } else {
+            None
+        };
+        Ok(EnsembleRun {
+            shard: sh,
+            records,
+            summary,
+        })
     })
 }
 
 /// Merges the shards in `dir` into its results and statistics (the bytes of one machine's run).
 pub fn merge(dir: &Path) -> Result<(shard::Layout, Vec<RunRecord>, summary::Summary)> {
-    let (layout, records) = shard::collect(dir)?;
-    let d = OutDir::create(dir)?;
-    let s = summary::write_all(&d, &layout, &records)?;
-    Ok((layout, records, s))
+    finishing_outputs(|| {
+        let (layout, records) = shard::collect(dir)?;
+        let d = OutDir::create(dir)?;
+        let s = summary::write_all(&d, &layout, &records)?;
+        Ok((layout, records, s))
+    })
 }

@@ -195,6 +195,15 @@ def test_errors_name_the_file_and_the_field(tmp_path):
         ws.run_scene(doc)
 
 
+def test_output_directories_are_final_when_a_call_returns(tmp_path):
+    ws.pulse(case="cb", td_frac=0.02, steps=50, out=tmp_path / "p")
+    ws.run_scene(FAST_SCENE, out=tmp_path / "r")
+    for d in ("p", "r"):
+        m = json.loads((tmp_path / d / "manifest.json").read_text())
+        assert m["status"] == "complete" and m["files"], m
+    assert "timeseries.csv" in json.loads((tmp_path / "p" / "manifest.json").read_text())["files"]
+
+
 def test_a_refused_output_writes_nothing(tmp_path):
     f = tmp_path / "a-file"
     f.write_text("x")

@@ -453,6 +453,7 @@ def run_scene(scene: Document, *, out: Optional[PathLike] = None, view: bool = F
     r = SceneRun(_loads(s), header, rows, histories)
     if failure is not None:
         e = WingstrikeError(failure)
+        e.source, e.field, e.reason = f or "scene (dict)", None, failure
         e.result = r
         raise e
     return r
