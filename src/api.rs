@@ -265,23 +265,18 @@ pub fn pulse(w: &WingParams, o: &PulseOptions, out: Option<&Path>) -> Result<pul
     finishing_outputs(|| {
         let mut spec = o.spec(w)?;
         spec.record = o.record || out.is_some();
-        let r = pulse::run_pulse(w, &spec)?;
+        let mut r = pulse::run_pulse(w, &spec)?;
         if let Some(dir) = open(out)? {
             output::write_pulse_series(&r, &dir, "")?;
             figures::fig9(&[&r], &dir, "base_moment")?;
             figures::fig10(&[&r], &dir, "stress_map")?;
-            dir.write_json("summary.json", &without_series(&r))?;
+            // the summary is the result without its series
+            let series = r.series.take();
+            dir.write_json("summary.json", &r)?;
+            r.series = series;
         }
         Ok(r)
     })
-}
-
-/// The pulse's summary: the result without its time series (what `pulse --json` prints).
-pub fn without_series(r: &pulse::PulseResult) -> pulse::PulseResult {
-    pulse::PulseResult {
-        series: None,
-        ..r.clone()
-    }
 }
 
 /// Fig. 8: the θc sweep for T_d = 1, 2, 10 % with the cb and homog wings; `progress` after

@@ -450,8 +450,10 @@ pub fn run(cli: Cli) -> Result<()> {
                 hht_alpha,
                 ..api::PulseOptions::new(case, td_frac)
             };
-            let r = api::pulse(&w, &opts, o.out.as_deref())?;
-            emit(o.json, &api::without_series(&r), || output::pulse_table(&r))?;
+            let mut r = api::pulse(&w, &opts, o.out.as_deref())?;
+            // the summary: the run without its time series
+            r.series = None;
+            emit(o.json, &r, || output::pulse_table(&r))?;
         }
         Command::Sweep {
             steps,
