@@ -22,7 +22,7 @@ use crate::report::{OutDir, OutputStatus};
 use crate::sandbox::{self, run::RunSummary, run::Sandbox, scene::Scene};
 use crate::study::{
     clearance, convergence, figures, fit, hinge_dissipation, modal, output, paper, pulse, spinup,
-    static_dynamic, static_large, static_test, sweep, tip_load,
+    static_dynamic, static_test, sweep, tip_load,
 };
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -400,15 +400,16 @@ pub fn static_test(w: &WingParams, o: &StaticOptions, out: Option<&Path>) -> Res
             })
         };
         if let Some(rate) = o.rate_deg_per_s {
-            if o.test != StaticKind::Intact || deflection != Deflection::Small {
+            if o.test != StaticKind::Intact {
                 return Err(Error::invalid(
-                "static",
-                "rate_deg_per_s",
-                "the dynamic test runs the intact protocol on the small wing: test intact, deflection small",
-            ));
+                    "static",
+                    "rate_deg_per_s",
+                    "the dynamic test runs the intact protocol: test intact",
+                ));
             }
             let spec = static_dynamic::DynamicStaticSpec {
                 load_cell_x_m: load_cell()?,
+                deflection,
                 rate_deg_per_s: rate,
                 max_angle_deg: o.max_angle_deg,
                 steps_per_period: 200,
@@ -467,11 +468,9 @@ pub fn static_test(w: &WingParams, o: &StaticOptions, out: Option<&Path>) -> Res
             load_cell_x_m: load_cell()?,
             max_angle_deg: o.max_angle_deg,
             step_deg: o.step_deg,
+            deflection,
         };
-        let r = match deflection {
-            Deflection::Small => static_test::run_static(w, &spec)?,
-            Deflection::Large => static_large::run_static_large(w, &spec)?,
-        };
+        let r = static_test::run_static(w, &spec)?;
         if let Some(dir) = open(out)? {
             r.write_csv(&dir, "static.csv")?;
             figures::fig6(&[&r], &dir, "force_vs_base_angle")?;

@@ -630,8 +630,17 @@ fn outputs_from_the_step_locals_equal_the_recomputed_ones() {
 /// the wing bends and slides along it; the intact test ends where the wing slips past the cell.
 #[test]
 fn load_cell_protocol_with_the_large_wing() {
-    use wingstrike::study::static_large::run_static_large;
+    use wingstrike::fe::Deflection;
     use wingstrike::study::static_test::{run_static, StaticSpec, StaticTest};
+    let run_static_large = |w: &wingstrike::fe::WingParams, spec: &StaticSpec| {
+        run_static(
+            w,
+            &StaticSpec {
+                deflection: Deflection::Large,
+                ..spec.clone()
+            },
+        )
+    };
     let w = wing();
     for (test, x) in [(StaticTest::Trimmed, 2.5e-3), (StaticTest::Intact, 5.0e-3)] {
         let spec = StaticSpec {
@@ -639,6 +648,7 @@ fn load_cell_protocol_with_the_large_wing() {
             load_cell_x_m: x,
             max_angle_deg: 30.0,
             step_deg: 0.5,
+            deflection: Deflection::Small,
         };
         let (small, large) = (
             run_static(&w, &spec).unwrap(),
@@ -666,6 +676,7 @@ fn load_cell_protocol_with_the_large_wing() {
         load_cell_x_m: 2.5e-3,
         max_angle_deg: 1.0,
         step_deg: 0.1,
+        deflection: Deflection::Small,
     };
     let f = run_static_large(&w, &spec).unwrap().steps[0].force_n;
     let exact = 3.0 * e * 0.1f64.to_radians() / (2.5e-3f64).powi(2);
@@ -675,6 +686,7 @@ fn load_cell_protocol_with_the_large_wing() {
         load_cell_x_m: 5.0e-3,
         max_angle_deg: 89.0,
         step_deg: 1.0,
+        deflection: Deflection::Small,
     };
     let r = run_static_large(&w, &spec).unwrap();
     let slip = r

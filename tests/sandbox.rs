@@ -693,13 +693,17 @@ fn sustained_contact_does_not_chatter_and_the_coupling_balances_energy() {
 /// strikes' impulse, peak moment and peak stress agree to 1e-6 relative.
 #[test]
 fn the_scene_newton_tolerance_does_not_change_the_strikes() {
-    use wingstrike::sandbox::wing::CoupledWing;
     let run = |tol: Option<f64>| {
         let mut sc = Scene::from_file(std::path::Path::new("scenes/single-stem.toml")).unwrap();
         sc.time.duration_wingbeats = Some(0.5);
         let mut sb = Sandbox::new(sc).unwrap();
-        if let (Some(t), CoupledWing::Large(l)) = (tol, &mut sb.fe) {
-            l.integ.tolerance = t;
+        if let Some(t) = tol {
+            let (w, case, z) = (
+                sb.model.wing.clone(),
+                sb.scene().wing.case,
+                sb.scene().wing.damping_ratio,
+            );
+            sb.fe.set_newton_tolerance(&w, case, z, t).unwrap();
         }
         for _ in 0..sb.total_steps() {
             sb.step().unwrap();
@@ -1010,7 +1014,7 @@ fn first_touches(
         let (es, ew) = (plane.span_dir(root.angle), plane.transverse_dir(root.angle));
         let nodes: Vec<Vector> = sb
             .fe
-            .nodes_in_root_frame(root.angle)
+            .nodes_in_root_frame(&root)
             .iter()
             .map(|p| plane.root_m + es * p[0] + ew * p[1])
             .collect();

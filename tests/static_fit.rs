@@ -12,6 +12,7 @@ fn spec(test: StaticTest, x: f64, max: f64, step: f64) -> StaticSpec {
         load_cell_x_m: x,
         max_angle_deg: max,
         step_deg: step,
+        deflection: wingstrike::fe::Deflection::STUDY_DEFAULT,
     }
 }
 
@@ -381,6 +382,7 @@ fn the_dynamic_static_test_tends_to_the_quasi_static_one() {
     let run = |w: &wingstrike::fe::WingParams, rate: f64| {
         let spec = DynamicStaticSpec {
             load_cell_x_m: 5e-3,
+            deflection: wingstrike::fe::Deflection::Small,
             rate_deg_per_s: rate,
             max_angle_deg: 30.0,
             steps_per_period: 200,
@@ -423,6 +425,7 @@ fn the_dynamic_static_test_tends_to_the_quasi_static_one() {
     snap.hinge.snap_fraction = 0.5;
     let spec = DynamicStaticSpec {
         load_cell_x_m: 5e-3,
+        deflection: wingstrike::fe::Deflection::Small,
         rate_deg_per_s: 1e3,
         max_angle_deg: 30.0,
         steps_per_period: 200,

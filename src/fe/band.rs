@@ -320,7 +320,7 @@ impl<const W: usize> BandLdltW<W> {
 /// General (non-symmetric) band matrix of order n, `W` diagonals below and above, stored by
 /// rows: `rows[i·(2W+1) + W + j − i] = A[i][j]`. The co-rotational wing's consistent Newton
 /// Jacobian (inertia and damping turn with the element frames, so it is not symmetric).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct BandW<const W: usize> {
     n: usize,
     rows: Vec<f64>,

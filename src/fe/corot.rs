@@ -55,14 +55,14 @@ pub struct CorotElement {
 
 /// The rigid rotation of every element, carried from step to step so that element angles stay
 /// continuous through any number of turns: β and (cos β, sin β).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Frames {
     pub beta: Vec<f64>,
     pub dir: Vec<(f64, f64)>,
 }
 
 /// An element's current frame and local strains.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
 pub struct Local {
     pub c: f64,
     pub s: f64,

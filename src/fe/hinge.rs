@@ -33,7 +33,7 @@ impl WingCase {
 
 /// State of the hinge. `Buckled` remembers the sign of θ at buckling, so that the return
 /// through zero can be detected.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum HingeState {
     Intact,
@@ -65,6 +65,18 @@ pub struct HingeLaw {
 }
 
 impl HingeLaw {
+    /// The law of `wing`'s costal break in `case` (it may buckle only in `buckle`).
+    pub fn of(wing: &super::params::WingParams, case: WingCase) -> Self {
+        HingeLaw {
+            k_t: wing.hinge.k_t_nm_per_rad,
+            alpha: wing.hinge.alpha,
+            theta_c: wing.hinge.theta_c_rad,
+            can_buckle: case == WingCase::Buckle,
+            dashpot: wing.hinge.damping_nms_per_rad,
+            snap_fraction: wing.hinge.snap_fraction,
+        }
+    }
+
     /// Spring stiffness in a state: k_T intact, α·k_T buckled.
     #[inline]
     pub fn stiffness(&self, s: HingeState) -> f64 {

@@ -76,7 +76,7 @@ impl HhtAlpha {
 
 /// The ledger: W_loads + W_root = T + U_beams + U_spring + D_damping + D_hinge (trapezoidal
 /// sums; for the nonlinear wing this closes to O(h²), not to round-off).
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LargeLedger {
     pub work_of_loads: f64,
     /// Work the clamp does on the wing through the prescribed root rotation.
@@ -93,10 +93,14 @@ pub struct LargeLedger {
     /// root held less (a contact holding the wing back), see [`super::hinge::snap_scale`].
     #[serde(skip_serializing_if = "super::is_zero")]
     pub snap_shortfall: f64,
+    /// The loads' work over the last step, ½(F₀ + F₁)ᵀ(q₁ − q₀) with the step's end values.
+    #[serde(skip)]
+    pub last_step_work_of_loads: f64,
 }
 
-/// Evolving state of the large-deflection wing.
-#[derive(Debug, Clone)]
+/// Evolving state of the large-deflection wing (the Newton scratch is not saved: it is sized
+/// again on the first step after a restore).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct LargeState {
     pub t: f64,
     pub q: Vec<f64>,
@@ -118,28 +122,73 @@ pub struct LargeState {
     /// Newton iterations (linear solves) taken so far, and steps.
     pub newton_iterations: usize,
     pub steps: usize,
+    /// A static support's bookkeeping (`support_equilibrium`): the root angle the shape was
+    /// brought to, and where the vein last touched the support [m] (NaN: not yet).
+    pub support_psi: f64,
+    pub support_x_m: f64,
     /// g = f_int + f_d − F at t, and f_d at t.
     g: Vec<f64>,
     fd: Vec<f64>,
     s: Scratch,
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 struct Scratch {
-    q1: Vec<f64>,
-    v1: Vec<f64>,
-    a1: Vec<f64>,
-    f1: Vec<f64>,
-    fd1: Vec<f64>,
-    g1: Vec<f64>,
-    ma: Vec<f64>,
-    res: Vec<f64>,
     /// q of the two steps before, for the predictor: (h, q_{n−1}, q_{n−2}, how many are set).
     q_hist: (f64, Vec<f64>, Vec<f64>, usize),
-    frames1: Frames,
+    /// The element locals of the last trial (the accepted state's, after a step).
     locals: Vec<Local>,
+    #[serde(skip)]
+    q1: Vec<f64>,
+    #[serde(skip)]
+    v1: Vec<f64>,
+    #[serde(skip)]
+    a1: Vec<f64>,
+    #[serde(skip)]
+    f1: Vec<f64>,
+    #[serde(skip)]
+    fd1: Vec<f64>,
+    #[serde(skip)]
+    g1: Vec<f64>,
+    #[serde(skip)]
+    ma: Vec<f64>,
+    #[serde(skip)]
+    res: Vec<f64>,
+    #[serde(skip)]
+    frames1: Frames,
+    #[serde(skip)]
     jac: Band5Full,
+    #[serde(skip)]
     fact: Option<Band5Lu>,
+    /// q and F at the start of the step (energy tracking).
+    #[serde(skip)]
+    q_start: Vec<f64>,
+    #[serde(skip)]
+    f_start: Vec<f64>,
+}
+
+impl Scratch {
+    /// Sizes the scratch for n DOFs (after a restore, where it was not saved).
+    fn ensure(&mut self, n: usize, frames: &Frames) {
+        if self.q1.len() != n {
+            for v in [
+                &mut self.q1,
+                &mut self.v1,
+                &mut self.a1,
+                &mut self.f1,
+                &mut self.fd1,
+                &mut self.g1,
+                &mut self.ma,
+                &mut self.res,
+                &mut self.q_start,
+                &mut self.f_start,
+            ] {
+                *v = vec![0.0; n];
+            }
+            self.frames1 = frames.clone();
+            self.jac = Band5Full::zeros(n);
+        }
+    }
 }
 
 /// The immutable integrator of the co-rotational wing.
@@ -240,6 +289,8 @@ impl LargeIntegrator {
             initial_energy: 0.0,
             newton_iterations: 0,
             steps: 0,
+            support_psi: 0.0,
+            support_x_m: f64::NAN,
             g: z.clone(),
             fd: z.clone(),
             s: Scratch {
@@ -256,6 +307,8 @@ impl LargeIntegrator {
                 locals: vec![Local::default(); self.model.elements.len()],
                 jac: Band5Full::zeros(n),
                 fact: None,
+                q_start: z.clone(),
+                f_start: z.clone(),
             },
             frames,
             q,
@@ -316,7 +369,22 @@ impl LargeIntegrator {
     ) -> Result<StepReport> {
         let t_end = st.t + self.h;
         let mut report = StepReport::default();
+        st.s.ensure(st.q.len(), &st.frames);
+        if self.track_energy {
+            st.s.q_start.copy_from_slice(&st.q);
+            st.s.f_start.copy_from_slice(&st.f);
+        }
         self.advance_into(st, self.h, t_end, 0, root, load, &mut report)?;
+        if self.track_energy {
+            // the loads' work over the whole step by one trapezoid of its end forces, as the
+            // reactions on a coupled body are taken
+            let s = &st.s;
+            let mut work = 0.0;
+            for j in 0..st.q.len() {
+                work += 0.5 * (s.f_start[j] + st.f[j]) * (st.q[j] - s.q_start[j]);
+            }
+            st.energy.last_step_work_of_loads = work;
+        }
         Ok(report)
     }
 

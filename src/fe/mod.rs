@@ -4,21 +4,26 @@
 pub mod band;
 pub mod corot;
 pub mod exact;
+pub mod formulation;
 pub mod hinge;
 pub mod large;
+pub mod large_wing;
 pub mod loads;
 pub mod modal;
 pub mod model;
 pub mod newmark;
 pub mod params;
-pub mod wing;
+pub mod small_wing;
 
+pub use formulation::{
+    Deflection, Formulation, FormulationSpec, Load, LoadContext, LoadDirection, RootPose,
+    VeinPoint, WingData,
+};
 pub use hinge::{HingeLaw, HingeState, WingCase};
 pub use loads::{HalfSinePulse, PointStencil};
 pub use model::{DampingSpec, Rayleigh, WingModel};
 pub use newmark::{Integrator, NewmarkScheme, SwitchMode, WingState};
 pub use params::{BeamSection, HingeParams, WingParams};
-pub use wing::{Deflection, LoadDirection, WingSim, WingSimSpec};
 
 /// For `skip_serializing_if`: a ledger term that is off (exactly zero) is left out of outputs.
 pub(crate) fn is_zero(x: &f64) -> bool {

@@ -270,14 +270,7 @@ impl WingModel {
             theta_minus: theta_end(h),
             theta_plus: theta_start(h),
         });
-        let law = HingeLaw {
-            k_t: params.hinge.k_t_nm_per_rad,
-            alpha: params.hinge.alpha,
-            theta_c: params.hinge.theta_c_rad,
-            can_buckle: case == WingCase::Buckle,
-            dashpot: params.hinge.damping_nms_per_rad,
-            snap_fraction: params.hinge.snap_fraction,
-        };
+        let law = HingeLaw::of(params, case);
         let mut model = WingModel {
             params: params.clone(),
             case,

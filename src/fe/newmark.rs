@@ -75,7 +75,7 @@ impl Coeffs {
 
 /// Work and energy accounting. With average acceleration the balance
 /// W_loads = T + U_beams + U_spring + D_damping + D_hinge closes to round-off.
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EnergyLedger {
     /// Σ Δqᵀ (F₀ + F₁)/2.
     pub work_of_loads: f64,
@@ -120,8 +120,9 @@ pub struct StepReport {
     pub events: Vec<HingeEvent>,
 }
 
-/// Evolving state of the wing.
-#[derive(Debug, Clone)]
+/// Evolving state of the wing (the scratch of the next state is not saved: it is sized again
+/// on the first step after a restore).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct WingState {
     pub t: f64,
     pub q: Vec<f64>,
@@ -136,13 +137,40 @@ pub struct WingState {
     pub equilibrium_state: HingeState,
     pub energy: EnergyLedger,
     // scratch for the next state
+    #[serde(skip)]
     q1: Vec<f64>,
+    #[serde(skip)]
     v1: Vec<f64>,
+    #[serde(skip)]
     a1: Vec<f64>,
+    #[serde(skip)]
     f1: Vec<f64>,
+    #[serde(skip)]
     u: Vec<f64>,
+    #[serde(skip)]
     w: Vec<f64>,
+    #[serde(skip)]
     scratch: Vec<f64>,
+}
+
+impl WingState {
+    /// Sizes the scratch (after a restore, where it was not saved).
+    fn ensure_scratch(&mut self) {
+        let n = self.q.len();
+        if self.q1.len() != n {
+            for v in [
+                &mut self.q1,
+                &mut self.v1,
+                &mut self.a1,
+                &mut self.f1,
+                &mut self.u,
+                &mut self.w,
+                &mut self.scratch,
+            ] {
+                *v = vec![0.0; n];
+            }
+        }
+    }
 }
 
 /// The immutable integrator: model, scheme, step, factorisations.
@@ -383,6 +411,7 @@ impl Integrator {
 
     /// One step t → t + h. `load(t, f)` adds the load at time t into the zeroed vector f.
     pub fn step(&self, st: &mut WingState, load: &mut dyn FnMut(f64, &mut [f64])) -> StepReport {
+        st.ensure_scratch();
         let mut report = StepReport::default();
         let s = st.hinge;
         let i = WingModel::state_index(s);

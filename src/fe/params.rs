@@ -3,7 +3,7 @@
 //! All values SI. Each beam has its own length, diameter, modulus and density; the preset
 //! `yellowjacket-dried` has equal sections (Table 1).
 
-use super::wing::Deflection;
+use super::formulation::Deflection;
 use crate::error::{count_within, within, Error, Result};
 use serde::Deserialize;
 use std::f64::consts::PI;

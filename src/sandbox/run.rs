@@ -14,9 +14,7 @@ pub use super::observe::{Collision, CouplingEnergy, Sample};
 use super::observe::{Observers, SubstepContact, WingOutputs};
 use super::scene::{BodyKind, FlightKind, KinematicsKind, Scene};
 use super::units::*;
-use super::wing::{
-    ContactResult, CoupledWing, RootPose, StrokePlane, WingContact, LARGE_CONTACT_MARGIN,
-};
+use super::wing::{CoupledWing, RootPose, StrokePlane, WingContact};
 use super::world::ObstacleWorld;
 use crate::error::{Error, Result};
 use crate::fe::{Deflection, WingParams};
@@ -121,12 +119,11 @@ struct Scratch {
     /// The wing's box over the coupled step [mm] (stage 1), and the groups near it.
     swept: SweptBox,
     groups: Vec<usize>,
-    nodes_plane: Vec<[f64; 2]>,
+    nodes_plane: Vec<[f64; 3]>,
     nodes_mm: Vec<Vector>,
     cands: Vec<ColliderHandle>,
     geoms: Vec<ContactGeom>,
     contacts: Vec<WingContact>,
-    results: Vec<ContactResult>,
     observed: Vec<SubstepContact>,
     /// Reactions of this coupled step, each contact's force at the ends of its substep halved
     /// (the trapezoidal rule the wing's Newmark step applies): (body, force·h/(2dt) [mN], point
@@ -257,10 +254,7 @@ impl Sandbox {
             plane,
             radius_mm,
             chord_mm: m_to_mm(scene.wing.membrane_chord_m),
-            margin_mm: match deflection {
-                Deflection::Small => 0.0,
-                Deflection::Large => LARGE_CONTACT_MARGIN * radius_mm,
-            },
+            margin_mm: fe.form.info().contact_margin_frac * radius_mm,
             h_fe,
             n_sub,
             deflection,
@@ -341,7 +335,7 @@ impl Sandbox {
         s.nodes_mm.extend(
             s.nodes_plane
                 .iter()
-                .map(|p| plane.world_mm([p[0] * c - p[1] * sn, p[0] * sn + p[1] * c])),
+                .map(|p| plane.world_mm([p[0] * c - p[1] * sn, p[0] * sn + p[1] * c, p[2]])),
         );
     }
 
@@ -389,7 +383,7 @@ impl Sandbox {
                 self.pose_proxies(&root, true, 0.0);
                 self.detect_contacts();
             }
-            self.fe_substep(t0, t1)?;
+            self.fe_substep(t1)?;
             self.obstacle_reactions(root, h, dt);
             self.observe_substep(root, t1);
         }
@@ -422,11 +416,7 @@ impl Sandbox {
         let coupled_steps = self.total_steps();
         let fe_steps = coupled_steps * self.model.n_sub;
         let n_el = self.fe.nodes_x().len() - 1;
-        let fe_step_s = n_el as f64
-            * match self.model.deflection {
-                Deflection::Small => 0.013e-6,
-                Deflection::Large => 0.28e-6,
-            };
+        let fe_step_s = n_el as f64 * self.fe.form.info().step_cost_per_element_s;
         let dynamic_bodies = self
             .world
             .bodies
@@ -465,10 +455,7 @@ impl Sandbox {
     }
 
     fn diverged_tip_spans(&self) -> f64 {
-        match self.model.deflection {
-            Deflection::Large => DIVERGED_TIP_SPANS_LARGE,
-            Deflection::Small => DIVERGED_TIP_SPANS_SMALL,
-        }
+        self.fe.form.info().diverged_tip_spans
     }
 
     /// Stage 9: the run has not blown up: the wing's state is finite and within reach of its
@@ -477,7 +464,7 @@ impl Sandbox {
     fn guard(&self) -> Result<()> {
         let l = self.model.wing.total_length_m();
         let root = self.root_pose(self.t);
-        let tip = self.fe.tip_deflection(root.angle);
+        let tip = self.fe.tip_deflection(&root);
         let m_base = self.fe.base_moment();
         // the balance once the contacts have done measurable work (its first substeps are
         // ratios of round-off)
@@ -598,7 +585,7 @@ impl Sandbox {
     }
 
     /// Stages 4–5: the contact (and prescribed) loads and one FE substep.
-    fn fe_substep(&mut self, t0: f64, t1: f64) -> Result<()> {
+    fn fe_substep(&mut self, t1: f64) -> Result<()> {
         let prescribed = self.prescribed_force.as_ref().map(|pf| pf(t1));
         let (scene, body, t_step) = (&self.model.scene, self.body, self.t);
         let root = |t: f64| root_pose(scene, &body, t_step, t);
@@ -609,11 +596,10 @@ impl Sandbox {
                 &self.model.plane,
                 &self.model.law,
                 &root,
-                t0,
                 t1,
                 &s.contacts,
+                &s.nodes_plane,
                 prescribed,
-                &mut s.results,
             )
             .map_err(|e| Error::Other(format!("{}: {e}", self.model.scene.source)))?;
         self.obs.energy.contact_work_on_wing += work;
@@ -633,7 +619,7 @@ impl Sandbox {
         s.obstacle_loads.append(&mut s.carried_loads);
         let (mut penalty, mut p_damp, mut p_fric) = (0.0, 0.0, 0.0);
         let mut on_wing = Vector::ZERO;
-        for r in &s.results {
+        for r in &self.fe.results {
             let c = &s.contacts[r.contact];
             let f = &r.force;
             on_wing += f.on_wing;
@@ -675,7 +661,7 @@ impl Sandbox {
             base_moment,
             peak_stress,
             hinge_angle: self.fe.hinge_angle(),
-            tip_deflection: self.fe.tip_deflection(root.angle),
+            tip_deflection: self.fe.tip_deflection(&root),
             buckled: self.fe.is_buckled(),
         };
         let names = |o: usize| self.world.obstacles[o].name.clone();
@@ -796,7 +782,8 @@ impl Sandbox {
             })
             .collect();
         let s = &self.scratch;
-        let contacts = s
+        let contacts = self
+            .fe
             .results
             .iter()
             .map(|r| {
@@ -810,7 +797,7 @@ impl Sandbox {
             .collect();
         Sample {
             root_offset: self.model.scene.flight.as_ref().map(|_| arr(root.offset_m)),
-            wing_nodes: self.fe.nodes_in_root_frame(root.angle),
+            wing_nodes: self.fe.nodes_in_root_frame(&root),
             outlines,
             contacts,
             t: self.t,
@@ -819,7 +806,7 @@ impl Sandbox {
             clamp_moment: self.fe.clamp_moment(),
             hinge_angle: self.fe.hinge_angle(),
             hinge_buckled: self.fe.hinge_code(),
-            tip_deflection: self.fe.tip_deflection(root.angle),
+            tip_deflection: self.fe.tip_deflection(&root),
             peak_stress_so_far: self.obs.peak_stress.0,
             body_omega: self.body.omega,
             obstacle_force: self.obs.last_force.iter().map(|f| f.0).collect(),
@@ -983,18 +970,8 @@ pub struct RunSummary {
     pub error: Option<String>,
 }
 
-/// Tip deflection (fraction of the span) and hinge angle above which the small-deflection
-/// FE wing is no longer a faithful model.
-pub const SMALL_DEFLECTION_LIMIT: f64 = 0.10;
-pub const SMALL_HINGE_ANGLE_LIMIT_DEG: f64 = 20.0;
-/// Bending strain above which the linear elastic vein is doubtful (either wing), and hinge
-/// angle above which the costal break's linear spring is an extrapolation (large wing).
+/// Bending strain above which the linear elastic vein is doubtful (any beam theory).
 pub const STRAIN_LIMIT: f64 = 0.02;
-/// A tip this many spans across the root's span direction has diverged: the large wing cannot
-/// reach 1.5; the linear small wing can be pushed anywhere (its warnings say when it leaves
-/// its range), so only 100 spans count as a numerical blow-up there.
-pub const DIVERGED_TIP_SPANS_LARGE: f64 = 1.5;
-pub const DIVERGED_TIP_SPANS_SMALL: f64 = 100.0;
 /// A coupling energy balance off by more than this multiple of its largest term has diverged
 /// (checked once the largest term exceeds `GUARD_ENERGY_FLOOR_J`, and not under a prescribed
 /// force, whose work the balance leaves out). Legitimate runs stay below 1 even in the first
@@ -1008,7 +985,6 @@ pub const FAILED_ENERGY_BALANCE: f64 = 0.5;
 pub const ENERGY_BALANCE_LIMIT: f64 = 0.005;
 /// √(k/m)·dt above which an obstacle's explicit side is named as the likely cause.
 pub const OBSTACLE_RESOLUTION: f64 = 0.01;
-pub const LARGE_HINGE_ANGLE_LIMIT_DEG: f64 = 60.0;
 
 /// Runs a scene to its end; `progress(done, total)` after each coupled step.
 pub fn run_scene(
@@ -1130,31 +1106,9 @@ impl Sandbox {
             status: RunStatus::Ok,
             error: None,
         };
-        let l = w.total_length_m();
-        let hinge_deg = self.obs.max_hinge_angle.to_degrees();
-        match self.model.deflection {
-            Deflection::Small => {
-                if summary.max_tip_deflection > SMALL_DEFLECTION_LIMIT * l {
-                    summary.warnings.push(format!(
-                        "tip deflection reached {:.1} % of the span: beyond the small-deflection FE wing ({:.0} %); run the scene with wing.deflection = \"large\"",
-                        100.0 * summary.max_tip_deflection / l,
-                        100.0 * SMALL_DEFLECTION_LIMIT
-                    ));
-                }
-                if hinge_deg > SMALL_HINGE_ANGLE_LIMIT_DEG {
-                    summary.warnings.push(format!(
-                        "hinge angle reached {hinge_deg:.1} deg: beyond the small-angle FE wing ({SMALL_HINGE_ANGLE_LIMIT_DEG} deg); read the results after that as qualitative"
-                    ));
-                }
-            }
-            Deflection::Large => {
-                if hinge_deg > LARGE_HINGE_ANGLE_LIMIT_DEG {
-                    summary.warnings.push(format!(
-                        "hinge angle reached {hinge_deg:.1} deg: the costal break's linear spring is extrapolated beyond {LARGE_HINGE_ANGLE_LIMIT_DEG} deg"
-                    ));
-                }
-            }
-        }
+        summary.warnings = self
+            .fe
+            .range_warnings(summary.max_tip_deflection, self.obs.max_hinge_angle);
         if summary.energy_error.abs() > ENERGY_BALANCE_LIMIT {
             // the usual cause: a light obstacle whose side of the coupling (explicit, the force
             // of the step held in Rapier's step) is resolved coarsely

@@ -14,10 +14,8 @@
 //! between nodes, l²/8R, is below 3 % of the vein radius for the defaults.
 
 use crate::error::{Error, Result};
-use crate::fe::corot::{Band5Full, CorotModel, ROOT_ROTATION_LARGE};
-use crate::fe::large::{HhtAlpha, LargeIntegrator, LargeLoad};
-use crate::fe::newmark::SwitchMode;
-use crate::fe::{Deflection, WingCase, WingParams};
+use crate::fe::formulation::{self, Formulation, Load, LoadContext, VeinPoint};
+use crate::fe::{Deflection, FormulationSpec, RootPose, WingCase, WingData, WingParams};
 use serde::Serialize;
 
 /// The post, the contact law and the base motion.
@@ -59,7 +57,7 @@ impl Default for ClearanceSpec {
             rate_rad_per_s: 2.0 * std::f64::consts::PI * 150.0,
             max_base_angle_rad: 1.2,
             time_step_s: 2e-7,
-            deflection: Deflection::Large,
+            deflection: Deflection::LARGE_ROTATION,
             hht_alpha: 0.0,
         }
     }
@@ -183,6 +181,8 @@ struct PostContact {
     mu: f64,
     v_s: f64,
     pull_off: f64,
+    /// Every node but the root's, as the end of its element.
+    nodes: Vec<VeinPoint>,
     /// Per node: in contact (adhesion keeps a contact until pulled off).
     touching: Vec<bool>,
     // of the last evaluation
@@ -191,21 +191,14 @@ struct PostContact {
     sliding: bool,
 }
 
-impl LargeLoad for PostContact {
-    fn add(
-        &mut self,
-        _t: f64,
-        m: &CorotModel,
-        q: &[f64],
-        v: &[f64],
-        f: &mut [f64],
-        mut jac: Option<(&mut Band5Full, f64, f64)>,
-    ) {
+impl Load for PostContact {
+    fn add(&mut self, ctx: &mut dyn LoadContext) {
         self.normal_force = 0.0;
         self.any = false;
         self.sliding = false;
-        for (j, uw) in m.node_uw.iter().enumerate().skip(1) {
-            let (x, y) = m.node_position(j, q);
+        for (j, p) in self.nodes.iter().enumerate() {
+            let pk = ctx.point(*p);
+            let (x, y) = (pk.position[0], pk.position[1]);
             let (dx, dy) = (x - self.centre.0, y - self.centre.1);
             let dist = (dx * dx + dy * dy).sqrt();
             let g = self.reach - dist;
@@ -217,36 +210,106 @@ impl LargeLoad for PostContact {
             }
             let n = (dx / dist, dy / dist);
             let t = (-n.1, n.0);
-            let (vx, vy) = (v[uw[0]], v[uw[1]]);
+            let (vx, vy) = (pk.velocity[0], pk.velocity[1]);
             let gdot = -(vx * n.0 + vy * n.1);
             let fn_ =
                 (self.k * g + self.c * gdot.max(0.0) * (g > 0.0) as u8 as f64).max(-self.pull_off);
             let vt = vx * t.0 + vy * t.1;
             let root = (vt * vt + self.v_s * self.v_s).sqrt();
             let fric = -self.mu * fn_.max(0.0) * vt / root;
-            f[uw[0]] += fn_ * n.0 + fric * t.0;
-            f[uw[1]] += fn_ * n.1 + fric * t.1;
+            ctx.add_force(*p, [fn_ * n.0 + fric * t.0, fn_ * n.1 + fric * t.1, 0.0]);
             self.normal_force += fn_.max(0.0);
             self.any = true;
             self.sliding |= vt.abs() > 10.0 * self.v_s;
-            if let Some((jm, cq, cv)) = jac.as_mut() {
-                // −∂F/∂X = k n nᵀ − (k g/|D|)(I − n nᵀ); −∂F/∂v = c n nᵀ + μF_n v_s²/root³ t tᵀ
+            if ctx.wants_tangent() {
+                // ∂F/∂X = −k n nᵀ + (k g/|D|)(I − n nᵀ); ∂F/∂v = −c n nᵀ − μF_n v_s²/root³ t tᵀ
                 let a = self.k * g / dist;
-                let kn = self.k;
                 let cn = if g > 0.0 && gdot > 0.0 { self.c } else { 0.0 };
                 let kt = self.mu * fn_.max(0.0) * self.v_s * self.v_s / (root * root * root);
-                let nn = [n.0 * n.0, n.0 * n.1, n.1 * n.1];
-                let tt = [t.0 * t.0, t.0 * t.1, t.1 * t.1];
-                let blk = |p: usize| {
-                    let id = if p == 1 { 0.0 } else { 1.0 };
-                    *cq * (kn * nn[p] - a * (id - nn[p])) + *cv * (cn * nn[p] + kt * tt[p])
-                };
-                jm.add_sym(uw[0], uw[0], blk(0));
-                jm.add_sym(uw[1], uw[0], blk(1));
-                jm.add_sym(uw[1], uw[1], blk(2));
+                let nv = [n.0, n.1];
+                let tv = [t.0, t.1];
+                let mut dfdx = [[0.0; 3]; 3];
+                let mut dfdv = [[0.0; 3]; 3];
+                for al in 0..2 {
+                    for be in 0..2 {
+                        let (nn, tt) = (nv[al] * nv[be], tv[al] * tv[be]);
+                        let id = if al == be { 1.0 } else { 0.0 };
+                        dfdx[al][be] = -(self.k * nn - a * (id - nn));
+                        dfdv[al][be] = -(cn * nn + kt * tt);
+                    }
+                }
+                ctx.add_tangent(*p, &dfdx, &dfdv);
             }
             self.touching[j] = true;
         }
+    }
+}
+
+/// What a clearance run has seen so far.
+#[derive(Default)]
+struct Watch {
+    /// (t, ψ) of the first contact and of the release.
+    first: Option<(f64, f64)>,
+    released: Option<(f64, f64)>,
+    peak_stress: (f64, f64),
+    peak_moment: f64,
+    impulse: f64,
+    clamp_impulse: f64,
+    max_theta: f64,
+    buckled: bool,
+    peak_force: f64,
+    base_work0: f64,
+    slide_steps: usize,
+    contact_steps: usize,
+    /// (t, M_base, M_clamp) of the last step.
+    prev: (f64, f64, f64),
+}
+
+impl Watch {
+    /// After a step ending at ψ; returns whether the run is over.
+    fn after_step(
+        &mut self,
+        f: &dyn Formulation,
+        d: &WingData,
+        contact: &PostContact,
+        spec: &ClearanceSpec,
+        psi: f64,
+    ) -> bool {
+        let t = f.t(d);
+        let (mb, mc) = (f.base_moment(d), f.clamp_moment(d));
+        let omega = spec.rate_rad_per_s;
+        if contact.any && self.first.is_none() {
+            self.first = Some((t - spec.time_step_s, psi - omega * spec.time_step_s));
+            self.base_work0 = f.energies(d).work_of_root;
+        }
+        let mut done = false;
+        if let (Some((_, psi_first)), None) = (self.first, self.released) {
+            self.impulse += 0.5 * (self.prev.1 + mb) * (t - self.prev.0);
+            self.clamp_impulse += 0.5 * (self.prev.2 + mc) * (t - self.prev.0);
+            self.peak_moment = self.peak_moment.max(mb.abs());
+            let ps = f.peak_stress(d);
+            if ps.0 > self.peak_stress.0 {
+                self.peak_stress = ps;
+            }
+            self.max_theta = self.max_theta.max(f.hinge_angle(d).abs());
+            self.buckled |= f.hinge_state(d).is_buckled();
+            self.peak_force = self.peak_force.max(contact.normal_force);
+            if contact.any {
+                self.contact_steps += 1;
+                self.slide_steps += contact.sliding as usize;
+            } else {
+                // free of the post: cleared once the tip has passed it
+                let tip = f.tip_displacement(d, &RootPose::REST);
+                let (xt, yt) = (f.mesh().length_m + tip[0], tip[1]);
+                if yt.atan2(xt) > spec.post_angle_rad {
+                    self.released = Some((t, psi));
+                    return true;
+                }
+            }
+            done = psi - psi_first > spec.max_base_angle_rad;
+        }
+        self.prev = (t, mb, mc);
+        done
     }
 }
 
@@ -258,13 +321,6 @@ pub fn run_case(
     spec: &ClearanceSpec,
 ) -> Result<ClearanceCase> {
     spec.validate(wing)?;
-    if spec.deflection == Deflection::Small {
-        return Err(Error::invalid(
-            "clearance",
-            "deflection",
-            "the small-deflection wing cannot slide off a post (its points move only across the span): the clearance study needs --deflection large",
-        ));
-    }
     if wing.hinge.snap_fraction > 0.0 {
         return Err(Error::invalid(
             "clearance",
@@ -276,112 +332,87 @@ pub fn run_case(
     if let Some(tc) = theta_c_rad {
         w.hinge.theta_c_rad = tc;
     }
-    let model = CorotModel::new(&w, case)?;
-    let l = w.total_length_m();
-    let r_vein = 0.5 * w.min_diameter_m();
-    let integ = LargeIntegrator::new(
-        model,
-        spec.time_step_s,
-        HhtAlpha {
-            alpha: spec.hht_alpha,
+    let f = formulation::build(
+        spec.deflection,
+        &w,
+        &FormulationSpec {
+            hht_alpha: spec.hht_alpha,
+            ..FormulationSpec::new(&w, case, spec.time_step_s)
         },
-        SwitchMode::EndOfStep,
-    )?
-    .with_energy_tracking(true);
-    let m = integ.model();
+    )?;
+    if f.info().transverse_only {
+        return Err(Error::invalid(
+            "clearance",
+            "deflection",
+            format!("the {} wing cannot slide off a post (its points move only across the span): the clearance study needs a large-deflection wing", spec.deflection.name()),
+        ));
+    }
+    let l = w.total_length_m();
     let r = spec.radius_frac * l;
     let phi = spec.post_angle_rad;
+    let n_el = f.mesh().elements();
     let mut contact = PostContact {
         centre: (r * phi.cos(), r * phi.sin()),
-        reach: spec.post_radius_m + r_vein,
+        reach: spec.post_radius_m + 0.5 * w.min_diameter_m(),
         k: spec.stiffness_n_per_m,
         c: spec.damping_ns_per_m,
         mu: spec.friction,
         v_s: spec.slip_velocity_m_s,
         pull_off: spec.pull_off_n,
-        touching: vec![false; m.nodes_x.len()],
+        nodes: (0..n_el)
+            .map(|e| VeinPoint {
+                segment: e,
+                xi: 1.0,
+            })
+            .collect(),
+        touching: vec![false; n_el],
         normal_force: 0.0,
         any: false,
         sliding: false,
     };
     let omega = spec.rate_rad_per_s;
-    let root = move |t: f64| [omega * t, omega, 0.0];
-    let mut st = integ.rest_state(&root, &mut contact)?;
-    let mut first: Option<(f64, f64)> = None; // (t, ψ)
-    let mut released: Option<(f64, f64)> = None;
-    let (mut peak_stress, mut peak_moment, mut impulse, mut clamp_impulse) =
-        ((0.0, 0.0), 0.0f64, 0.0, 0.0);
-    let (mut max_theta, mut buckled, mut peak_force, mut base_work0) = (0.0f64, false, 0.0f64, 0.0);
-    let (mut slide_steps, mut contact_steps) = (0usize, 0usize);
-    let mut prev = (
-        st.t,
-        m.base_moment(&st.q, &st.frames),
-        integ.clamp_moment(&st),
-    );
+    let root = move |t: f64| RootPose {
+        angle: omega * t,
+        rate: omega,
+        acc: 0.0,
+    };
+    let mut d = f.rest_state(root(0.0), &mut contact)?;
+    let mut watch = Watch {
+        prev: (f.t(&d), f.base_moment(&d), f.clamp_moment(&d)),
+        ..Default::default()
+    };
     let max_steps =
         ((phi + spec.max_base_angle_rad) / omega / spec.time_step_s).ceil() as usize + 10;
     for _ in 0..max_steps {
-        integ.step(&mut st, &root, &mut contact)?;
-        let psi = st.q[ROOT_ROTATION_LARGE];
-        let mb = m.base_moment(&st.q, &st.frames);
-        let mc = integ.clamp_moment(&st);
-        if contact.any && first.is_none() {
-            first = Some((st.t - spec.time_step_s, psi - omega * spec.time_step_s));
-            base_work0 = st.energy.work_of_root;
+        f.step(&mut d, &root, &mut contact)?;
+        if watch.after_step(f.as_ref(), &d, &contact, spec, omega * f.t(&d)) {
+            break;
         }
-        if let (Some((_, psi_first)), None) = (first, released) {
-            impulse += 0.5 * (prev.1 + mb) * (st.t - prev.0);
-            clamp_impulse += 0.5 * (prev.2 + mc) * (st.t - prev.0);
-            peak_moment = peak_moment.max(mb.abs());
-            let ps = m.peak_stress(&st.q, &st.frames);
-            if ps.0 > peak_stress.0 {
-                peak_stress = ps;
-            }
-            max_theta = max_theta.max(m.hinge_angle(&st.q).abs());
-            buckled |= st.hinge.is_buckled();
-            peak_force = peak_force.max(contact.normal_force);
-            if contact.any {
-                contact_steps += 1;
-                slide_steps += contact.sliding as usize;
-            } else {
-                // free of the post: cleared once the tip has passed it
-                let [tu, tw, _] = m.tip_dofs();
-                let (xt, yt) = (l + st.q[tu], st.q[tw]);
-                let tip_angle = yt.atan2(xt);
-                if tip_angle > phi {
-                    released = Some((st.t, psi));
-                    break;
-                }
-            }
-            if psi - psi_first > spec.max_base_angle_rad {
-                break;
-            }
-        }
-        prev = (st.t, mb, mc);
     }
-    let (t0, psi0) = first.ok_or_else(|| {
+    let (t0, psi0) = watch.first.ok_or_else(|| {
         Error::Other("the wing never reached the post (check post_angle and max_base_angle)".into())
     })?;
-    let (t1, psi1) = released.unwrap_or((st.t, st.q[ROOT_ROTATION_LARGE]));
+    let (t1, psi1) = watch.released.unwrap_or((f.t(&d), omega * f.t(&d)));
+    let e = f.energies(&d);
     Ok(ClearanceCase {
         case,
         deflection: spec.deflection,
         theta_c_deg: w.hinge.theta_c_rad.to_degrees(),
-        cleared: released.is_some(),
+        cleared: watch.released.is_some(),
         clear_base_angle_deg: (psi1 - psi0).to_degrees(),
         contact_duration: t1 - t0,
-        peak_stress: peak_stress.0,
-        peak_stress_x: peak_stress.1,
-        peak_moment,
-        angular_impulse: impulse,
-        clamp_angular_impulse: clamp_impulse,
-        max_hinge_angle: max_theta,
-        buckled,
-        base_work: st.energy.work_of_root - base_work0,
-        peak_contact_force: peak_force,
-        sliding_fraction: slide_steps as f64 / contact_steps.max(1) as f64,
-        newton_iterations_per_step: st.newton_iterations as f64 / st.steps.max(1) as f64,
-        energy_error: integ.energy_residual(&st) / st.energy.work_of_root.abs().max(1e-300),
+        peak_stress: watch.peak_stress.0,
+        peak_stress_x: watch.peak_stress.1,
+        peak_moment: watch.peak_moment,
+        angular_impulse: watch.impulse,
+        clamp_angular_impulse: watch.clamp_impulse,
+        max_hinge_angle: watch.max_theta,
+        buckled: watch.buckled,
+        base_work: e.work_of_root - watch.base_work0,
+        peak_contact_force: watch.peak_force,
+        sliding_fraction: watch.slide_steps as f64 / watch.contact_steps.max(1) as f64,
+        newton_iterations_per_step: f.newton_iterations_per_step(&d),
+        energy_error: e.residual() / e.work_of_root.abs().max(1e-300),
     })
 }
 

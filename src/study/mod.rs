@@ -11,7 +11,6 @@ pub mod paper;
 pub mod pulse;
 pub mod spinup;
 pub mod static_dynamic;
-pub mod static_large;
 pub mod static_test;
 pub mod sweep;
 pub mod tip_load;

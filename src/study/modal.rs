@@ -2,9 +2,8 @@
 //! buckled-hinge configurations, FE beside the exact characteristic-determinant values.
 
 use crate::error::Result;
-use crate::fe::corot::{CorotModel, FIXED_LARGE};
-use crate::fe::model::FIXED;
-use crate::fe::{exact, modal, Deflection, HingeState, WingCase, WingModel, WingParams};
+use crate::fe::formulation::{self, Formulation};
+use crate::fe::{exact, Deflection, FormulationSpec, HingeState, WingCase, WingParams};
 use serde::Serialize;
 
 /// The three configurations of the paper.
@@ -66,18 +65,13 @@ pub struct ModalStudy {
     pub configurations: Vec<ConfigurationModes>,
 }
 
-/// The FE model of a configuration, undamped (modes need no damping).
-fn undamped_model(wing: &WingParams, case: WingCase) -> Result<WingModel> {
-    WingModel::with_damping(
-        wing,
-        case,
-        crate::fe::DampingSpec::Coefficients(crate::fe::Rayleigh::NONE),
-    )
+/// The formulation of a configuration, undamped (modes need no damping).
+fn undamped(wing: &WingParams, case: WingCase, d: Deflection) -> Result<Box<dyn Formulation>> {
+    formulation::build(d, wing, &FormulationSpec::undamped(case))
 }
 
-/// FE frequencies of one configuration: of the Hermite wing, or of the co-rotational wing
-/// linearised about the undeformed state (whose modes also include the axial ones, far above
-/// the first bending modes).
+/// FE frequencies of one configuration: of the wing linearised about the undeformed state
+/// (a theory with axial DOFs also lists its axial modes, far above the first bending modes).
 pub fn fe_frequencies_hz(
     wing: &WingParams,
     cfg: Configuration,
@@ -85,65 +79,28 @@ pub fn fe_frequencies_hz(
     deflection: Deflection,
 ) -> Result<Vec<f64>> {
     let (case, state) = cfg.case_and_state();
-    match deflection {
-        Deflection::Small => undamped_model(wing, case)?.natural_frequencies_hz(state, count),
-        Deflection::Large => CorotModel::with_damping(
-            wing,
-            case,
-            crate::fe::DampingSpec::Coefficients(crate::fe::Rayleigh::NONE),
-        )?
-        .natural_frequencies_hz(state, count),
-    }
+    undamped(wing, case, deflection)?.natural_frequencies_hz(state, count)
 }
 
 pub fn run_modal(wing: &WingParams, modes: usize, deflection: Deflection) -> Result<ModalStudy> {
     let mut configurations = vec![];
     for cfg in Configuration::ALL {
         let (case, state) = cfg.case_and_state();
-        let m = undamped_model(wing, case)?;
-        // the transverse DOF of each node, in the free block (None at the root)
-        let (md, w_dofs): (_, Vec<Option<usize>>) = match deflection {
-            Deflection::Small => (
-                modal::lowest_modes(
-                    &m.stiffness(state).trailing(FIXED),
-                    &m.mass.trailing(FIXED),
-                    modes,
-                )?,
-                (0..m.nodes_x.len())
-                    .map(|j| (j > 0).then(|| m.elements[j - 1].dofs[2] - FIXED))
-                    .collect(),
-            ),
-            Deflection::Large => {
-                let c = CorotModel::with_damping(
-                    wing,
-                    case,
-                    crate::fe::DampingSpec::Coefficients(crate::fe::Rayleigh::NONE),
-                )?;
-                let (k, mm) = c.linearized(state);
-                (
-                    modal::lowest_modes(&k, &mm, modes)?,
-                    (0..c.nodes_x.len())
-                        .map(|j| (j > 0).then(|| c.node_uw[j][1] - FIXED_LARGE))
-                        .collect(),
-                )
-            }
-        };
+        let f = undamped(wing, case, deflection)?;
+        let md = f.linear_modes(state, modes)?;
         let shapes = md
             .iter()
             .map(|mode| {
-                let w: Vec<f64> = w_dofs
-                    .iter()
-                    .map(|d| d.map_or(0.0, |d| mode.shape[d]))
-                    .collect();
-                let tip = *w.last().unwrap();
+                let w = &mode.transverse;
+                let tip = w.last().copied().unwrap_or(1.0);
                 w.iter().map(|v| v / tip).collect()
             })
             .collect();
         configurations.push(ConfigurationModes {
             name: cfg.name(),
-            fe_hz: md.iter().map(|m| m.frequency_hz()).collect(),
+            fe_hz: md.iter().map(|m| m.frequency_hz).collect(),
             exact_hz: exact::natural_frequencies_hz(wing, case, state.is_buckled(), modes),
-            x_nodes: m.nodes_x.clone(),
+            x_nodes: f.mesh().nodes_x.clone(),
             shapes,
         });
     }

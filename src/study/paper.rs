@@ -79,6 +79,7 @@ fn static_tests(wing: &WingParams) -> Result<(StaticResult, StaticResult)> {
         load_cell_x_m: x,
         max_angle_deg: max,
         step_deg: 1.0,
+        deflection: Deflection::STUDY_DEFAULT,
     };
     Ok((
         run_static(wing, &spec(StaticTest::Trimmed, xt, 10.0))?,

@@ -6,10 +6,12 @@ use crate::fe::params::MAX_ELEMENTS;
 
 /// Most steps of one pulse run (its series are kept in memory: about 0.1 kB per step).
 pub const MAX_PULSE_STEPS: usize = 1_000_000;
+use crate::error::Error;
+use crate::fe::formulation::{self, root_at_rest, Formulation, PointForce};
 use crate::fe::newmark::{HingeEvent, NewmarkScheme, SwitchMode};
 use crate::fe::{
-    DampingSpec, Deflection, HalfSinePulse, LoadDirection, WingCase, WingParams, WingSim,
-    WingSimSpec,
+    DampingSpec, Deflection, FormulationSpec, HalfSinePulse, LoadDirection, RootPose, WingCase,
+    WingData, WingParams,
 };
 use serde::Serialize;
 
@@ -191,64 +193,59 @@ pub fn run_half_sine(
     pulse: HalfSinePulse,
 ) -> Result<PulseResult> {
     let h = pulse.duration_s / spec.steps as f64;
-    let force = |t: f64| pulse.force(t);
-    let mut sim = WingSim::new(
+    let form = formulation::build(
+        spec.deflection,
         wing,
-        &WingSimSpec {
-            deflection: spec.deflection,
+        &FormulationSpec {
             case: spec.case,
             damping: spec.damping.unwrap_or(DampingSpec::of_wing(wing)),
             time_step_s: h,
             switch: spec.switch,
             scheme: spec.scheme,
             hht_alpha: spec.hht_alpha,
-            direction: spec.direction,
             track_energy: true,
+            newton_tolerance: None,
         },
-        pulse.x_m,
-        &force,
     )?;
-    let a_r = sim.mass_damping();
-    let (x_nodes, stress_per_moment) = sim.mesh();
-    let n_el = stress_per_moment.len();
+    if spec.direction == LoadDirection::Follower && form.info().transverse_only {
+        return Err(Error::invalid(
+            "pulse",
+            "follower",
+            format!(
+                "a follower load needs a wing whose sections turn (deflection {} moves its points across the span only)",
+                spec.deflection.name()
+            ),
+        ));
+    }
+    let l = form.mesh().length_m;
+    if !(pulse.x_m.is_finite() && (0.0..=l * (1.0 + 1e-12)).contains(&pulse.x_m)) {
+        return Err(Error::invalid(
+            "load",
+            "x",
+            format!("{} m lies outside the wing [0, {l}] m", pulse.x_m),
+        ));
+    }
+    let force = |t: f64| pulse.force(t);
+    let mut load = PointForce {
+        point: form.mesh().point_at(pulse.x_m),
+        direction: spec.direction,
+        force: &force,
+    };
+    let mut d = form.rest_state(RootPose::REST, &mut load)?;
     let mut series = spec.record.then(|| PulseSeries {
-        x_nodes: x_nodes.clone(),
+        x_nodes: form.mesh().nodes_x.clone(),
         ..Default::default()
     });
-    let mut end_moments = vec![0.0; 2 * n_el];
-    let mut record = |sim: &WingSim, series: &mut Option<PulseSeries>| {
-        if let Some(s) = series {
-            s.t.push(sim.t());
-            s.force.push(pulse.force(sim.t()));
-            s.base_moment.push(sim.base_moment());
-            s.clamp_moment.push(sim.clamp_moment());
-            s.hinge_angle.push(sim.hinge_angle());
-            s.hinge_buckled.push(sim.hinge_state().code());
-            s.tip_deflection.push(sim.tip_deflection());
-            sim.element_end_moments(&mut end_moments);
-            let nn = x_nodes.len();
-            s.stress_map.columns = nn;
-            s.stress_map.values.extend((0..nn).map(|j| {
-                let left =
-                    (j > 0).then(|| end_moments[2 * (j - 1) + 1] * stress_per_moment[j - 1][1]);
-                let right = (j + 1 < nn).then(|| end_moments[2 * j] * stress_per_moment[j][0]);
-                match (left, right) {
-                    (Some(a), Some(b)) => 0.5 * (a + b),
-                    (Some(a), None) | (None, Some(a)) => a,
-                    (None, None) => 0.0,
-                }
-            }));
-        }
-    };
-    record(&sim, &mut series);
+    let mut stress = StressMapper::new(form.as_ref());
+    stress.record(form.as_ref(), &d, &pulse, &mut series);
 
     // running quantities, integrated by the trapezoidal rule over every node (grid and events)
-    let mut acc = Accum::new(&sim);
+    let mut acc = Accum::new(form.as_ref(), &d);
     let mut events = vec![];
     for _ in 0..spec.steps {
-        let step_events = sim.step(&force)?;
+        let step_events = form.step(&mut d, &root_at_rest, &mut load)?.events;
         for ev in &step_events {
-            if ev.t < sim.t() {
+            if ev.t < form.t(&d) {
                 // an event strictly inside the step is a node of its own
                 acc.node(
                     ev.t,
@@ -266,31 +263,33 @@ pub fn run_half_sine(
         }
         events.extend(step_events);
         acc.node(
-            sim.t(),
-            sim.base_moment(),
-            sim.clamp_moment(),
-            sim.angular_momentum(),
-            sim.load_moment(),
-            sim.hinge_angle(),
-            sim.peak_stress(),
+            form.t(&d),
+            form.base_moment(&d),
+            form.clamp_moment(&d),
+            form.angular_momentum(&d),
+            form.load_moment(&d),
+            form.hinge_angle(&d),
+            form.peak_stress(&d),
         );
-        record(&sim, &mut series);
+        stress.record(form.as_ref(), &d, &pulse, &mut series);
     }
-    let h_end = sim.angular_momentum();
-    let balance = acc.clamp_impulse - (h_end - acc.h0) - a_r * acc.int_h + acc.int_rf;
+    let h_end = form.angular_momentum(&d);
+    let balance =
+        acc.clamp_impulse - (h_end - acc.h0) - form.mass_damping() * acc.int_h + acc.int_rf;
     let scale = acc.clamp_impulse.abs().max(h_end.abs()).max(1e-300);
-    let en = sim.energies();
+    let en = form.energies(&d);
     let buckled_at = events
         .iter()
         .find(|e| e.to.is_buckled())
         .map(|e| e.t / pulse.duration_s);
+    let tip = form.tip_displacement(&d, &RootPose::REST);
     Ok(PulseResult {
         case: spec.case,
         deflection: spec.deflection,
         td_frac: spec.td_frac,
         theta_c_deg: wing.hinge.theta_c_rad.to_degrees(),
         steps: spec.steps,
-        elements: n_el,
+        elements: form.mesh().elements(),
         f_max: pulse.f_max_n,
         angular_impulse: acc.impulse,
         peak_moment: acc.peak_moment,
@@ -312,12 +311,58 @@ pub fn run_half_sine(
         hinge_damping_dissipation: en.hinge_damping_dissipation,
         snap_dissipation: en.snap_dissipation,
         snap_shortfall: en.snap_shortfall,
-        tip_deflection_end: sim.tip_deflection(),
-        tip_shortening_end: sim.tip_shortening(),
-        newton_iterations_per_step: sim.newton_iterations_per_step(),
+        tip_deflection_end: tip[1],
+        tip_shortening_end: 0.0 - tip[0],
+        newton_iterations_per_step: form.newton_iterations_per_step(&d),
         series,
         events,
     })
+}
+
+/// The time series and the σ(x, t) map of a run, row by row.
+struct StressMapper {
+    end_moments: Vec<f64>,
+}
+
+impl StressMapper {
+    fn new(form: &dyn Formulation) -> Self {
+        StressMapper {
+            end_moments: vec![0.0; 2 * form.mesh().elements()],
+        }
+    }
+
+    fn record(
+        &mut self,
+        form: &dyn Formulation,
+        d: &WingData,
+        pulse: &HalfSinePulse,
+        series: &mut Option<PulseSeries>,
+    ) {
+        let Some(s) = series else { return };
+        let t = form.t(d);
+        s.t.push(t);
+        s.force.push(pulse.force(t));
+        s.base_moment.push(form.base_moment(d));
+        s.clamp_moment.push(form.clamp_moment(d));
+        s.hinge_angle.push(form.hinge_angle(d));
+        s.hinge_buckled.push(form.hinge_state(d).code());
+        s.tip_deflection
+            .push(form.tip_displacement(d, &RootPose::REST)[1]);
+        form.element_end_moments(d, &mut self.end_moments);
+        let spm = &form.mesh().stress_per_moment;
+        let em = &self.end_moments;
+        let nn = s.x_nodes.len();
+        s.stress_map.columns = nn;
+        s.stress_map.values.extend((0..nn).map(|j| {
+            let left = (j > 0).then(|| em[2 * (j - 1) + 1] * spm[j - 1][1]);
+            let right = (j + 1 < nn).then(|| em[2 * j] * spm[j][0]);
+            match (left, right) {
+                (Some(a), Some(b)) => 0.5 * (a + b),
+                (Some(a), None) | (None, Some(a)) => a,
+                (None, None) => 0.0,
+            }
+        }));
+    }
 }
 
 /// Trapezoidal integrals and peaks over the time nodes.
@@ -339,17 +384,17 @@ struct Accum {
 }
 
 impl Accum {
-    fn new(sim: &WingSim) -> Self {
-        let mb = sim.base_moment();
-        let mc = sim.clamp_moment();
-        let ps = sim.peak_stress();
-        let h = sim.angular_momentum();
+    fn new(form: &dyn Formulation, d: &WingData) -> Self {
+        let mb = form.base_moment(d);
+        let mc = form.clamp_moment(d);
+        let ps = form.peak_stress(d);
+        let h = form.angular_momentum(d);
         Accum {
-            t: sim.t(),
+            t: form.t(d),
             m: mb,
             mc,
             h,
-            rf: sim.load_moment(),
+            rf: form.load_moment(d),
             h0: h,
             impulse: 0.0,
             clamp_impulse: 0.0,
@@ -357,8 +402,8 @@ impl Accum {
             int_rf: 0.0,
             peak_moment: mb.abs(),
             peak_clamp: mc.abs(),
-            peak_stress: (ps.0, ps.1, sim.t()),
-            max_theta: sim.hinge_angle().abs(),
+            peak_stress: (ps.0, ps.1, form.t(d)),
+            max_theta: form.hinge_angle(d).abs(),
         }
     }
 

@@ -6,12 +6,9 @@
 //! (3.8 rad/s).
 
 use crate::error::Result;
-use crate::fe::band::{BandLdlt, SymBand};
-use crate::fe::corot::CorotModel;
-use crate::fe::large::{HhtAlpha, LargeIntegrator};
-use crate::fe::model::FIXED;
-use crate::fe::newmark::SwitchMode;
-use crate::fe::{HingeState, WingCase, WingModel, WingParams};
+use crate::fe::formulation::{self, NoLoad};
+use crate::fe::small_wing::SpinSofteningLinear;
+use crate::fe::{Deflection, FormulationSpec, RootPose, WingCase, WingParams};
 use crate::sandbox::kinematics::ramp;
 use serde::Serialize;
 
@@ -51,22 +48,22 @@ pub fn run_spinup(omega: f64, t_end: f64, h: f64, elements: usize) -> Result<Spi
     let w = beam(elements);
     let l = w.total_length_m();
     // co-rotational, inertial frame
-    let m = CorotModel::new(&w, WingCase::Homog)?;
-    let [tu, tw, _] = m.tip_dofs();
-    let integ = LargeIntegrator::new(m, h, HhtAlpha { alpha: 0.05 }, SwitchMode::EndOfStep)?;
+    let form = formulation::build(
+        Deflection::LARGE_ROTATION,
+        &w,
+        &FormulationSpec {
+            hht_alpha: 0.05,
+            track_energy: false,
+            ..FormulationSpec::new(&w, WingCase::Homog, h)
+        },
+    )?;
     let root = move |t: f64| {
-        let (a, b, c) = ramp(0.0, omega, RAMP_S, t);
-        [a, b, c]
+        let (angle, rate, acc) = ramp(0.0, omega, RAMP_S, t);
+        RootPose { angle, rate, acc }
     };
-    let mut nothing = |_: f64, _: &mut [f64]| {};
-    let mut st = integ.rest_state(&root, &mut nothing)?;
+    let mut d = form.rest_state(root(0.0), &mut NoLoad)?;
     // linear, rotating frame
-    let lm = WingModel::new(&w, WingCase::Homog)?;
-    let n = lm.n_dofs();
-    let mut g = vec![0.0; n];
-    let rho_a = w.beam1.rho_a();
-    lm.add_distributed_force(&mut g, |x| -rho_a * x);
-    let (mut q, mut v, mut a) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let mut lin = SpinSofteningLinear::new(&w, h)?;
     let mut run = SpinUpRun {
         omega_rad_per_s: omega,
         t: vec![0.0],
@@ -77,46 +74,25 @@ pub fn run_spinup(omega: f64, t_end: f64, h: f64, elements: usize) -> Result<Spi
     };
     let steps = (t_end / h).round() as usize;
     for k in 1..=steps {
-        integ.step(&mut st, &root, &mut nothing)?;
-        let psi = st.root[0];
-        let (x, y) = (l + st.q[tu], st.q[tw]);
-        let tip = -psi.sin() * x + psi.cos() * y;
+        form.step(&mut d, &root, &mut NoLoad)?;
+        let tip = form.tip_displacement(&d, &root(form.t(&d)))[1];
         run.corotational_max_m = run.corotational_max_m.max(tip.abs());
         let t = k as f64 * h;
-        let lin = if run.linear_diverged {
+        let lin_tip = if run.linear_diverged {
             f64::NAN
         } else {
-            let r = ramp(0.0, omega, RAMP_S, t);
-            let kk =
-                SymBand::lin_comb(1.0, &lm.stiffness(HingeState::Intact), -r.1 * r.1, &lm.mass);
-            let keff = SymBand::lin_comb(0.25 * h * h, &kk, 1.0, &lm.mass);
-            match BandLdlt::factor(&keff.trailing(FIXED)) {
-                Ok(f) => {
-                    let qs: Vec<f64> = (0..n)
-                        .map(|i| q[i] + h * v[i] + 0.25 * h * h * a[i])
-                        .collect();
-                    let mut rhs: Vec<f64> = g.iter().map(|gi| r.2 * gi).collect();
-                    let mq: Vec<f64> = qs.iter().map(|x| -x).collect();
-                    kk.mul_acc(&mq, &mut rhs);
-                    f.solve_in_place(&mut rhs[FIXED..]);
-                    rhs[..FIXED].iter_mut().for_each(|x| *x = 0.0);
-                    for i in 0..n {
-                        v[i] += 0.5 * h * (a[i] + rhs[i]);
-                        q[i] = qs[i] + 0.25 * h * h * rhs[i];
-                    }
-                    a = rhs;
-                    lm.tip_deflection(&q)
-                }
-                Err(_) => f64::INFINITY,
-            }
+            lin.step(root(t))
         };
-        if lin.is_nan() || lin.abs() > 10.0 * l {
+        if lin_tip.is_nan() || lin_tip.abs() > 10.0 * l {
             run.linear_diverged = true;
         }
         run.t.push(t);
         run.corotational_tip_m.push(tip);
-        run.linear_tip_m
-            .push(if run.linear_diverged { f64::NAN } else { lin });
+        run.linear_tip_m.push(if run.linear_diverged {
+            f64::NAN
+        } else {
+            lin_tip
+        });
     }
     Ok(run)
 }

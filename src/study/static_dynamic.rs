@@ -8,14 +8,17 @@
 //! is a jump of the root's rate: the wing's velocity relative to the root jumps by −Δψ̇·r.
 //! As R → 0 the loop tends to the quasi-static protocol's (`static_test.rs`).
 
-use super::static_test::{buckling_base_angle_deg, test_model, unit_response, StaticTest};
+use super::static_test::{buckling_base_angle_deg, test_wing, StaticTest};
 use crate::error::{within, Error, Result};
-use crate::fe::{Integrator, NewmarkScheme, PointStencil, SwitchMode, WingParams};
+use crate::fe::formulation::{self, NoLoad, PointSpring};
+use crate::fe::{Deflection, FormulationSpec, HingeState, RootPose, SwitchMode, WingParams};
 use serde::Serialize;
 
 #[derive(Debug, Clone)]
 pub struct DynamicStaticSpec {
     pub load_cell_x_m: f64,
+    /// The beam theory (one that takes grounded point springs).
+    pub deflection: Deflection,
     pub rate_deg_per_s: f64,
     pub max_angle_deg: f64,
     /// Time steps per period of the wing's first mode with the cell in place.
@@ -77,23 +80,37 @@ pub fn run_dynamic_static(
             "the snap scales the wing's motion relative to its root, which the load cell imposes in this test (it would strike the cell): run the dynamic test with the dashpot only",
         ));
     }
-    let [(c_intact, _), (c_buckled, _)] = unit_response(wing, StaticTest::Intact, x)?;
-    let mut model = test_model(wing, StaticTest::Intact)?;
+    let (w, case) = test_wing(wing, StaticTest::Intact);
+    let base = formulation::build(
+        spec.deflection,
+        &w,
+        &FormulationSpec {
+            switch: SwitchMode::EventLocation,
+            ..FormulationSpec::new(&w, case, 1.0)
+        },
+    )?;
+    if !base.info().point_springs {
+        return Err(Error::invalid(
+            src,
+            "rate_deg_per_s",
+            format!(
+                "the dynamic test holds the wing on a spring load cell, which the {} wing does not take: run it with deflection small",
+                spec.deflection.name()
+            ),
+        ));
+    }
+    let (c_intact, _) = base.point_compliance(HingeState::Intact, x)?;
+    let (c_buckled, _) = base.point_compliance(HingeState::Buckled { positive: true }, x)?;
     // the cell's spring K += k N Nᵀ (and in the damping's K, so that its mode is damped)
     let k_cell = 1e4 / c_intact;
-    let cell = PointStencil::at(&model, x)?;
-    for a in 0..4 {
-        for b in a..4 {
-            let v = k_cell * cell.weights[a] * cell.weights[b];
-            let (i, j) = (cell.dofs[a], cell.dofs[b]);
-            model.beam_stiffness.add(i, j, v);
-            for kc in model.damping_stiffness.iter_mut() {
-                kc.add(i, j, v);
-            }
-        }
-    }
+    let cell = [PointSpring {
+        x_m: x,
+        stiffness_n_per_m: k_cell,
+    }];
     // the step: the wing's first mode with the cell is its stiffest slow mode; resolve it
-    let f1 = model.natural_frequencies_hz(crate::fe::HingeState::Intact, 1)?[0];
+    let f1 = base
+        .with_point_springs(&cell, 1.0)?
+        .natural_frequencies_hz(HingeState::Intact, 1)?[0];
     let h = 1.0 / (f1 * spec.steps_per_period as f64);
     let rate = spec.rate_deg_per_s.to_radians();
     let t_up = spec.max_angle_deg.to_radians() / rate;
@@ -105,68 +122,53 @@ pub fn run_dynamic_static(
             format!("{} deg/s needs about {est_steps:.2e} steps of {h:.3e} s (more than {MAX_DYNAMIC_STEPS:e}): a faster rate or a smaller max_angle_deg", spec.rate_deg_per_s),
         ));
     }
-    let r = model.rigid_rotation();
-    let mut m_r = vec![0.0; r.len()];
-    model.mass.mul_acc(&r, &mut m_r);
-    let integ = Integrator::new(
-        model,
-        h,
-        NewmarkScheme::default(),
-        SwitchMode::EventLocation,
-    )?
-    .with_energy_tracking(true);
+    let form = base.with_point_springs(&cell, h)?;
     // ψ(t), ψ̈(t): a cosine ramp to +R over t_r, then +R; from the buckling at t_b a cosine
     // ramp over 2t_r to −R, then −R
     let t_r = 5.0 / f1;
-    // (ψ, ψ̇, ψ̈)
-    let motion = |t: f64, t_b: f64| -> (f64, f64, f64) {
+    let motion = |t: f64, t_b: f64| -> RootPose {
         use std::f64::consts::PI;
         let up = |t: f64| {
             if t < t_r {
-                (
-                    0.5 * rate * (t - t_r / PI * (PI * t / t_r).sin()),
-                    0.5 * rate * (1.0 - (PI * t / t_r).cos()),
-                    0.5 * rate * PI / t_r * (PI * t / t_r).sin(),
-                )
+                RootPose {
+                    angle: 0.5 * rate * (t - t_r / PI * (PI * t / t_r).sin()),
+                    rate: 0.5 * rate * (1.0 - (PI * t / t_r).cos()),
+                    acc: 0.5 * rate * PI / t_r * (PI * t / t_r).sin(),
+                }
             } else {
-                (0.5 * rate * t_r + rate * (t - t_r), rate, 0.0)
+                RootPose {
+                    angle: 0.5 * rate * t_r + rate * (t - t_r),
+                    rate,
+                    acc: 0.0,
+                }
             }
         };
         if t <= t_b {
             return up(t);
         }
-        let psi_b = up(t_b).0;
+        let psi_b = up(t_b).angle;
         let tau = t - t_b;
         if tau < 2.0 * t_r {
             let a = PI / (2.0 * t_r);
-            (
-                psi_b + rate / a * (a * tau).sin(),
-                rate * (a * tau).cos(),
-                -rate * a * (a * tau).sin(),
-            )
+            RootPose {
+                angle: psi_b + rate / a * (a * tau).sin(),
+                rate: rate * (a * tau).cos(),
+                acc: -rate * a * (a * tau).sin(),
+            }
         } else {
-            (psi_b - rate * (tau - 2.0 * t_r), -rate, 0.0)
+            RootPose {
+                angle: psi_b - rate * (tau - 2.0 * t_r),
+                rate: -rate,
+                acc: 0.0,
+            }
         }
     };
     let mut t_b = f64::INFINITY;
-    // the cell's spring and damper act on the wing relative to the cell, which moves at −ψ̇X in
-    // the root frame: −k(w + ψX) − b_R·k(ẇ + ψ̇X), the ẇ and w parts in the matrices
-    let b_r = integ.model().damping[0].stiffness_coeff;
-    let load = |t: f64, t_b: f64, f: &mut [f64]| {
-        let (psi, rate_now, acc) = motion(t, t_b);
-        cell.add(f, -k_cell * (psi + b_r * rate_now) * x);
-        for (fj, mj) in f.iter_mut().zip(&m_r) {
-            *fj -= acc * mj;
-        }
-    };
-    let mut st = integ.rest_state(&mut |t, f| load(t, t_b, f));
+    // the cell's spring and damper act on the wing relative to the cell, fixed in the lab (the
+    // formulation's grounded spring)
+    let mut d = form.rest_state(motion(0.0, t_b), &mut NoLoad)?;
     let mut buckled_at = None;
     let (mut peak, mut area, mut pulled) = (0.0f64, 0.0, false);
-    // the cell's reading: its spring and damper on the wing relative to the cell
-    let force = |st: &crate::fe::WingState, psi: f64, rate_now: f64| {
-        k_cell * (cell.interpolate(&st.q) + psi * x)
-            + k_cell * b_r * (cell.interpolate(&st.v) + rate_now * x)
-    };
     let mut prev = (0.0, 0.0);
     let mut samples = vec![];
     let mut steps = 0usize;
@@ -174,10 +176,13 @@ pub fn run_dynamic_static(
     let mut turned_back = false;
     loop {
         let tb = t_b;
-        let report = integ.step(&mut st, &mut |t, f| load(t, tb, f));
+        let report = form.step(&mut d, &|t: f64| motion(t, tb), &mut NoLoad)?;
         steps += 1;
-        let (psi, rate_now, _) = motion(st.t, t_b);
-        let f = force(&st, psi, rate_now);
+        let t = form.t(&d);
+        let r = motion(t, t_b);
+        let psi = r.angle;
+        // the cell's reading: its spring and damper on the wing relative to the cell
+        let f = form.point_spring_force(&d, &r, 0)?;
         // the loop: ∮F dψ by the trapezoidal rule (dψ < 0 on the way down)
         area += 0.5 * (prev.1 + f) * (psi - prev.0);
         prev = (psi, f);
@@ -187,19 +192,19 @@ pub fn run_dynamic_static(
             samples.push((
                 psi.to_degrees(),
                 f,
-                integ.model().hinge_angle(&st.q),
-                st.hinge.is_buckled(),
+                form.hinge_angle(&d),
+                form.hinge_state(&d).is_buckled(),
             ));
         }
         if buckled_at.is_none() {
             if let Some(ev) = report.events.iter().find(|e| e.to.is_buckled()) {
-                buckled_at = Some(motion(ev.t, t_b).0.to_degrees());
-                t_b = st.t;
+                buckled_at = Some(motion(ev.t, t_b).angle.to_degrees());
+                t_b = t;
             } else if psi >= spec.max_angle_deg.to_radians() {
-                t_b = st.t;
+                t_b = t;
             }
         }
-        turned_back |= st.t > t_b + 2.0 * t_r;
+        turned_back |= t > t_b + 2.0 * t_r;
         if turned_back && psi <= 0.0 {
             break;
         }
@@ -209,6 +214,7 @@ pub fn run_dynamic_static(
             )));
         }
     }
+    let energies = form.energies(&d);
     let psi_b = buckling_base_angle_deg(wing, x).to_radians();
     Ok(DynamicStaticResult {
         rate_deg_per_s: spec.rate_deg_per_s,
@@ -218,8 +224,8 @@ pub fn run_dynamic_static(
         peak_force_n: peak,
         loop_area_n_rad: area,
         quasi_static_loop_area_n_rad: 0.5 * psi_b * psi_b * x * (1.0 / c_intact - 1.0 / c_buckled),
-        hinge_damping_dissipation_j: st.energy.hinge_damping_dissipation,
-        snap_dissipation_j: st.energy.snap_dissipation,
+        hinge_damping_dissipation_j: energies.hinge_damping_dissipation,
+        snap_dissipation_j: energies.snap_dissipation,
         pulled,
         samples,
         steps,

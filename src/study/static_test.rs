@@ -1,12 +1,14 @@
 //! The quasi-static force–deflection tests of paper §3 (Figs. 4–6): the clamp turns the base
 //! in steps into a load cell at x = X, first until the hinge buckles (or a maximum angle),
 //! then back to 0°. Each step is a static equilibrium of the FE wing with the load cell as a
-//! unilateral point support (it pushes, never pulls). Small-angle, linear: with base rotation ψ
-//! the wing is q = ψ·r + q_e, r the rigid rotation (K r = 0), and the support holds w(X) = 0,
-//! so F = ψ·X / c(X), c the clamped wing's compliance at X.
+//! unilateral frictionless point support (it pushes, never pulls; the vein may slide along it),
+//! solved by the formulation (the small wing's is closed-form: F = ψ·X / c(X), c the clamped
+//! wing's compliance at X); the hinge law is applied after each equilibrium. One protocol for
+//! every beam theory.
 
 use crate::error::{Error, Result};
-use crate::fe::{HingeState, PointStencil, WingCase, WingModel, WingParams};
+use crate::fe::formulation::{self, Formulation, PointSupport};
+use crate::fe::{Deflection, FormulationSpec, HingeState, WingCase, WingParams};
 use serde::Serialize;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -42,7 +44,7 @@ pub fn test_label(t: StaticTest) -> &'static str {
 }
 
 /// Base angles above this make the linear (small-angle) model doubtful: tan ψ / ψ − 1 > 1 %.
-pub const SMALL_ANGLE_LIMIT_DEG: f64 = 10.0;
+pub use crate::fe::small_wing::SMALL_ANGLE_LIMIT_DEG;
 
 #[derive(Debug, Clone)]
 pub struct StaticSpec {
@@ -50,6 +52,7 @@ pub struct StaticSpec {
     pub load_cell_x_m: f64,
     pub max_angle_deg: f64,
     pub step_deg: f64,
+    pub deflection: Deflection,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -99,17 +102,18 @@ pub fn test_wing(wing: &WingParams, test: StaticTest) -> (WingParams, WingCase) 
     }
 }
 
-/// The FE model of a test (undamped for the trimmed wing; statics do not see damping).
-pub fn test_model(wing: &WingParams, test: StaticTest) -> Result<WingModel> {
+/// The formulation of a test (undamped for the trimmed wing; statics do not see damping).
+pub fn test_formulation(
+    wing: &WingParams,
+    test: StaticTest,
+    d: Deflection,
+) -> Result<Box<dyn Formulation>> {
     let (w, case) = test_wing(wing, test);
-    match test {
-        StaticTest::Intact => WingModel::new(&w, case),
-        StaticTest::Trimmed => WingModel::with_damping(
-            &w,
-            case,
-            crate::fe::DampingSpec::Coefficients(crate::fe::Rayleigh::NONE),
-        ),
-    }
+    let spec = match test {
+        StaticTest::Intact => FormulationSpec::new(&w, case, 1.0),
+        StaticTest::Trimmed => FormulationSpec::undamped(case),
+    };
+    formulation::build(d, &w, &spec)
 }
 
 pub fn validate(wing: &WingParams, spec: &StaticSpec) -> Result<()> {
@@ -166,58 +170,53 @@ pub fn validate(wing: &WingParams, spec: &StaticSpec) -> Result<()> {
     Ok(())
 }
 
-/// The clamped (small-deflection) test wing's response to a unit +w force at X, intact and
-/// buckled: (compliance at X [m/N], hinge angle [rad/N]) each.
-pub fn unit_response(wing: &WingParams, test: StaticTest, x: f64) -> Result<[(f64, f64); 2]> {
-    let model = test_model(wing, test)?;
-    let cell = PointStencil::at(&model, x)?;
-    let mut unit = vec![0.0; model.n_dofs()];
-    cell.add(&mut unit, 1.0);
-    let response = |s: HingeState| -> Result<(f64, f64)> {
-        let q = model.static_solve(s, &unit)?;
-        Ok((cell.interpolate(&q), model.hinge_angle(&q)))
-    };
-    Ok([
-        response(HingeState::Intact)?,
-        response(HingeState::Buckled { positive: true })?,
-    ])
-}
-
 pub fn run_static(wing: &WingParams, spec: &StaticSpec) -> Result<StaticResult> {
     validate(wing, spec)?;
     let x = spec.load_cell_x_m;
-    let [intact, buckled] = unit_response(wing, spec.test, x)?;
-    let law = test_model(wing, spec.test)?.law;
+    let f = test_formulation(wing, spec.test, spec.deflection)?;
+    let (c_intact, _) = f.point_compliance(HingeState::Intact, x)?;
+    let (c_buckled, _) = f.point_compliance(HingeState::Buckled { positive: true }, x)?;
+    let law = test_law(wing, spec.test);
+    let support = PointSupport { x_m: x };
+    let angle_limit = f.info().static_angle_limit_deg;
+    let mut shape = f.static_shape()?;
     let mut state = HingeState::Intact;
+    let mut slipped_at: Option<f64> = None;
     let steps = protocol(spec, |psi_deg, phase| {
         let psi = psi_deg.to_radians();
-        let solve = |s: HingeState| {
-            let (c, th) = if s.is_buckled() { buckled } else { intact };
-            // support: ψX − F c = 0 (F pushes along −w), clipped at lift-off
-            let f = psi * x / c;
-            let lift = f < 0.0;
-            let f = f.max(0.0);
-            (f, -(f * th) + 0.0, lift)
+        let mut changed = false;
+        let reading = if slipped_at.is_some() {
+            None
+        } else {
+            let mut r = f.support_equilibrium(&mut shape, psi, state, support)?;
+            if r.slipped_off {
+                slipped_at = Some(psi_deg);
+            } else {
+                let next = law.next_state(state, r.hinge_angle_rad);
+                changed = next != state;
+                if changed {
+                    state = next;
+                    r = f.support_equilibrium(&mut shape, psi, state, support)?;
+                }
+            }
+            Some(r)
         };
-        let (mut f, mut th, mut lift) = solve(state);
-        let next = law.next_state(state, th);
-        let changed = next != state;
-        if changed {
-            state = next;
-            (f, th, lift) = solve(state);
-        }
+        let (force_n, hinge_angle_rad, lift_off) = match reading {
+            Some(r) => (r.force_n, r.hinge_angle_rad, r.lift_off),
+            None => (0.0, f.hinge_angle(&shape), true),
+        };
         let buckled_here = changed && state.is_buckled();
         let step = StaticStep {
             base_angle_deg: psi_deg,
             phase,
-            force_n: f,
-            hinge_angle_rad: th,
+            force_n,
+            hinge_angle_rad,
             hinge_buckled: state.is_buckled(),
             buckled_here,
-            lift_off: lift,
-            small_angle_ok: psi_deg <= SMALL_ANGLE_LIMIT_DEG,
+            lift_off,
+            small_angle_ok: angle_limit.is_none_or(|a| psi_deg <= a),
         };
-        Ok((step, buckled_here))
+        Ok((step, buckled_here || slipped_at == Some(psi_deg)))
     })?;
     let buckled_at = steps
         .iter()
@@ -229,10 +228,16 @@ pub fn run_static(wing: &WingParams, spec: &StaticSpec) -> Result<StaticResult> 
         beyond_small_angle: steps.iter().any(|s| !s.small_angle_ok),
         steps,
         buckled_at_base_angle_deg: buckled_at,
-        slipped_off_at_base_angle_deg: None,
-        compliance_intact: intact.0,
-        compliance_buckled: buckled.0,
+        slipped_off_at_base_angle_deg: slipped_at,
+        compliance_intact: c_intact,
+        compliance_buckled: c_buckled,
     })
+}
+
+/// The hinge law of a test's wing.
+fn test_law(wing: &WingParams, test: StaticTest) -> crate::fe::hinge::HingeLaw {
+    let (w, case) = test_wing(wing, test);
+    crate::fe::hinge::HingeLaw::of(&w, case)
 }
 
 /// The protocol's schedule: loading in steps of `step_deg` up to `max_angle_deg`, ending early at

@@ -5,9 +5,8 @@
 
 use super::modal::Configuration;
 use crate::error::{Error, Result};
-use crate::fe::corot::CorotModel;
-use crate::fe::large::static_equilibrium;
-use crate::fe::{exact, Deflection, PointStencil, WingModel, WingParams};
+use crate::fe::formulation;
+use crate::fe::{exact, Deflection, FormulationSpec, RootPose, WingParams};
 use serde::Serialize;
 
 /// The tip state under the load (SI; deflection along the load).
@@ -34,6 +33,10 @@ pub struct TipLoadResult {
     pub exact: TipState,
     /// The other theory's exact answer, for the size of the nonlinearity.
     pub exact_other: TipState,
+    /// `exact` is the linear closed form (a small-deflection FE wing), `exact_other` the
+    /// elastica; or the other way round.
+    #[serde(skip)]
+    pub exact_is_linear: bool,
 }
 
 /// The linear closed form: with F = −P along w, M(x) = F(L − x), the hinge opens by
@@ -90,40 +93,21 @@ pub fn run_tip_load(
         base_moment_nm: sign * elastica.base_moment_nm,
     };
     let small_exact = linear_exact(wing, cfg, p, k_hinge);
-    let fe = match deflection {
-        Deflection::Small => {
-            let m = WingModel::new(wing, case)?;
-            let mut f = vec![0.0; m.n_dofs()];
-            PointStencil::at(&m, l)?.add(&mut f, -p);
-            let q = m.static_solve(state, &f)?;
-            TipState {
-                tip_deflection_m: -m.tip_deflection(&q),
-                tip_shortening_m: 0.0,
-                tip_rotation_rad: q[m.tip_w + 1],
-                hinge_angle_rad: m.hinge_angle(&q),
-                base_moment_nm: m.base_moment(&q),
-            }
-        }
-        Deflection::Large => {
-            let m = CorotModel::new(wing, case)?;
-            let [tu, tw, tt] = m.tip_dofs();
-            // load increments: enough for Newton from any load up to the tip hanging down
-            let increments = (4.0 + 4.0 * lam.abs()).ceil() as usize;
-            let kh = k_hinge.unwrap_or(0.0);
-            let (q, fr) =
-                static_equilibrium(&m, 0.0, kh, increments, &mut |s, _, f| f[tw] -= s * p)?;
-            TipState {
-                tip_deflection_m: -q[tw],
-                tip_shortening_m: -q[tu],
-                tip_rotation_rad: q[tt],
-                hinge_angle_rad: m.hinge_angle(&q),
-                base_moment_nm: m.base_moment(&q, &fr),
-            }
-        }
+    let f = formulation::build(deflection, wing, &FormulationSpec::new(wing, case, 1.0))?;
+    let d = f.static_dead_load(state, &[(l, [0.0, -p, 0.0])])?;
+    let tip = f.tip_displacement(&d, &RootPose::REST);
+    let fe = TipState {
+        tip_deflection_m: 0.0 - tip[1],
+        tip_shortening_m: 0.0 - tip[0],
+        tip_rotation_rad: f.tip_rotation(&d, &RootPose::REST),
+        hinge_angle_rad: f.hinge_angle(&d),
+        base_moment_nm: f.base_moment(&d),
     };
-    let (exact, exact_other) = match deflection {
-        Deflection::Small => (small_exact, large_exact),
-        Deflection::Large => (large_exact, small_exact),
+    // the exact solution of the FE's theory, and of the other one
+    let (exact, exact_other) = if f.info().transverse_only {
+        (small_exact, large_exact)
+    } else {
+        (large_exact, small_exact)
     };
     Ok(TipLoadResult {
         configuration: cfg,
@@ -134,6 +118,7 @@ pub fn run_tip_load(
         fe,
         exact,
         exact_other,
+        exact_is_linear: f.info().transverse_only,
     })
 }
 
@@ -152,9 +137,10 @@ impl TipLoadResult {
             "quantity",
             "FE",
             "exact",
-            match self.deflection {
-                Deflection::Small => "exact (large)",
-                Deflection::Large => "exact (small)",
+            if self.exact_is_linear {
+                "exact (large)"
+            } else {
+                "exact (small)"
             }
         );
         for (name, a, b, c) in [
