@@ -12,7 +12,7 @@ fn warm(text: &str, t_s: f64) -> Sandbox {
     sc.record.energy = false;
     sc.record.every = usize::MAX;
     let mut sb = Sandbox::new(sc).unwrap();
-    while sb.t < t_s {
+    while sb.data.t < t_s {
         sb.step().unwrap();
     }
     sb
@@ -54,7 +54,7 @@ fn bench_stem_count(c: &mut Criterion) {
     g.sample_size(20);
     for n in [1usize, 10, 100, 1000, 10_000] {
         let mut sb = warm(&meadow_text(&base, n), 0.78e-3);
-        assert!(sb.world.obstacles.len() >= n.min(2) && sb.world.awake.len() <= 2);
+        assert!(sb.model.world.obstacles.len() >= n.min(2) && sb.data.world.awake.len() <= 2);
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
             b.iter(|| sb.step().unwrap())
         });

@@ -19,6 +19,7 @@ use crate::ensemble::{shard, summary, Ensemble};
 use crate::error::{count_within, Error, Result};
 use crate::fe::{Deflection, LoadDirection, SwitchMode, WingCase, WingParams};
 use crate::report::{OutDir, OutputStatus};
+use crate::sandbox::checkpoint::CheckpointMeta;
 use crate::sandbox::{self, run::RunSummary, run::Sandbox, scene::Scene};
 use crate::study::{
     clearance, convergence, figures, fit, hinge_dissipation, modal, output, paper, pulse, spinup,
@@ -88,20 +89,19 @@ pub fn theory_of(option: Option<Deflection>, w: &WingParams) -> Deflection {
     option.or(w.deflection).unwrap_or(Deflection::Small)
 }
 
-/// Runs `f` and then writes the final manifest of every output directory it opened (on this
-/// thread): `complete` when it succeeded, `failed` when not. Every function here that writes
-/// into `out` runs so: its directory's manifest is final when it returns.
+/// Runs `f` and then finishes every output directory it opened (on this thread): published
+/// with a `complete` manifest when it succeeded; discarded (the old directory kept) when it
+/// failed; left as it is, checkpoint and all, when a run was stopped to be resumed. Every
+/// function here that writes into `out` runs so: its directory is final when it returns. (A
+/// scene run that failed on the way publishes its partial results itself, `failed`.)
 pub fn finishing_outputs<T>(f: impl FnOnce() -> Result<T>) -> Result<T> {
     let r = f();
-    let status = if r.is_ok() {
-        OutputStatus::Complete
-    } else {
-        OutputStatus::Failed
-    };
-    let done = crate::report::finish_outputs(status);
-    let v = r?;
-    done?;
-    Ok(v)
+    match &r {
+        Err(Error::Interrupted { .. }) => crate::report::abandon_outputs(),
+        Err(_) => crate::report::discard_outputs()?,
+        Ok(_) => crate::report::finish_outputs(OutputStatus::Complete)?,
+    }
+    r
 }
 
 fn open(out: Option<&Path>) -> Result<Option<OutDir>> {
@@ -729,6 +729,29 @@ pub struct SceneRun {
     pub failure: Option<Error>,
 }
 
+/// How a scene run may be stopped and resumed.
+#[derive(Debug, Clone, Default)]
+pub struct RunControl {
+    /// Wall time between checkpoints [s] (None: a checkpoint only when stopped).
+    pub checkpoint_every_s: Option<f64>,
+    /// Set (by a SIGTERM handler, say) to stop the run after its step with a checkpoint.
+    pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+}
+
+impl RunControl {
+    pub fn validate(&self) -> Result<()> {
+        if let Some(t) = self.checkpoint_every_s {
+            crate::error::within("run", "checkpoint_every_s", t, 1e-3, 1e7)?;
+        }
+        Ok(())
+    }
+    fn stopped(&self) -> bool {
+        self.stop
+            .as_ref()
+            .is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed))
+    }
+}
+
 /// Runs a scene to its end (`progress(done, total)` after each coupled step); `out`: the
 /// time series (streamed), strikes, figures and viewer data; `view`: also the HTML viewer
 /// (into `out`, else `<scene>-view.html` here).
@@ -747,38 +770,76 @@ pub fn run_scene(
 
 /// [`run_scene`] for a sandbox already built (its cost estimate printed, say).
 pub fn run_sandbox(
-    mut sb: Sandbox,
+    sb: Sandbox,
     out: Option<&Path>,
     view: bool,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<SceneRun> {
+    run_controlled(sb, out, view, &RunControl::default(), None, progress)
+}
+
+/// [`run_sandbox`] with checkpoints into `out` every `control.checkpoint_every_s` and when
+/// `control.stop` is set (then an [`Error::Interrupted`], the outputs left for
+/// [`resume_scene`]).
+pub fn run_controlled(
+    mut sb: Sandbox,
+    out: Option<&Path>,
+    view: bool,
+    control: &RunControl,
+    resumed: Option<&CheckpointMeta>,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<SceneRun> {
+    control.validate()?;
     finishing_outputs(|| {
-        let dir = open(out)?;
+        let dir = match (out, resumed) {
+            (Some(p), None) => Some(OutDir::create(p)?),
+            (Some(p), Some(_)) => Some(OutDir::resume(p)?),
+            (None, _) => None,
+        };
         if let Some(dir) = &dir {
             // the time series goes to disk as the run makes it
             let header = sb.timeseries_header();
-            sb.stream_timeseries(Box::new(dir.stream_csv("timeseries.csv", &header)?));
+            let sink = match resumed.and_then(|m| m.timeseries_bytes) {
+                Some(bytes) => dir.resume_csv("timeseries.csv", bytes)?,
+                None => dir.stream_csv("timeseries.csv", &header)?,
+            };
+            sb.stream_timeseries(Box::new(sink));
         }
-        let (sb, summary, failure) = sandbox::run::run_sandbox_keeping(sb, progress)?;
-        if dir.is_some() || view {
-            let vd = sandbox::view::ViewData::from_run(&sb, &summary);
-            if let Some(dir) = &dir {
-                sandbox::output::write_run(&sb, &summary, dir)?;
-                sandbox::figures::run_figure(&sb, &summary, dir)?;
-                dir.write_text(
-                    "view_data.json",
-                    &serde_json::to_string(&vd).map_err(|e| Error::Other(e.to_string()))?,
-                )?;
-                if view {
-                    crate::report::viewer::write(&dir.join("view.html"), &vd)?;
+        let options = sandbox::checkpoint::RunOptions {
+            view,
+            checkpoint_every_s: control.checkpoint_every_s,
+        };
+        let mut last = std::time::Instant::now();
+        let mut after_step = |sb: &mut Sandbox| -> Result<()> {
+            let stop = control.stopped();
+            let due = control
+                .checkpoint_every_s
+                .is_some_and(|t| last.elapsed().as_secs_f64() >= t);
+            let Some(dir) = &dir else {
+                return Ok(());
+            };
+            if stop || due {
+                let bytes = sb.timeseries_sink().map(|s| s.sync()).transpose()?;
+                let meta = CheckpointMeta::of(sb, options, bytes)?;
+                let path = dir.join(crate::report::CHECKPOINT);
+                sandbox::checkpoint::save(&path, &meta, sb)?;
+                last = std::time::Instant::now();
+                if stop {
+                    if let Some(s) = sb.timeseries_sink() {
+                        s.keep_for_resume();
+                    }
+                    return Err(Error::Interrupted {
+                        checkpoint: path,
+                        out: out.map(Path::to_path_buf).unwrap_or_default(),
+                        t_s: sb.data.t,
+                        step: sb.data.steps_done,
+                    });
                 }
-            } else {
-                crate::report::viewer::write(
-                    Path::new(&format!("{}-view.html", summary.scene)),
-                    &vd,
-                )?;
             }
-        }
+            Ok(())
+        };
+        let (sb, summary, failure) = sandbox::run::run_sandbox_with(sb, progress, &mut after_step)?;
+        write_run_outputs(&sb, &summary, dir.as_ref(), view)?;
         if failure.is_some() {
             // the files keep what the run had; their manifests say it failed
             crate::report::finish_outputs(OutputStatus::Failed)?;
@@ -789,6 +850,68 @@ pub fn run_sandbox(
             failure,
         })
     })
+}
+
+/// A scene run's files: strikes, summary, figures, viewer data (and the viewer).
+fn write_run_outputs(
+    sb: &Sandbox,
+    summary: &RunSummary,
+    dir: Option<&OutDir>,
+    view: bool,
+) -> Result<()> {
+    if dir.is_none() && !view {
+        return Ok(());
+    }
+    let vd = sandbox::view::ViewData::from_run(sb, summary);
+    match dir {
+        Some(dir) => {
+            sandbox::output::write_run(sb, summary, dir)?;
+            sandbox::figures::run_figure(sb, summary, dir)?;
+            dir.write_text(
+                "view_data.json",
+                &serde_json::to_string(&vd).map_err(|e| Error::Other(e.to_string()))?,
+            )?;
+            if view {
+                crate::report::viewer::write(&dir.join("view.html"), &vd)?;
+            }
+        }
+        None => {
+            crate::report::viewer::write(Path::new(&format!("{}-view.html", summary.scene)), &vd)?
+        }
+    }
+    Ok(())
+}
+
+/// Resumes the scene run that was stopped while writing `out` from its last checkpoint (in
+/// `out.partial`); it ends with the files of the run that was never stopped.
+pub fn resume_scene(
+    out: &Path,
+    control: &RunControl,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<SceneRun> {
+    let path = crate::report::partial_path(out).join(crate::report::CHECKPOINT);
+    if !path.exists() {
+        return Err(Error::file(
+            &path,
+            "no checkpoint: the run into this directory finished, or was stopped before its first checkpoint (run the scene again)",
+        ));
+    }
+    let (meta, data) = sandbox::checkpoint::load(&path)?;
+    let sb = sandbox::checkpoint::restore(&path, &meta, data)?;
+    let control = RunControl {
+        checkpoint_every_s: control
+            .checkpoint_every_s
+            .or(meta.options.checkpoint_every_s),
+        stop: control.stop.clone(),
+    };
+    run_controlled(
+        sb,
+        Some(out),
+        meta.options.view,
+        &control,
+        Some(&meta),
+        progress,
+    )
 }
 
 /// Each collision of a scene beside the half-sine pulse of the same impulse and duration
@@ -819,9 +942,10 @@ pub fn compare(
         let (sb, summary) = sandbox::run::run_scene(scene, progress)?;
         let mut fsb = Sandbox::new(free)?;
         // its moments where the strikes were (memory in the strikes, not the duration)
-        fsb.obs
+        fsb.data
+            .obs
             .keep_moments_within(summary.collisions.iter().map(|c| (c.start, c.end)));
-        for _ in 0..sb.steps_done {
+        for _ in 0..sb.data.steps_done {
             fsb.step()?;
         }
         let collisions = sandbox::compare::compare(
@@ -830,7 +954,7 @@ pub fn compare(
             sb.model.deflection,
             &summary.collisions,
             inertia,
-            &fsb.obs.moment_history,
+            &fsb.data.obs.moment_history,
         )?;
         let r = CompareReport {
             collisions,
@@ -905,7 +1029,7 @@ pub fn ensemble(
         OutDir::check(dir)?;
         let records = shard::run_shard(e, dir, sh, progress)?;
         let summary = if sh == shard::Shard::WHOLE {
-            let d = OutDir::create(dir)?;
+            let d = OutDir::in_place(dir)?;
             Some(summary::write_all(&d, &shard::Layout::of(e), &records)?)
         } else {
             None
@@ -922,7 +1046,7 @@ pub fn ensemble(
 pub fn merge(dir: &Path) -> Result<(shard::Layout, Vec<RunRecord>, summary::Summary)> {
     finishing_outputs(|| {
         let (layout, records) = shard::collect(dir)?;
-        let d = OutDir::create(dir)?;
+        let d = OutDir::in_place(dir)?;
         let s = summary::write_all(&d, &layout, &records)?;
         Ok((layout, records, s))
     })

@@ -335,13 +335,22 @@ pub enum Command {
         #[command(flatten)]
         output: OutputArgs,
     },
-    /// Run a scene: the FE wing, flapped into Rapier obstacles; collisions from contact.
+    /// Run a scene: the FE wing, flapped into Rapier obstacles; collisions from contact. With
+    /// --out, SIGTERM or Ctrl-C stops it with a checkpoint (exit status 75), and
+    /// `run --resume DIR` goes on from the last one.
     Run {
-        /// Scene file (TOML; see docs/scenes.md).
-        scene: PathBuf,
+        /// Scene file (TOML; see docs/scenes.md); not with --resume.
+        #[arg(required_unless_present = "resume")]
+        scene: Option<PathBuf>,
         /// Also write a self-contained HTML viewer (into --out, or <scene>-view.html here).
         #[arg(long)]
         view: bool,
+        /// With --out: write a checkpoint into DIR.partial every T seconds of wall time.
+        #[arg(long, value_name = "T")]
+        checkpoint_every_s: Option<f64>,
+        /// Resume the run that was stopped while writing DIR from its last checkpoint.
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["scene", "view"])]
+        resume: Option<PathBuf>,
         #[command(flatten)]
         output: OutputArgs,
     },
@@ -709,25 +718,10 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Run {
             scene,
             view,
+            checkpoint_every_s,
+            resume,
             output: o,
-        } => {
-            let sc = Scene::from_file(&scene)?;
-            if let Some(p) = &o.out {
-                OutDir::check(p)?;
-            }
-            let sb = sandbox::run::Sandbox::new(sc)?;
-            // what the run will cost, before it starts (stderr: stdout carries the results)
-            eprintln!("{}: {}", sb.scene().name, sb.estimate());
-            // a failed run still writes what it had (summary status "failed"), then exits
-            // non-zero with its error
-            let r = with_progress(|tick| api::run_sandbox(sb, o.out.as_deref(), view, tick))?;
-            emit(o.json, &r.summary, || {
-                sandbox::output::run_table(&r.summary)
-            })?;
-            if let Some(e) = r.failure {
-                return Err(e);
-            }
-        }
+        } => run_command(scene, view, checkpoint_every_s, resume, o)?,
         Command::View { run_dir } => {
             let out = api::view(&run_dir)?;
             say(&format!("viewer written to {}\n", out.display()))?;
@@ -754,6 +748,70 @@ pub fn run(cli: Cli) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// `wingstrike run`: a scene, or the resumption of a stopped one.
+fn run_command(
+    scene: Option<PathBuf>,
+    view: bool,
+    checkpoint_every_s: Option<f64>,
+    resume: Option<PathBuf>,
+    o: OutputArgs,
+) -> Result<()> {
+    if checkpoint_every_s.is_some() && o.out.is_none() && resume.is_none() {
+        return Err(Error::invalid(
+            "run",
+            "checkpoint_every_s",
+            "checkpoints go into the output directory: give --out DIR",
+        ));
+    }
+    // SIGTERM (a Slurm time limit or preemption) and Ctrl-C stop a run with an output
+    // directory after its step, with a checkpoint
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    if o.out.is_some() || resume.is_some() {
+        for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+            signal_hook::flag::register(sig, stop.clone())
+                .map_err(|e| Error::Other(format!("cannot handle signal {sig}: {e}")))?;
+        }
+    }
+    let control = api::RunControl {
+        checkpoint_every_s,
+        stop: Some(stop),
+    };
+    let r = match (&resume, scene) {
+        (Some(dir), _) => {
+            eprintln!("wingstrike: resuming the run into {}", dir.display());
+            with_progress(|tick| api::resume_scene(dir, &control, tick))?
+        }
+        (None, Some(scene)) => {
+            let sc = Scene::from_file(&scene)?;
+            if let Some(p) = &o.out {
+                OutDir::check(p)?;
+            }
+            let sb = sandbox::run::Sandbox::new(sc)?;
+            // what the run will cost, before it starts (stderr: stdout carries the results)
+            eprintln!("{}: {}", sb.scene().name, sb.estimate());
+            // a failed run still writes what it had (summary status "failed"), then exits
+            // non-zero with its error
+            with_progress(|tick| {
+                api::run_controlled(sb, o.out.as_deref(), view, &control, None, tick)
+            })?
+        }
+        (None, None) => {
+            return Err(Error::invalid(
+                "run",
+                "scene",
+                "give a scene file, or --resume DIR",
+            ))
+        }
+    };
+    emit(o.json, &r.summary, || {
+        sandbox::output::run_table(&r.summary)
+    })?;
+    match r.failure {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
 }
 
 /// Runs `f` with a progress bar of coupled steps on a terminal.
@@ -840,6 +898,10 @@ pub fn main() -> std::process::ExitCode {
         Ok(()) => std::process::ExitCode::SUCCESS,
         // 128 + SIGPIPE, what a shell reports for a tool stopped by a closed pipe
         Err(Error::BrokenPipe) => std::process::ExitCode::from(141),
+        Err(e @ Error::Interrupted { .. }) => {
+            eprintln!("wingstrike: {e}");
+            std::process::ExitCode::from(crate::error::EXIT_INTERRUPTED)
+        }
         Err(e) => {
             eprintln!("error: {e}");
             std::process::ExitCode::FAILURE

@@ -18,7 +18,19 @@ pub enum Error {
     /// The reader of stdout went away (`… | head`): a quiet exit, as Unix tools make.
     #[error("stdout closed by its reader")]
     BrokenPipe,
+    /// A run stopped by a signal (a Slurm time limit, preemption, Ctrl-C) after writing a
+    /// checkpoint: it resumes with `wingstrike run --resume DIR`.
+    #[error("the run was stopped at t = {t_s:e} s (step {step}) and checkpointed in {}: resume it with `wingstrike run --resume {}`", checkpoint.display(), out.display())]
+    Interrupted {
+        checkpoint: PathBuf,
+        out: PathBuf,
+        t_s: f64,
+        step: usize,
+    },
 }
+
+/// The exit status of a run stopped to be resumed (EX_TEMPFAIL of sysexits.h: try again).
+pub const EXIT_INTERRUPTED: u8 = 75;
 
 impl Error {
     pub fn invalid(

@@ -9,5 +9,6 @@ pub mod fe;
 pub mod report;
 pub mod sandbox;
 pub mod study;
+pub mod util;
 
 pub use error::{Error, Result};

@@ -32,13 +32,13 @@ fn a_dormant_stem_costs_less_than_2_kb() {
         sb_big.step().unwrap();
     }
     let after = rss_bytes();
-    let stems = sb_big.world.obstacles.len() - 1;
+    let stems = sb_big.model.world.obstacles.len() - 1;
     assert!(stems > 99_000, "{stems}");
     // the single stem near the wing awake, the meadow dormant
     assert!(
-        sb_big.world.awake.len() <= 1,
+        sb_big.data.world.awake.len() <= 1,
         "{}",
-        sb_big.world.awake.len()
+        sb_big.data.world.awake.len()
     );
     let per_stem = (after - before) as f64 / stems as f64;
     eprintln!("{stems} dormant stems: {per_stem:.0} bytes each");
@@ -50,10 +50,11 @@ fn a_dormant_stem_costs_less_than_2_kb() {
     let awake = Scene::from_str_named(&text, "awake.toml").unwrap();
     let before = rss_bytes();
     let sb_awake = Sandbox::new(awake).unwrap();
-    let per_awake = (rss_bytes() - before) as f64 / (sb_awake.world.obstacles.len() - 1) as f64;
+    let per_awake =
+        (rss_bytes() - before) as f64 / (sb_awake.model.world.obstacles.len() - 1) as f64;
     eprintln!(
         "{} stems in Rapier: {per_awake:.0} bytes each",
-        sb_awake.world.obstacles.len() - 1
+        sb_awake.model.world.obstacles.len() - 1
     );
     assert!(per_awake > 5.0 * per_stem);
     drop(sb);

@@ -143,12 +143,12 @@ fn action_equals_reaction_every_step() {
     let mut touching = 0;
     for _ in 0..1500 {
         sb.step().unwrap();
-        let (w, o) = (sb.last_wing_force, sb.last_obstacle_force);
+        let (w, o) = (sb.data.last_wing_force, sb.data.last_obstacle_force);
         let scale = w.length().max(1e-12);
         assert!(
             (w + o).length() <= 1e-12 * scale,
             "t = {}: wing {w:?} obstacles {o:?}",
-            sb.t
+            sb.data.t
         );
         touching += (w.length() > 0.0) as usize;
     }
@@ -181,7 +181,7 @@ fn frictionless_strike_on_the_rigid_post_balances_energy() {
             sc.wing.deflection = Some(deflection);
             let (sb, s) = run_scene(sc, &mut |_, _| {}).unwrap();
             assert!(!s.collisions.is_empty(), "the wing strikes the post");
-            assert!(sb.obs.energy.contact_work_on_wing.abs() > 0.0);
+            assert!(sb.data.obs.energy.contact_work_on_wing.abs() > 0.0);
             errs.push(s.energy_error.abs());
         }
         eprintln!("{deflection:?}: energy balance errors {errs:?}");
@@ -241,7 +241,7 @@ fn half_sine_through_the_contact_path_reproduces_the_pulse_run() {
         let mut mb = vec![];
         for _ in 0..steps {
             sb.step().unwrap();
-            mb.push(sb.fe.base_moment());
+            mb.push(sb.fe().base_moment());
         }
         let mut spec = PulseSpec::paper(wingstrike::fe::WingCase::Cb, 0.02);
         spec.record = true;
@@ -274,15 +274,17 @@ damping_ratio = 0.0
 "#,
     );
     let mut w = ObstacleWorld::build(&sc).unwrap();
-    w.gravity = Vector::ZERO;
-    w.params.dt = 0.01; // 10 µs: 40 periods in 40 000 steps
-    let tip = *w.obstacles[0].bodies.last().unwrap();
+    let wm = std::sync::Arc::make_mut(&mut w.model);
+    wm.gravity = Vector::ZERO;
+    wm.params.dt = 0.01; // 10 µs: 40 periods in 40 000 steps
+    let tip = *w.handles[0].bodies.last().unwrap();
     // pluck: a small sideways impulse at the top, then free vibration
     w.bodies[tip].apply_impulse(Vector::new(0.0, 0.0, 1e-6), true);
-    let dt = w.params.dt; // ms
+    let dt = w.model.params.dt; // ms
     let mut z = vec![];
+    let mut pipeline = rapier3d_f64::prelude::PhysicsPipeline::new();
     for _ in 0..40_000 {
-        w.step();
+        w.step(&mut pipeline);
         z.push(w.bodies[tip].translation().z);
     }
     // period from upward zero crossings of z − mean
@@ -629,7 +631,7 @@ every = 1000
         match deflection {
             Deflection::Large => {
                 assert!(
-                    c.end < 0.8 * sb.t,
+                    c.end < 0.8 * sb.data.t,
                     "the large wing must slide off and stay clear: {:?}",
                     s.collisions
                 );
@@ -642,7 +644,7 @@ every = 1000
             .iter()
             .map(|c| c.peak_moment)
             .fold(0.0, f64::max);
-        cleared_at.push((base_angle_deg, peak_moment, c.end < 0.8 * sb.t));
+        cleared_at.push((base_angle_deg, peak_moment, c.end < 0.8 * sb.data.t));
     }
     let (large, small) = (cleared_at[0], cleared_at[1]);
     assert!(
@@ -696,15 +698,10 @@ fn the_scene_newton_tolerance_does_not_change_the_strikes() {
     let run = |tol: Option<f64>| {
         let mut sc = Scene::from_file(std::path::Path::new("scenes/single-stem.toml")).unwrap();
         sc.time.duration_wingbeats = Some(0.5);
-        let mut sb = Sandbox::new(sc).unwrap();
         if let Some(t) = tol {
-            let (w, case, z) = (
-                sb.model.wing.clone(),
-                sb.scene().wing.case,
-                sb.scene().wing.damping_ratio,
-            );
-            sb.fe.set_newton_tolerance(&w, case, z, t).unwrap();
+            sc.time.newton_tolerance = t;
         }
+        let mut sb = Sandbox::new(sc).unwrap();
         for _ in 0..sb.total_steps() {
             sb.step().unwrap();
         }
@@ -786,10 +783,10 @@ fn kept_samples_stay_within_their_budget() {
         .replace("duration_wingbeats = 0.5", "duration_s = 0.025");
     let sc = Scene::from_str_named(&text, "long.toml").unwrap();
     let (sb, _) = run_scene(sc, &mut |_, _| {}).unwrap();
-    let s = &sb.obs.samples;
-    assert_eq!(sb.obs.sample_stride, 2);
+    let s = &sb.data.obs.samples;
+    assert_eq!(sb.data.obs.sample_stride, 2);
     assert!(
-        s.len() <= MAX_SAMPLES && s.len() == sb.steps_done / 2,
+        s.len() <= MAX_SAMPLES && s.len() == sb.data.steps_done / 2,
         "{}",
         s.len()
     );
@@ -856,7 +853,7 @@ fn the_streamed_time_series_is_the_kept_one_at_full_resolution() {
     let small = text.replace("every = 5", "every = 5\nmax_samples = 20");
     let (streamed, sb) = run(&small, "small", true);
     assert_eq!(streamed, kept);
-    assert!(sb.obs.samples.len() <= 20 && sb.obs.sample_stride > 1);
+    assert!(sb.data.obs.samples.len() <= 20 && sb.data.obs.sample_stride > 1);
     // dropped before `finish`: neither the file nor its temporary stays
     let out = OutDir::create(base.join("dropped")).unwrap();
     let mut s = out.stream_csv("t.csv", &["a".to_string()]).unwrap();
@@ -891,7 +888,7 @@ fn a_failed_write_of_the_streamed_time_series_fails_the_run() {
     let (sb, summary, failure) = run_sandbox_keeping(sb, &mut |_, _| {}).unwrap();
     assert!(failure.unwrap().to_string().contains("disk full"));
     assert_eq!(summary.status, RunStatus::Failed);
-    assert_eq!(sb.steps_done, 11 * 5);
+    assert_eq!(sb.data.steps_done, 11 * 5);
 }
 
 /// A body flying along +x past a well-damped stem (ζ = 0.5), waiting 10 mm beyond it for 40 ms
@@ -926,24 +923,24 @@ fn a_sleeping_stem_wakes_before_the_strike_and_strikes_as_if_awake() {
     let mut sb = Sandbox::new(sc).unwrap();
     let n = sb.total_steps();
     let (mut woke_at, mut slept_at) = (vec![], vec![]);
-    let mut was_awake = sb.world.groups[0].awake;
+    let mut was_awake = sb.data.world.groups[0].awake;
     let mut dormant_top = None;
     for _ in 0..n {
         sb.step().unwrap();
-        let g = &sb.world.groups[0];
+        let g = &sb.data.world.groups[0];
         if g.awake != was_awake {
             if g.awake {
-                woke_at.push(sb.t);
+                woke_at.push(sb.data.t);
             } else {
-                slept_at.push(sb.t);
+                slept_at.push(sb.data.t);
             }
             was_awake = g.awake;
         }
         if !g.awake {
             // dormant: no bodies, no force on the wing, the pose it slept at
-            assert!(sb.world.obstacles[0].bodies.is_empty());
-            assert_eq!(sb.obs.last_force[0].0, 0.0);
-            let top = sb.world.top_position_mm(0);
+            assert!(sb.data.world.handles[0].bodies.is_empty());
+            assert_eq!(sb.data.obs.last_force[0].0, 0.0);
+            let top = sb.data.world.top_position_mm(0);
             assert_eq!(*dormant_top.get_or_insert(top), top);
         } else {
             dormant_top = None;
@@ -1007,13 +1004,13 @@ fn first_touches(
     t_end: f64,
 ) -> Vec<f64> {
     let mut first = vec![f64::NAN; stems.len()];
-    while sb.t < t_end - 1e-9 {
+    while sb.data.t < t_end - 1e-9 {
         sb.step().unwrap();
-        let root = sb.root_pose(sb.t);
+        let root = sb.root_pose(sb.data.t);
         let plane = sb.model.plane.translated(root.offset_m);
         let (es, ew) = (plane.span_dir(root.angle), plane.transverse_dir(root.angle));
         let nodes: Vec<Vector> = sb
-            .fe
+            .fe()
             .nodes_in_root_frame(&root)
             .iter()
             .map(|p| plane.root_m + es * p[0] + ew * p[1])
@@ -1030,7 +1027,7 @@ fn first_touches(
                 (c.0 - ax - u * dx).hypot(c.1 - az - u * dz) <= r
             });
             if near {
-                first[k] = sb.t;
+                first[k] = sb.data.t;
             }
         }
     }
@@ -1101,16 +1098,16 @@ fn a_free_flying_body_balances_impulse_and_momentum() {
     let n = sb.total_steps();
     for _ in 0..n {
         sb.step().unwrap();
-        impulse += sb.last_wing_force * dt;
+        impulse += sb.data.last_wing_force * dt;
     }
-    let dp = (sb.body.v_m_s - Vector::new(1.0, 0.0, 0.0)) * m;
+    let dp = (sb.data.body.v_m_s - Vector::new(1.0, 0.0, 0.0)) * m;
     assert!(impulse.length() > 1e-8, "struck: {impulse:?}");
     assert!(
         (dp - impulse).length() <= 1e-9 * impulse.length(),
         "momentum change {dp:?} vs impulse {impulse:?}"
     );
     // the root is where the body is: 1 m/s for 12 ms plus what the strike changed
-    let x = sb.root_pose(sb.t).offset_m;
+    let x = sb.root_pose(sb.data.t).offset_m;
     assert!((x.x - 0.012).abs() < 1e-4 && x.x != 0.012, "{x:?}");
 }
 
@@ -1133,12 +1130,12 @@ fn the_cruise_control_keeps_the_set_speed() {
     for _ in 0..n {
         sb.step().unwrap();
     }
-    let t: f64 = sb.t;
+    let t: f64 = sb.data.t;
     let tau = 5e-3;
     let v_exact = 1.0 - 0.5 * (-t / tau).exp();
     let x_exact = t - 0.5 * tau * (1.0 - (-t / tau).exp());
-    let v = sb.body.v_m_s;
-    let x = sb.root_pose(sb.t).offset_m;
+    let v = sb.data.body.v_m_s;
+    let x = sb.root_pose(sb.data.t).offset_m;
     assert!((v.x - v_exact).abs() < 2e-4 * 0.5, "{} vs {v_exact}", v.x);
     assert!(v.y.abs() + v.z.abs() < 1e-15);
     assert!(
@@ -1203,7 +1200,7 @@ fn a_struck_stem_pushes_the_stalk_behind_it() {
         let t = t.replace("duration_wingbeats = 1.0", "duration_wingbeats = 0.5");
         let sc = Scene::from_str_named(&t, "two-stems.toml").unwrap();
         let mut sb = Sandbox::new(sc).unwrap();
-        let tip0 = |sb: &Sandbox, o: usize| sb.world.poses(o).last().unwrap().translation;
+        let tip0 = |sb: &Sandbox, o: usize| sb.data.world.poses(o).last().unwrap().translation;
         let start = [tip0(&sb, 0), tip0(&sb, 1)];
         let mut moved = [0.0f64; 2];
         for _ in 0..sb.total_steps() {

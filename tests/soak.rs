@@ -51,17 +51,17 @@ fn soak(wingbeats: f64) -> (usize, usize, f64, f64, usize, usize) {
         sb.step().unwrap();
         if i + 1 == n / 10 {
             rss_early = rss_bytes();
-            e_early = sb.obs.energy.error();
+            e_early = sb.data.obs.energy.error();
         }
     }
     sb.finish().unwrap();
-    assert!(sb.obs.samples.len() <= 100);
+    assert!(sb.data.obs.samples.len() <= 100);
     (
         rss_early,
         rss_bytes(),
         e_early,
-        sb.obs.energy.error(),
-        sb.obs.collisions.len(),
+        sb.data.obs.energy.error(),
+        sb.data.obs.collisions.len(),
         rows.load(std::sync::atomic::Ordering::Relaxed),
     )
 }

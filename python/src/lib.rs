@@ -464,6 +464,7 @@ fn kept_timeseries<'py>(
     let header = sb.timeseries_header();
     let mut row = vec![];
     let rows: Vec<Vec<f64>> = sb
+        .data
         .obs
         .samples
         .iter()
@@ -616,7 +617,7 @@ impl NativeSandbox {
         }
         let r = py.detach(|| {
             let mut sb = self.lock();
-            let left = sb.total_steps().saturating_sub(sb.steps_done);
+            let left = sb.total_steps().saturating_sub(sb.data.steps_done);
             let n = n.min(left);
             for i in 0..n {
                 if let Err(e) = sb.step() {
@@ -656,11 +657,11 @@ impl NativeSandbox {
 
     #[getter]
     fn t(&self) -> f64 {
-        self.lock().t
+        self.lock().data.t
     }
     #[getter]
     fn steps_done(&self) -> usize {
-        self.lock().steps_done
+        self.lock().data.steps_done
     }
     #[getter]
     fn total_steps(&self) -> usize {
@@ -673,6 +674,7 @@ impl NativeSandbox {
     #[getter]
     fn obstacle_names(&self) -> Vec<String> {
         self.lock()
+            .model
             .world
             .tracked_names()
             .map(String::from)

@@ -418,6 +418,9 @@ pub trait Formulation: Send + Sync + std::fmt::Debug {
     /// The wing at rest relative to its root at t = 0 (the root at `root`; turning, the wing
     /// turns rigidly with it), q̈ from equilibrium under `load`.
     fn rest_state(&self, root: RootPose, load: &mut dyn Load) -> Result<WingData>;
+    /// Refuses a state that this formulation did not make (another theory, another mesh): a
+    /// restored checkpoint is checked so.
+    fn accepts(&self, d: &WingData) -> Result<()>;
     /// One step t → t + h; returns the hinge events of the step.
     fn step(
         &self,

@@ -337,6 +337,18 @@ impl Formulation for LargeWing {
         Ok(WingData::Large(Box::new(st)))
     }
 
+    fn accepts(&self, d: &WingData) -> Result<()> {
+        match d {
+            WingData::Large(s)
+                if s.q.len() == self.model().n_dofs()
+                    && s.frames.beta.len() == self.model().elements.len() =>
+            {
+                Ok(())
+            }
+            _ => Err(foreign_state("large")),
+        }
+    }
+
     fn step(
         &self,
         d: &mut WingData,

@@ -84,14 +84,11 @@ pub struct EnergyLedger {
     /// Σ Δθ·(m₀ + m₁)/2, the work done on the hinge spring.
     pub spring_work: f64,
     /// The hinge dashpot's share of `damping_dissipation`, Σ h·c_h·θ̇̄².
-    #[serde(skip_serializing_if = "super::is_zero")]
     pub hinge_damping_dissipation: f64,
     /// Energy the snaps at buckling took from the wing's motion.
-    #[serde(skip_serializing_if = "super::is_zero")]
     pub snap_dissipation: f64,
     /// Energy the snaps were set to take but could not: the wing's motion relative to its
     /// root held less (a contact holding the wing back), see [`super::hinge::snap_scale`].
-    #[serde(skip_serializing_if = "super::is_zero")]
     pub snap_shortfall: f64,
 }
 

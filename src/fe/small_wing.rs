@@ -248,6 +248,13 @@ impl Formulation for SmallWing {
         Ok(Self::wrap(st))
     }
 
+    fn accepts(&self, d: &WingData) -> Result<()> {
+        match d {
+            WingData::Small(s) if s.state.q.len() == self.model().n_dofs() => Ok(()),
+            _ => Err(foreign_state("small")),
+        }
+    }
+
     fn step(
         &self,
         d: &mut WingData,

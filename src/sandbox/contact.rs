@@ -9,7 +9,7 @@ use rapier3d_f64::parry::shape::{Capsule, Cuboid, Segment};
 use rapier3d_f64::prelude::*;
 
 /// One contact (Rapier units: mm).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
 pub struct ContactGeom {
     pub obstacle: usize,
     pub collider: ColliderHandle,
@@ -208,7 +208,7 @@ pub struct ContactLaw {
 }
 
 /// The force of one contact (SI).
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
 pub struct ContactForce {
     /// Force on the wing [N] (the obstacle gets the opposite).
     pub on_wing: Vector,

@@ -22,8 +22,12 @@ pub fn run_figure(sb: &Sandbox, summary: &RunSummary, out: &OutDir) -> Result<()
         "F [mN]",
     );
     pf.shaded = shaded.clone();
-    for (k, o) in sb.world.obstacles[..sb.world.tracked].iter().enumerate() {
+    for (k, o) in sb.model.world.obstacles[..sb.model.world.tracked]
+        .iter()
+        .enumerate()
+    {
         let pts = sb
+            .data
             .obs
             .samples
             .iter()
@@ -39,7 +43,8 @@ pub fn run_figure(sb: &Sandbox, summary: &RunSummary, out: &OutDir) -> Result<()
     pm.shaded = shaded.clone();
     pm.series.push(Series::line(
         "M_base",
-        sb.obs
+        sb.data
+            .obs
             .samples
             .iter()
             .map(|s| (s.t * 1e3, s.base_moment * 1e6))
@@ -48,7 +53,8 @@ pub fn run_figure(sb: &Sandbox, summary: &RunSummary, out: &OutDir) -> Result<()
     ));
     pm.series.push(Series::line(
         "-M_clamp",
-        sb.obs
+        sb.data
+            .obs
             .samples
             .iter()
             .map(|s| (s.t * 1e3, -s.clamp_moment * 1e6))
@@ -59,7 +65,8 @@ pub fn run_figure(sb: &Sandbox, summary: &RunSummary, out: &OutDir) -> Result<()
     ph.shaded = shaded;
     ph.series.push(Series::line(
         "theta",
-        sb.obs
+        sb.data
+            .obs
             .samples
             .iter()
             .map(|s| (s.t * 1e3, s.hinge_angle.to_degrees()))

@@ -3,7 +3,6 @@
 //! φ̇ = (Ω/T)(t − (T/2π) sin(2πt/T)) for t ≤ T, then Ω (Simo & Vu-Quoc 1986).
 
 use crate::error::{Error, Result};
-use std::f64::consts::PI;
 use std::path::Path;
 
 /// A natural cubic spline through (t_i, φ_i): φ, φ̇, φ̈ continuous, φ̈ = 0 at both ends.
@@ -136,25 +135,7 @@ impl CubicSpline {
     }
 }
 
-/// The spin-up ramp: φ̇ = (Ω/T)(t − (T/2π) sin(2πt/T)) for 0 ≤ t ≤ T, then Ω; φ(0) = φ₀.
-pub fn ramp(start: f64, omega: f64, ramp_s: f64, t: f64) -> (f64, f64, f64) {
-    let w = 2.0 * PI / ramp_s;
-    if t <= 0.0 {
-        (start, 0.0, 0.0)
-    } else if t <= ramp_s {
-        (
-            start + omega / ramp_s * (t * t / 2.0 + ((w * t).cos() - 1.0) / (w * w)),
-            omega / ramp_s * (t - (w * t).sin() / w),
-            omega / ramp_s * (1.0 - (w * t).cos()),
-        )
-    } else {
-        (
-            start + omega * ramp_s / 2.0 + omega * (t - ramp_s),
-            omega,
-            0.0,
-        )
-    }
-}
+pub use crate::util::ramp;
 
 #[cfg(test)]
 mod tests {
@@ -171,7 +152,7 @@ mod tests {
         // a sine sampled at 200 points: value, rate and acceleration close, C² across knots
         let n = 200;
         let t: Vec<f64> = (0..=n).map(|i| i as f64 / n as f64).collect();
-        let w = 2.0 * PI;
+        let w = 2.0 * std::f64::consts::PI;
         let s =
             CubicSpline::new(t.clone(), t.iter().map(|x| (w * x).sin()).collect(), "x").unwrap();
         for x in [0.25, 0.4321, 0.61] {

@@ -5,47 +5,24 @@
 
 use super::scene::StemSpec;
 use crate::error::{within, Error, Result};
+use crate::util::{Distribution, Stream};
 use serde::Deserialize;
 
-/// A seeded generator: a 64-bit LCG (Knuth's MMIX constants), 53-bit uniforms.
-#[derive(Debug, Clone)]
-pub struct Lcg(u64);
-
-impl Lcg {
-    pub fn new(seed: u64) -> Self {
-        Lcg(seed.wrapping_add(0x9E37_79B9_7F4A_7C15))
-    }
-    /// Uniform on [0, 1).
-    pub fn uniform(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64) / ((1u64 << 53) as f64)
-    }
-    /// Standard normal (Box–Muller, one of the pair).
-    pub fn normal(&mut self) -> f64 {
-        let u1 = 1.0 - self.uniform(); // (0, 1]
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-    }
-}
-
 /// A stem property: a number, or a distribution drawn per stem.
-#[derive(Debug, Clone, Copy)]
-pub enum Distribution {
+#[derive(Debug, Clone)]
+pub enum StemProperty {
     Fixed(f64),
-    Drawn(DrawnValue),
+    Drawn(Distribution),
 }
 
-impl<'de> Deserialize<'de> for Distribution {
+impl<'de> Deserialize<'de> for StemProperty {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
         use serde::de::Error as _;
         match toml::Value::deserialize(d)? {
-            toml::Value::Float(x) => Ok(Distribution::Fixed(x)),
-            toml::Value::Integer(i) => Ok(Distribution::Fixed(i as f64)),
-            toml::Value::Table(t) => DrawnValue::deserialize(toml::Value::Table(t))
-                .map(Distribution::Drawn)
+            toml::Value::Float(x) => Ok(StemProperty::Fixed(x)),
+            toml::Value::Integer(i) => Ok(StemProperty::Fixed(i as f64)),
+            toml::Value::Table(t) => MeadowDistribution::deserialize(toml::Value::Table(t))
+                .map(|m| StemProperty::Drawn(m.into()))
                 .map_err(|e| D::Error::custom(format!("a meadow distribution: {e}"))),
             _ => Err(D::Error::custom(
                 "a meadow stem property is a number or a distribution { kind = \"uniform\" | \"normal\" | \"lognormal\", … }",
@@ -54,19 +31,20 @@ impl<'de> Deserialize<'de> for Distribution {
     }
 }
 
+/// A meadow file's spelling of a distribution (`kind`, and `min`/`max` for a uniform one).
 #[derive(Debug, Clone, Copy, Deserialize)]
 #[serde(deny_unknown_fields, tag = "kind", rename_all = "lowercase")]
-pub enum DrawnValue {
-    /// Uniform on [min, max].
-    Uniform { min: f64, max: f64 },
-    /// Normal, redrawn until inside [min, max].
+enum MeadowDistribution {
+    Uniform {
+        min: f64,
+        max: f64,
+    },
     Normal {
         mean: f64,
         sd: f64,
         min: f64,
         max: f64,
     },
-    /// ln X normal with median `median` and log-sd `sigma`, redrawn until inside [min, max].
     Lognormal {
         median: f64,
         sigma: f64,
@@ -75,23 +53,44 @@ pub enum DrawnValue {
     },
 }
 
-impl Distribution {
-    fn draw(&self, rng: &mut Lcg) -> f64 {
-        match *self {
-            Distribution::Fixed(v) => v,
-            Distribution::Drawn(d) => d.draw(rng),
+impl From<MeadowDistribution> for Distribution {
+    fn from(m: MeadowDistribution) -> Self {
+        match m {
+            MeadowDistribution::Uniform { min, max } => Distribution::Uniform {
+                low: min,
+                high: max,
+            },
+            MeadowDistribution::Normal { mean, sd, min, max } => {
+                Distribution::Normal { mean, sd, min, max }
+            }
+            MeadowDistribution::Lognormal {
+                median,
+                sigma,
+                min,
+                max,
+            } => Distribution::Lognormal {
+                median,
+                sigma,
+                min,
+                max,
+            },
+        }
+    }
+}
+
+impl StemProperty {
+    fn draw(&self, rng: &mut Stream) -> f64 {
+        match self {
+            StemProperty::Fixed(v) => *v,
+            StemProperty::Drawn(d) => d.draw_clamped(rng),
         }
     }
 
     /// The range a drawn value can take.
     fn range(&self) -> (f64, f64) {
-        match *self {
-            Distribution::Fixed(v) => (v, v),
-            Distribution::Drawn(
-                DrawnValue::Uniform { min, max }
-                | DrawnValue::Normal { min, max, .. }
-                | DrawnValue::Lognormal { min, max, .. },
-            ) => (min, max),
+        match self {
+            StemProperty::Fixed(v) => (*v, *v),
+            StemProperty::Drawn(d) => d.range(),
         }
     }
 
@@ -104,7 +103,7 @@ impl Distribution {
             return Err(Error::invalid(src, field, "needs min <= max"));
         }
         match *self {
-            Distribution::Drawn(DrawnValue::Normal { mean, sd, .. }) => {
+            StemProperty::Drawn(Distribution::Normal { mean, sd, .. }) => {
                 within(src, &format!("{field}.mean"), mean, a, b)?;
                 within(
                     src,
@@ -114,7 +113,7 @@ impl Distribution {
                     b - a + f64::MIN_POSITIVE,
                 )?;
             }
-            Distribution::Drawn(DrawnValue::Lognormal { median, sigma, .. }) => {
+            StemProperty::Drawn(Distribution::Lognormal { median, sigma, .. }) => {
                 within(src, &format!("{field}.median"), median, a, b)?;
                 within(src, &format!("{field}.sigma"), sigma, 0.0, 3.0)?;
             }
@@ -122,30 +121,6 @@ impl Distribution {
         }
         Ok(())
     }
-}
-
-impl DrawnValue {
-    fn draw(&self, rng: &mut Lcg) -> f64 {
-        match *self {
-            DrawnValue::Uniform { min, max } => min + (max - min) * rng.uniform(),
-            DrawnValue::Normal { mean, sd, min, max } => {
-                truncated(rng, min, max, |r| mean + sd * r.normal())
-            }
-            DrawnValue::Lognormal {
-                median,
-                sigma,
-                min,
-                max,
-            } => truncated(rng, min, max, |r| median * (sigma * r.normal()).exp()),
-        }
-    }
-}
-
-/// A draw inside [min, max] by rejection (the checked parameters put the mean or median inside,
-/// so at least a fair share of draws land; after 1001 misses, the last clamped to the bounds).
-fn truncated(rng: &mut Lcg, min: f64, max: f64, f: impl FnMut(&mut Lcg) -> f64) -> f64 {
-    crate::ensemble::sample::first_within(rng, 1001, (min, max), f)
-        .unwrap_or_else(|last| last.clamp(min, max))
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
@@ -175,10 +150,10 @@ pub struct MeadowSpec {
     /// (room for the wing at t = 0).
     #[serde(default)]
     pub clear_radius_m: f64,
-    pub height_m: Distribution,
-    pub radius_m: Distribution,
-    pub youngs_modulus_pa: Distribution,
-    pub density_kg_m3: Distribution,
+    pub height_m: StemProperty,
+    pub radius_m: StemProperty,
+    pub youngs_modulus_pa: StemProperty,
+    pub density_kg_m3: StemProperty,
     #[serde(default = "super::scene::default_links")]
     pub links: usize,
     #[serde(default = "super::scene::default_stem_zeta")]
@@ -218,6 +193,14 @@ impl MeadowSpec {
             };
             within(src, &f("clusters_per_m2"), c, 1e-6, 1e8)?;
             within(src, &f("cluster_radius_m"), r, 1e-6, 100.0)?;
+            let k = (c * self.area()).round();
+            if k > limit as f64 {
+                return Err(Error::invalid(
+                    src,
+                    "meadow.clusters_per_m2",
+                    format!("{k:.3e} clusters on the patch: more than {MAX_MEADOW_STEMS} (set time.allow_large = true)"),
+                ));
+            }
         }
         within(src, &f("clear_radius_m"), self.clear_radius_m, 0.0, 100.0)?;
         self.height_m.check(src, &f("height_m"), 1e-5, 10.0)?;
@@ -258,9 +241,10 @@ impl MeadowSpec {
         (self.density_per_m2 * self.area()).round() as usize
     }
 
-    /// The stems (bases in the patch, away from `root` by `clear_radius_m` in x–z).
-    pub fn generate(&self, root: [f64; 3]) -> Vec<StemSpec> {
-        let mut rng = Lcg::new(self.seed);
+    /// The stems (bases in the patch, away from `root` by `clear_radius_m` in x–z); refused
+    /// when the clear disc leaves no room for them.
+    pub fn generate(&self, root: [f64; 3], src: &str) -> Result<Vec<StemSpec>> {
+        let mut rng = Stream::of(self.seed, 0, 0);
         let [x0, x1] = self.x_range_m;
         let [z0, z1] = self.z_range_m;
         let inside = |x: f64, z: f64| {
@@ -268,10 +252,9 @@ impl MeadowSpec {
                 && (z0..=z1).contains(&z)
                 && (x - root[0]).hypot(z - root[2]) >= self.clear_radius_m
         };
-        let centres: Vec<(f64, f64)> = match self.layout {
-            Layout::Uniform => vec![],
-            Layout::Clustered => {
-                let k = ((self.clusters_per_m2.unwrap() * self.area()).round() as usize).max(1);
+        let centres: Vec<(f64, f64)> = match (self.layout, self.clusters_per_m2) {
+            (Layout::Clustered, Some(c)) => {
+                let k = ((c * self.area()).round() as usize).max(1);
                 (0..k)
                     .map(|_| {
                         (
@@ -281,6 +264,7 @@ impl MeadowSpec {
                     })
                     .collect()
             }
+            _ => vec![],
         };
         let n = self.count();
         let mut stems = Vec::with_capacity(n);
@@ -289,17 +273,16 @@ impl MeadowSpec {
             // placed: a patch all but covered by the clear disc)
             let mut base = None;
             for _ in 0..1000 {
-                let (x, z) = match self.layout {
-                    Layout::Uniform => (
+                let (x, z) = match (centres.is_empty(), self.cluster_radius_m) {
+                    (false, Some(r)) => {
+                        let c = centres[((rng.uniform() * centres.len() as f64) as usize)
+                            .min(centres.len() - 1)];
+                        (c.0 + r * rng.normal(), c.1 + r * rng.normal())
+                    }
+                    _ => (
                         x0 + (x1 - x0) * rng.uniform(),
                         z0 + (z1 - z0) * rng.uniform(),
                     ),
-                    Layout::Clustered => {
-                        let c = centres[((rng.uniform() * centres.len() as f64) as usize)
-                            .min(centres.len() - 1)];
-                        let r = self.cluster_radius_m.unwrap();
-                        (c.0 + r * rng.normal(), c.1 + r * rng.normal())
-                    }
                 };
                 if inside(x, z) {
                     base = Some([x, self.base_y_m, z]);
@@ -317,6 +300,18 @@ impl MeadowSpec {
                 damping_ratio: self.damping_ratio,
             });
         }
-        stems
+        // a patch all but covered by the clear disc: say so rather than place fewer stems
+        if stems.len() < n {
+            return Err(Error::invalid(
+                src,
+                "meadow.clear_radius_m",
+                format!(
+                    "only {} of the {n} stems found a base on the patch outside the clear disc of {} m around the root: shrink the disc or move the patch",
+                    stems.len(),
+                    self.clear_radius_m
+                ),
+            ));
+        }
+        Ok(stems)
     }
 }

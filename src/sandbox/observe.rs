@@ -2,11 +2,11 @@
 //! balance and the recorded rows. Observers read the state after each FE substep and after each
 //! coupled step; they never change it.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// A strike: a contact episode with one obstacle, from the first substep with a contact force
 /// to the last; separations shorter than the scene's `contact.strike_gap_s` belong to it (SI).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Collision {
     pub obstacle: String,
     pub start: f64,
@@ -31,15 +31,60 @@ pub struct Collision {
     pub body_delta_omega: f64,
     /// Impulse-weighted contact position along the span [m].
     pub mean_x: f64,
-    /// (t, F·e_w) and (t, M_base) at every FE substep of the strike.
+    /// (t, F·e_w) and (t, M_base) at every FE substep of the strike (not in the summary; a
+    /// checkpoint keeps them, see [`with_histories`]).
     #[serde(skip)]
     pub force_history: Vec<(f64, f64)>,
     #[serde(skip)]
     pub moment_history: Vec<(f64, f64)>,
 }
 
-#[derive(Debug, Clone)]
+/// Serde of collisions with their histories (for checkpoints; the summary leaves them out).
+mod with_histories {
+    use super::Collision;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    type History = Vec<(f64, f64)>;
+    type Full = (Collision, History, History);
+
+    pub fn serialize<S: Serializer>(v: &[Collision], s: S) -> Result<S::Ok, S::Error> {
+        let full: Vec<(&Collision, &History, &History)> = v
+            .iter()
+            .map(|c| (c, &c.force_history, &c.moment_history))
+            .collect();
+        full.serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<Collision>, D::Error> {
+        let full: Vec<Full> = Vec::deserialize(d)?;
+        Ok(full
+            .into_iter()
+            .map(|(mut c, f, m)| {
+                c.force_history = f;
+                c.moment_history = m;
+                c
+            })
+            .collect())
+    }
+
+    /// One collision likewise.
+    pub mod one {
+        use super::Collision;
+        use serde::{Deserializer, Serializer};
+        pub fn serialize<S: Serializer>(c: &Collision, s: S) -> Result<S::Ok, S::Error> {
+            super::serialize(std::slice::from_ref(c), s)
+        }
+        pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Collision, D::Error> {
+            let mut v = super::deserialize(d)?;
+            v.pop()
+                .ok_or_else(|| serde::de::Error::custom("an open strike without its collision"))
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
 struct OpenStrike {
+    #[serde(with = "with_histories::one")]
     c: Collision,
     body_omega_start: f64,
     x_impulse: f64,
@@ -121,7 +166,7 @@ impl OpenStrike {
 }
 
 /// One recorded row (SI).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Sample {
     pub t: f64,
     pub stroke_angle: f64,
@@ -142,11 +187,8 @@ pub struct Sample {
     /// For the viewer: the FE nodes in the root frame (along e_s, along e_w) [m]; per obstacle
     /// the outline (stems: link centres; leaves: the blade's four corners; shapes: their
     /// position) [m]; contacts (obstacle, point [m], force on the obstacle [N]).
-    #[serde(skip)]
     pub wing_nodes: Vec<[f64; 2]>,
-    #[serde(skip)]
     pub outlines: Vec<Vec<[f64; 3]>>,
-    #[serde(skip)]
     pub contacts: Vec<(usize, [f64; 3], [f64; 3])>,
 }
 
@@ -213,7 +255,7 @@ impl Sample {
 
 /// Energy accounting of the coupling, all in J: the small wing's in the rotating root frame,
 /// the large wing's in the inertial frame.
-#[derive(Debug, Clone, Copy, Default, Serialize)]
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
 pub struct CouplingEnergy {
     /// Work of the contact loads on the FE wing.
     pub contact_work_on_wing: f64,
@@ -271,11 +313,12 @@ pub struct WingOutputs {
 }
 
 /// Strikes, peaks and energy of a run.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Observers {
     pub strike_gap_s: f64,
     /// The open strikes, by obstacle index (few: the obstacles the wing is touching).
     open: Vec<(usize, OpenStrike)>,
+    #[serde(with = "with_histories")]
     pub collisions: Vec<Collision>,
     pub energy: CouplingEnergy,
     pub peak_stress: (f64, f64),

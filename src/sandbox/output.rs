@@ -11,7 +11,7 @@ pub fn write_run(sb: &Sandbox, summary: &RunSummary, out: &OutDir) -> Result<()>
     // a streamed run wrote its time series as it went
     if !sb.timeseries_streamed() {
         let header = sb.timeseries_header();
-        let rows = sb.obs.samples.iter().map(|s| {
+        let rows = sb.data.obs.samples.iter().map(|s| {
             let mut r = vec![];
             s.row_into(&mut r);
             r

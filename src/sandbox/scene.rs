@@ -37,7 +37,9 @@ pub struct Scene {
     pub leaves: Vec<LeafSpec>,
     #[serde(default, rename = "shape")]
     pub shapes: Vec<ShapeSpec>,
-    pub contact: ContactSpec,
+    /// The contact law (needed only when there are obstacles).
+    #[serde(default)]
+    pub contact: Option<ContactSpec>,
     pub time: TimeSpec,
     #[serde(default)]
     pub record: RecordSpec,
@@ -46,6 +48,11 @@ pub struct Scene {
     pub dir: PathBuf,
     #[serde(skip)]
     pub source: String,
+    /// The scene's text as read, and its file when it came from one.
+    #[serde(skip)]
+    pub text: String,
+    #[serde(skip)]
+    pub file: Option<PathBuf>,
     /// The `table` kinematics, read on load.
     #[serde(skip)]
     pub stroke_table: Option<std::sync::Arc<super::kinematics::CubicSpline>>,
@@ -212,7 +219,7 @@ pub struct RandomStems {
 impl RandomStems {
     /// The stems, for a stroke about +y with the span along +x at zero angle.
     pub fn generate(&self, root: [f64; 3]) -> Vec<StemSpec> {
-        let mut rng = super::meadow::Lcg::new(self.seed);
+        let mut rng = crate::util::Stream::of(self.seed, 0, 0);
         let mut uniform = move || rng.uniform();
         (0..self.count)
             .map(|_| {
@@ -488,6 +495,20 @@ pub struct ContactSpec {
     pub obstacles_collide: bool,
 }
 
+impl Default for ContactSpec {
+    /// The law of a scene without obstacles (it never acts).
+    fn default() -> Self {
+        ContactSpec {
+            normal_stiffness_n_per_m: 200.0,
+            normal_damping_ns_per_m: Some(0.0),
+            restitution: None,
+            friction: 0.0,
+            strike_gap_s: default_strike_gap(),
+            obstacles_collide: true,
+        }
+    }
+}
+
 /// 0.1 ms: merges contact chatter and quick re-contacts within one strike, and keeps the
 /// strikes of successive half-strokes (≥ 1/(2f) = 3.3 ms apart at 150 Hz) apart.
 pub fn default_strike_gap() -> f64 {
@@ -507,6 +528,10 @@ pub struct TimeSpec {
     /// Rapier solver iterations per step.
     #[serde(default = "default_iterations")]
     pub solver_iterations: usize,
+    /// Newton's tolerance of an implicit wing, on the residual relative to its largest force
+    /// term.
+    #[serde(default = "default_newton_tolerance")]
+    pub newton_tolerance: f64,
     /// Lifts the size limits (FE substeps, stem links, stems, wing elements) for runs that
     /// really need them.
     #[serde(default)]
@@ -518,6 +543,9 @@ fn default_substeps() -> usize {
 }
 fn default_iterations() -> usize {
     1
+}
+fn default_newton_tolerance() -> f64 {
+    super::wing::SANDBOX_NEWTON_TOLERANCE
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -646,7 +674,22 @@ impl Scene {
         let text = std::fs::read_to_string(path)
             .map_err(|e| Error::file(path, format!("cannot read scene: {e}")))?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        Self::from_str_in(&text, &path.display().to_string(), dir)
+        let mut s = Self::from_str_in(&text, &path.display().to_string(), dir)?;
+        s.file = Some(path.to_path_buf());
+        Ok(s)
+    }
+
+    /// The files the scene was read from: its own (when it came from a file), its wing file
+    /// and its kinematics table.
+    pub fn input_files(&self) -> Vec<PathBuf> {
+        let mut v: Vec<PathBuf> = self.file.iter().cloned().collect();
+        if let Some(f) = &self.wing.file {
+            v.push(self.dir.join(f));
+        }
+        if let Some(f) = &self.kinematics.file {
+            v.push(self.dir.join(f));
+        }
+        v
     }
 
     /// A scene from text; files it names are read relative to the working directory.
@@ -659,6 +702,7 @@ impl Scene {
         let mut s: Scene = toml::from_str(text)
             .map_err(|e| Error::Other(format!("{source}: {}", e.to_string().trim_end())))?;
         s.source = source.to_string();
+        s.text = text.to_string();
         s.dir = dir;
         if s.kinematics.kind == KinematicsKind::Table {
             let f = s.kinematics.file.clone().ok_or_else(|| {
@@ -706,13 +750,26 @@ impl Scene {
         }
         if let Some(m) = &s.meadow {
             m.check(source, s.time.allow_large)?;
-            s.meadow_stems = m.generate(s.body.root_position_m);
+            s.meadow_stems = m.generate(s.body.root_position_m, source)?;
         }
         s.validate()?;
         // directions to unit length (a scale of 1e200 would overflow later)
         s.kinematics.stroke_axis = unit(s.kinematics.stroke_axis);
         s.wing.span_direction_at_zero = unit(s.wing.span_direction_at_zero);
         Ok(s)
+    }
+
+    /// The scene's contact law (the default of a scene without obstacles when it gives none).
+    pub fn contact_spec(&self) -> ContactSpec {
+        self.contact.clone().unwrap_or_default()
+    }
+
+    /// Whether the scene has any obstacle.
+    pub fn has_obstacles(&self) -> bool {
+        !(self.stems.is_empty()
+            && self.leaves.is_empty()
+            && self.shapes.is_empty()
+            && self.meadow_stems.is_empty())
     }
 
     /// The wing with the scene's overrides.
@@ -1051,7 +1108,17 @@ impl Scene {
                 }
             }
         }
-        let c = &self.contact;
+        let c = match &self.contact {
+            Some(c) => c,
+            None if self.has_obstacles() => {
+                return Err(Error::invalid(
+                    src,
+                    "contact",
+                    "a scene with obstacles needs its contact law: a [contact] table with normal_stiffness_n_per_m and normal_damping_ns_per_m or restitution",
+                ))
+            }
+            None => &ContactSpec::default(),
+        };
         within(
             src,
             "contact.normal_stiffness_n_per_m",
@@ -1079,6 +1146,13 @@ impl Scene {
         within(src, "contact.strike_gap_s", c.strike_gap_s, 0.0, 1.0)?;
         let t = &self.time;
         within(src, "time.dt_s", t.dt_s, 1e-10, 1e-3)?;
+        within(
+            src,
+            "time.newton_tolerance",
+            t.newton_tolerance,
+            1e-13,
+            1e-3,
+        )?;
         count_within(src, "time.fe_substeps", t.fe_substeps, 1, MAX_SUBSTEPS, big)?;
         count_within(
             src,

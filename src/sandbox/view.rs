@@ -79,8 +79,9 @@ impl ViewData {
                 (f[0] * v[0] + f[1] * v[1] + f[2] * v[2]) as f32,
             ]
         };
-        let stride = sb.obs.samples.len().div_ceil(MAX_FRAMES).max(1);
+        let stride = sb.data.obs.samples.len().div_ceil(MAX_FRAMES).max(1);
         let frames = sb
+            .data
             .obs
             .samples
             .iter()
@@ -107,20 +108,21 @@ impl ViewData {
                 forces: smp.obstacle_force.iter().map(|f| *f as f32).collect(),
             })
             .collect();
-        let w = &sb.world;
-        let obstacles = (0..w.tracked)
+        let w = &sb.data.world;
+        let wm = &sb.model.world;
+        let obstacles = (0..wm.tracked)
             .map(|o| ViewObstacle {
-                name: w.obstacles[o].name.clone(),
-                kind: format!("{:?}", w.obstacles[o].kind).to_lowercase(),
+                name: wm.obstacles[o].name.clone(),
+                kind: format!("{:?}", wm.obstacles[o].kind).to_lowercase(),
                 radius_m: w.radius_mm(o) / 1e3,
             })
             .collect();
-        let names: Vec<&str> = sb.world.tracked_names().collect();
+        let names: Vec<&str> = sb.model.world.tracked_names().collect();
         ViewData {
             scene: summary.scene.clone(),
             duration_s: summary.duration,
-            x_nodes_m: sb.fe.nodes_x().to_vec(),
-            hinge_node: sb.fe.hinge_node(),
+            x_nodes_m: sb.model.form.mesh().nodes_x.clone(),
+            hinge_node: sb.model.form.mesh().hinge_node,
             vein_radius_m: sb.wing().beam1.diameter_m / 2.0,
             obstacles,
             collisions: summary

@@ -104,7 +104,7 @@ impl RootPose {
 /// A detected contact handed to the wing: parry's geometry [mm] with the obstacle at its pose
 /// at `obstacle_time_s`, and the obstacle point's velocity [m/s] (from Rapier, held over the
 /// coupled step: the obstacle moves on at it until the next Rapier step).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
 pub struct WingContact {
     pub geom: ContactGeom,
     pub v_obstacle: Vector,
@@ -121,7 +121,7 @@ impl WingContact {
 
 /// A contact's force at the end of the substep (SI), where it acts along the span [m], and the
 /// velocity of the frame the wing's energy ledger is kept in, at the obstacle point [m/s].
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
 pub struct ContactResult {
     pub contact: usize,
     pub force: ContactForce,
@@ -135,236 +135,115 @@ pub struct ContactResult {
 /// step.
 pub const SANDBOX_NEWTON_TOLERANCE: f64 = 1e-6;
 
-/// The FE wing of a sandbox: its formulation and state.
-#[derive(Debug)]
-pub struct CoupledWing {
-    pub form: Box<dyn Formulation>,
-    pub data: WingData,
-    load: ContactLoad,
-    /// The loads of the last substep (the contact and prescribed forces).
-    pub results: Vec<ContactResult>,
+/// The formulation of a scene's wing (the model's part of the sandbox's FE wing).
+pub fn formulation_of(
+    wing: &WingParams,
+    case: WingCase,
+    damping_ratio: f64,
+    deflection: Deflection,
+    h_fe: f64,
+    track_energy: bool,
+    newton_tolerance: f64,
+) -> Result<Box<dyn Formulation>> {
+    let spec = FormulationSpec {
+        damping: crate::fe::DampingSpec::ModalRatio {
+            zeta: damping_ratio,
+            recompute_on_buckle: false,
+        },
+        track_energy,
+        newton_tolerance: Some(newton_tolerance),
+        ..FormulationSpec::new(wing, case, h_fe)
+    };
+    formulation::build(deflection, wing, &spec)
 }
 
-impl CoupledWing {
-    /// The wing at rest in the root frame at t = 0 (the root may already be turning: then an
-    /// inertial-frame wing turns rigidly with it).
-    pub fn new(
-        wing: &WingParams,
-        case: WingCase,
-        damping_ratio: f64,
-        deflection: Deflection,
-        h_fe: f64,
-        track_energy: bool,
-        root0: RootPose,
-    ) -> Result<Self> {
-        let spec = FormulationSpec {
-            damping: crate::fe::DampingSpec::ModalRatio {
-                zeta: damping_ratio,
-                recompute_on_buckle: false,
-            },
-            track_energy,
-            newton_tolerance: Some(SANDBOX_NEWTON_TOLERANCE),
-            ..FormulationSpec::new(wing, case, h_fe)
-        };
-        let form = formulation::build(deflection, wing, &spec)?;
-        let mut load = ContactLoad::default();
-        let data = form.rest_state(root0.fe(), &mut load)?;
-        Ok(CoupledWing {
-            form,
-            data,
-            load,
-            results: vec![],
-        })
-    }
+/// The sandbox's FE wing read through its formulation: the outputs the run needs.
+#[derive(Clone, Copy)]
+pub struct WingView<'a> {
+    pub form: &'a dyn Formulation,
+    pub data: &'a WingData,
+}
 
-    pub fn deflection(&self) -> Deflection {
-        self.form.info().deflection
+impl WingView<'_> {
+    /// M_base and the peak bending stress (|σ| [Pa], x [m]) together.
+    pub fn base_moment_and_peak_stress(&self) -> (f64, (f64, f64)) {
+        self.form.base_moment_and_peak_stress(self.data)
     }
-
-    /// The same wing and state with another Newton tolerance (an implicit formulation; see
-    /// [`SANDBOX_NEWTON_TOLERANCE`]).
-    pub fn set_newton_tolerance(
-        &mut self,
-        wing: &WingParams,
-        case: WingCase,
-        damping_ratio: f64,
-        tolerance: f64,
-    ) -> Result<()> {
-        let spec = FormulationSpec {
-            damping: crate::fe::DampingSpec::ModalRatio {
-                zeta: damping_ratio,
-                recompute_on_buckle: false,
-            },
-            newton_tolerance: Some(tolerance),
-            ..FormulationSpec::new(wing, case, self.form.time_step())
-        };
-        self.form = formulation::build(self.deflection(), wing, &spec)?;
-        Ok(())
+    /// Base reaction moment M_base = E₁I₁ κ(0⁺) [N m].
+    pub fn base_moment(&self) -> f64 {
+        self.form.base_moment(self.data)
     }
-
-    /// Material coordinates of the nodes [m].
-    pub fn nodes_x(&self) -> &[f64] {
-        &self.form.mesh().nodes_x
+    /// Clamp moment: the moment the root exerts on the wing about the stroke axis [N m].
+    pub fn clamp_moment(&self) -> f64 {
+        self.form.clamp_moment(self.data)
     }
-
-    pub fn hinge_node(&self) -> Option<usize> {
-        self.form.mesh().hinge_node
+    /// Hinge angle θ = θ⁻ − θ⁺ [rad].
+    pub fn hinge_angle(&self) -> f64 {
+        self.form.hinge_angle(self.data)
     }
-
-    /// The smallest element mass ρA·ℓ_e [kg] (the contact acts on the vein locally).
-    pub fn min_element_mass_kg(&self) -> f64 {
-        self.form.mesh().min_element_mass_kg()
+    /// Hinge state code (0 intact, 1 buckled).
+    pub fn hinge_code(&self) -> u8 {
+        self.form.hinge_state(self.data).code()
     }
-
-    /// Whether the contact force is explicit on the wing side (then the FE step is bounded by
-    /// the contact stiffness).
-    pub fn contact_is_explicit(&self) -> bool {
-        self.form.info().explicit_loads
+    pub fn is_buckled(&self) -> bool {
+        self.hinge_code() != 0
     }
-
-    /// Node positions in the wing frame [m]: of the current state (root at `root`), or of the
-    /// predictor at the end of the coming substep (root at `root`, then).
-    pub fn node_positions(&mut self, root: &RootPose, predicted: bool, out: &mut Vec<[f64; 3]>) {
-        self.form
-            .node_positions(&mut self.data, &root.fe(), predicted, out);
+    /// Tip displacement across the root's span direction, in the root frame [m].
+    pub fn tip_deflection(&self, root: &RootPose) -> f64 {
+        self.form.tip_displacement(self.data, &root.fe())[1]
     }
-
     /// Node positions in the root frame (along e_s(ψ), along e_w(ψ)) [m], for the viewer.
     pub fn nodes_in_root_frame(&self, root: &RootPose) -> Vec<[f64; 2]> {
         self.form
-            .root_frame_node_positions(&self.data, &root.fe())
+            .root_frame_node_positions(self.data, &root.fe())
             .iter()
             .map(|p| [p[0], p[1]])
             .collect()
     }
-
-    /// One FE substep to t₁ under the contacts detected at the predicted configuration (call
-    /// [`node_positions`](Self::node_positions) with `predicted` first, into `predicted_nodes`)
-    /// and an optional prescribed transverse force (x [m], F·e_w [N]). `root(t)` is the root's
-    /// pose. Fills `results` with the forces of the contacts that push at the end of the
-    /// substep and returns the contacts' work on the wing over the substep [J] (0 without
-    /// energy tracking).
-    #[allow(clippy::too_many_arguments)]
-    pub fn substep(
-        &mut self,
-        plane: &StrokePlane,
-        law: &ContactLaw,
-        root: &dyn Fn(f64) -> RootPose,
-        t1: f64,
-        contacts: &[WingContact],
-        predicted_nodes: &[[f64; 3]],
-        prescribed: Option<(f64, f64)>,
-    ) -> Result<f64> {
-        let r1 = root(t1);
-        let mesh = self.form.mesh();
-        let explicit = self.form.info().explicit_loads;
-        let rotating = self.form.info().transverse_only;
-        let load = &mut self.load;
-        load.law = *law;
-        load.plane = *plane;
-        load.frame_velocity = r1.velocity_m_s;
-        load.omega = if rotating {
-            plane.axis * r1.rate
-        } else {
-            Vector::ZERO
-        };
-        load.root_m = plane.root_m + r1.offset_m;
-        load.linearised = !explicit;
-        load.contacts.clear();
-        for (i, c) in contacts.iter().enumerate() {
-            let g = &c.geom;
-            let (a, b) = (g.segment, g.segment + 1);
-            let xi = g.xi;
-            let (pa, pb) = (predicted_nodes[a], predicted_nodes[b]);
-            let n = plane.components(g.normal);
-            load.contacts.push(LinearContact {
-                contact: i,
-                point: VeinPoint { segment: a, xi },
-                normal: g.normal,
-                normal_wing: n,
-                centre_pred: [
-                    (1.0 - xi) * pa[0] + xi * pb[0],
-                    (1.0 - xi) * pa[1] + xi * pb[1],
-                    (1.0 - xi) * pa[2] + xi * pb[2],
-                ],
-                depth_pred_m: c.depth_at(t1),
-                v_obstacle: c.v_obstacle,
-                point_obstacle_m: g.point_obstacle / MM_PER_M,
-                x_m: mesh.x_of(VeinPoint { segment: a, xi }),
-            });
-        }
-        load.prescribed = prescribed.map(|(x, fe)| {
-            let dir = plane.components(plane.transverse_dir(r1.angle));
-            (mesh.point_at(x), [fe * dir[0], fe * dir[1], fe * dir[2]])
-        });
-        let root_fe = |t: f64| root(t).fe();
-        self.form
-            .step(&mut self.data, &root_fe, &mut self.load)
-            .map_err(|e| {
-                Error::Other(format!(
-                    "{e} (in contact with {} obstacles)",
-                    contacts.len()
-                ))
-            })?;
-        // the forces of the last evaluation: at the accepted state
-        std::mem::swap(&mut self.results, &mut self.load.results);
-        Ok(self.form.last_step_load_work(&self.data))
-    }
-
-    /// M_base and the peak bending stress (|σ| [Pa], x [m]) together.
-    pub fn base_moment_and_peak_stress(&self) -> (f64, (f64, f64)) {
-        self.form.base_moment_and_peak_stress(&self.data)
-    }
-
-    /// Base reaction moment M_base = E₁I₁ κ(0⁺) [N m].
-    pub fn base_moment(&self) -> f64 {
-        self.form.base_moment(&self.data)
-    }
-
-    /// Clamp moment: the moment the root exerts on the wing about the stroke axis [N m].
-    pub fn clamp_moment(&self) -> f64 {
-        self.form.clamp_moment(&self.data)
-    }
-
-    /// Hinge angle θ = θ⁻ − θ⁺ [rad].
-    pub fn hinge_angle(&self) -> f64 {
-        self.form.hinge_angle(&self.data)
-    }
-
-    /// Hinge state code (0 intact, 1 buckled).
-    pub fn hinge_code(&self) -> u8 {
-        self.form.hinge_state(&self.data).code()
-    }
-
-    pub fn is_buckled(&self) -> bool {
-        self.hinge_code() != 0
-    }
-
-    /// Tip displacement across the root's span direction, in the root frame [m].
-    pub fn tip_deflection(&self, root: &RootPose) -> f64 {
-        self.form.tip_displacement(&self.data, &root.fe())[1]
-    }
-
     /// Newton iterations per FE step so far (1 for a single linear solve).
     pub fn newton_iterations_per_step(&self) -> f64 {
-        self.form.newton_iterations_per_step(&self.data)
+        self.form.newton_iterations_per_step(self.data)
     }
-
     /// (energy the hinge snaps took, energy they were set to take but could not) [J].
     pub fn snap_energies(&self) -> (f64, f64) {
-        let e = self.form.energies(&self.data);
+        let e = self.form.energies(self.data);
         (e.snap_dissipation, e.snap_shortfall)
     }
+}
 
-    /// Where the run has left the range in which the formulation is honest.
-    pub fn range_warnings(
-        &self,
-        max_tip_deflection_m: f64,
-        max_hinge_angle_rad: f64,
-    ) -> Vec<String> {
-        self.form
-            .range_warnings(max_tip_deflection_m, max_hinge_angle_rad)
-    }
+/// What one FE substep is given: the stroke plane, the contact law, the root's pose, the end
+/// time, the contacts detected at the predicted configuration (whose node positions are
+/// `predicted_nodes`) and an optional prescribed transverse force (x [m], F·e_w [N]).
+pub struct SubstepInput<'a> {
+    pub plane: &'a StrokePlane,
+    pub law: &'a ContactLaw,
+    pub root: &'a dyn Fn(f64) -> RootPose,
+    pub t1: f64,
+    pub contacts: &'a [WingContact],
+    pub predicted_nodes: &'a [[f64; 3]],
+    pub prescribed: Option<(f64, f64)>,
+}
+
+/// One FE substep under the contacts; fills `results` with the forces of the contacts that push
+/// at its end and returns their work on the wing over it [J] (0 without energy tracking).
+pub fn substep(
+    form: &dyn Formulation,
+    data: &mut WingData,
+    load: &mut ContactLoad,
+    results: &mut Vec<ContactResult>,
+    input: &SubstepInput,
+) -> Result<f64> {
+    load.prepare(form, input);
+    let root_fe = |t: f64| (input.root)(t).fe();
+    form.step(data, &root_fe, load).map_err(|e| {
+        Error::Other(format!(
+            "{e} (in contact with {} obstacles)",
+            input.contacts.len()
+        ))
+    })?;
+    // the forces of the last evaluation: at the accepted state
+    std::mem::swap(results, &mut load.results);
+    Ok(form.last_step_load_work(data))
 }
 
 /// A contact for one substep: the vein point parry found, its gap linearised about the
@@ -383,9 +262,10 @@ struct LinearContact {
     x_m: f64,
 }
 
-/// The contacts (and a prescribed force) of one substep as a load of the wing.
+/// The contacts (and a prescribed force) of one substep as a load of the wing (scratch of the
+/// sandbox's workspace).
 #[derive(Debug, Clone)]
-struct ContactLoad {
+pub struct ContactLoad {
     law: ContactLaw,
     plane: StrokePlane,
     /// The body's velocity [m/s]: the wing frame moves with it.
@@ -423,6 +303,55 @@ impl Default for ContactLoad {
             prescribed: None,
             results: vec![],
         }
+    }
+}
+
+impl ContactLoad {
+    /// The substep's contacts, linearised about the prediction where the formulation is
+    /// implicit.
+    fn prepare(&mut self, form: &dyn Formulation, input: &SubstepInput) {
+        let plane = input.plane;
+        let r1 = (input.root)(input.t1);
+        let mesh = form.mesh();
+        let explicit = form.info().explicit_loads;
+        let rotating = form.info().transverse_only;
+        self.law = *input.law;
+        self.plane = *plane;
+        self.frame_velocity = r1.velocity_m_s;
+        self.omega = if rotating {
+            plane.axis * r1.rate
+        } else {
+            Vector::ZERO
+        };
+        self.root_m = plane.root_m + r1.offset_m;
+        self.linearised = !explicit;
+        self.contacts.clear();
+        for (i, c) in input.contacts.iter().enumerate() {
+            let g = &c.geom;
+            let (a, b) = (g.segment, g.segment + 1);
+            let xi = g.xi;
+            let (pa, pb) = (input.predicted_nodes[a], input.predicted_nodes[b]);
+            let point = VeinPoint { segment: a, xi };
+            self.contacts.push(LinearContact {
+                contact: i,
+                point,
+                normal: g.normal,
+                normal_wing: plane.components(g.normal),
+                centre_pred: [
+                    (1.0 - xi) * pa[0] + xi * pb[0],
+                    (1.0 - xi) * pa[1] + xi * pb[1],
+                    (1.0 - xi) * pa[2] + xi * pb[2],
+                ],
+                depth_pred_m: c.depth_at(input.t1),
+                v_obstacle: c.v_obstacle,
+                point_obstacle_m: g.point_obstacle / MM_PER_M,
+                x_m: mesh.x_of(point),
+            });
+        }
+        self.prescribed = input.prescribed.map(|(x, fe)| {
+            let dir = plane.components(plane.transverse_dir(r1.angle));
+            (mesh.point_at(x), [fe * dir[0], fe * dir[1], fe * dir[2]])
+        });
     }
 }
 

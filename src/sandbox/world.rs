@@ -20,13 +20,11 @@ pub enum ObstacleKind {
     Shape,
 }
 
-/// One obstacle: its bodies (links) and colliders; collider `user_data` holds its index.
+/// One obstacle as the scene describes it; collider `user_data` holds its index.
 #[derive(Debug, Clone)]
 pub struct Obstacle {
     pub name: String,
     pub kind: ObstacleKind,
-    pub bodies: Vec<RigidBodyHandle>,
-    pub colliders: Vec<ColliderHandle>,
     /// Smallest body mass [kg] (for the stability limit of the explicit coupling).
     pub min_mass_kg: f64,
     /// Stems: the first natural frequency [Hz] the chain was calibrated to, and the base
@@ -45,31 +43,46 @@ enum ObstacleSpec {
     Stem(super::scene::StemSpec),
     /// A leaf and the obstacle index of the stem it hangs on.
     Leaf(Box<super::scene::LeafSpec>, Option<usize>),
-    Shape,
+    Shape(Box<super::scene::ShapeSpec>, usize),
+}
+
+/// An obstacle's bodies (links) and colliders in Rapier now (none while dormant).
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
+pub struct ObstacleBodies {
+    pub bodies: Vec<RigidBodyHandle>,
+    pub colliders: Vec<ColliderHandle>,
 }
 
 /// Obstacles woken and put to sleep together: a stem with its leaves, or a leaf on the ground.
-/// A dormant group is outside Rapier: its obstacles have no bodies, and it keeps the poses its
-/// bodies had when it went to sleep (none if it never moved: then it is built as specified).
 #[derive(Debug, Clone)]
-pub struct ActivityGroup {
+pub struct GroupDesc {
     pub members: Vec<usize>,
+    /// The window a group must stay calm before it sleeps [s].
+    pub window_s: f64,
+    /// A bare stem: it stands at rest and may start dormant.
+    pub bare_stem: bool,
+}
+
+/// A group's activity now. A dormant group is outside Rapier: its obstacles have no bodies,
+/// and it keeps the poses its bodies had when it went to sleep (none if it never moved: then it
+/// is built as specified).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct ActivityGroup {
     pub awake: bool,
     saved: Vec<Pose>,
     /// The dormant configuration's box [mm] (radius included).
     pub aabb: Aabb,
     /// Largest kinetic energy since it woke, and how long it has been below the sleep
-    /// threshold [J, s]; the window it must stay there [s].
+    /// threshold [J, s].
     pub peak_kinetic_j: f64,
     pub calm_s: f64,
-    pub window_s: f64,
     /// Times it woke and went to sleep.
     pub wakes: usize,
     pub sleeps: usize,
 }
 
 /// The dormant groups by the cells of a grid over the ground (x, z) that their boxes cover.
-#[derive(Debug, Default)]
+#[derive(Debug, Default, Clone, serde::Serialize, serde::Deserialize)]
 struct DormantGrid {
     cell_mm: f64,
     cells: std::collections::HashMap<(i32, i32), Vec<u32>>,
@@ -121,11 +134,44 @@ impl DormantGrid {
 /// 0.1 mm/s).
 pub const SLEEP_ENERGY_FLOOR_J: f64 = 1e-15;
 
-/// The Rapier side of the scene.
-pub struct ObstacleWorld {
+/// What the scene says the Rapier side is (immutable): the integration parameters, every
+/// obstacle and its group, the insect body.
+#[derive(Debug, Clone)]
+pub struct WorldModel {
     pub params: IntegrationParameters,
     pub gravity: Vector,
-    pub pipeline: PhysicsPipeline,
+    pub obstacles: Vec<Obstacle>,
+    /// Obstacles with time-series columns: the first `tracked` (all but the meadow's stems).
+    pub tracked: usize,
+    pub groups: Vec<GroupDesc>,
+    /// Obstacles of different activity groups collide through Rapier's contacts
+    /// (`contact.obstacles_collide`); a stem and the leaves on it never do.
+    pub obstacles_collide: bool,
+    /// Stems start dormant (outside Rapier) until the wing nears them (`activity.enabled`).
+    pub dormant_stems: bool,
+    /// The scene file, for messages.
+    pub source: String,
+    /// The insect body, when it moves: (turns, translates, mass [kg], inertia [kg m²],
+    /// initial velocity [m/s], root position [m]).
+    insect: Option<InsectBody>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct InsectBody {
+    turns: bool,
+    flies: bool,
+    mass_kg: f64,
+    inertia_kg_m2: f64,
+    velocity_m_s: [f64; 3],
+    position_m: [f64; 3],
+}
+
+/// The Rapier side of the scene as it evolves (cloneable, serialisable; the model is attached
+/// again after a restore, see [`ObstacleWorld::attach`]).
+#[derive(Clone, serde::Serialize, serde::Deserialize)]
+pub struct ObstacleWorld {
+    #[serde(skip, default = "empty_model")]
+    pub model: std::sync::Arc<WorldModel>,
     pub islands: IslandManager,
     pub broad_phase: BroadPhaseBvh,
     pub narrow_phase: NarrowPhase,
@@ -135,18 +181,38 @@ pub struct ObstacleWorld {
     pub multibody_joints: MultibodyJointSet,
     pub soft_bodies: SoftBodySet,
     pub ccd: CCDSolver,
-    pub obstacles: Vec<Obstacle>,
-    /// Obstacles with time-series columns: the first `tracked` (all but the meadow's stems).
-    pub tracked: usize,
+    /// Per obstacle, its bodies in Rapier now.
+    pub handles: Vec<ObstacleBodies>,
     pub groups: Vec<ActivityGroup>,
     /// The groups awake now, sorted.
     pub awake: Vec<usize>,
     grid: DormantGrid,
     pub insect_body: Option<RigidBodyHandle>,
     ground: RigidBodyHandle,
-    /// Obstacles of different activity groups collide through Rapier's contacts
-    /// (`contact.obstacles_collide`); a stem and the leaves on it never do.
-    pub obstacles_collide: bool,
+}
+
+fn empty_model() -> std::sync::Arc<WorldModel> {
+    std::sync::Arc::new(WorldModel {
+        params: IntegrationParameters::default(),
+        gravity: Vector::ZERO,
+        obstacles: vec![],
+        tracked: 0,
+        groups: vec![],
+        obstacles_collide: false,
+        dormant_stems: false,
+        source: String::new(),
+        insect: None,
+    })
+}
+
+impl std::fmt::Debug for ObstacleWorld {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ObstacleWorld")
+            .field("bodies", &self.bodies.len())
+            .field("colliders", &self.colliders.len())
+            .field("awake", &self.awake)
+            .finish()
+    }
 }
 
 /// Obstacle colliders: each other's, when obstacles collide (the pair filter then drops the
@@ -232,15 +298,10 @@ pub fn cantilever_first_omega(e: f64, radius: f64, density: f64, height: f64) ->
     1.875_104_068_711_961f64.powi(2) * (e * i / (density * a * height.powi(4))).sqrt()
 }
 
-impl ObstacleWorld {
-    /// The scene's world with every obstacle in Rapier.
-    pub fn build(scene: &Scene) -> Result<Self> {
-        Self::build_with(scene, false)
-    }
-
-    /// The scene's world; with `dormant_stems`, stems (which stand at rest when built) start
-    /// dormant, outside Rapier, until `wake_near` builds them. Call `ready` before the first query.
-    pub fn build_with(scene: &Scene, dormant_stems: bool) -> Result<Self> {
+impl WorldModel {
+    /// The obstacles of `scene` and their groups; with `dormant_stems`, stems (which stand at
+    /// rest when built) start dormant, outside Rapier, until the wing nears them.
+    pub fn from_scene(scene: &Scene, dormant_stems: bool) -> Result<Self> {
         let mut params = IntegrationParameters::default();
         params.dt = s_to_ms(scene.time.dt_s);
         params.length_unit = 1.0;
@@ -250,97 +311,56 @@ impl ObstacleWorld {
         params.static_contact_softness.natural_frequency = 1.0 / params.dt;
         params.num_solver_iterations = scene.time.solver_iterations;
         params.warmstart_joints = true;
-        let mut w = ObstacleWorld {
+        let mut m = WorldModel {
             params,
             gravity: Vector::new(0.0, -9.81e-3, 0.0), // mm/ms²
-            pipeline: PhysicsPipeline::new(),
-            islands: IslandManager::new(),
-            broad_phase: BroadPhaseBvh::new(),
-            narrow_phase: NarrowPhase::new(),
-            bodies: RigidBodySet::new(),
-            colliders: ColliderSet::new(),
-            impulse_joints: ImpulseJointSet::new(),
-            multibody_joints: MultibodyJointSet::new(),
-            soft_bodies: SoftBodySet::new(),
-            ccd: CCDSolver::new(),
             obstacles: vec![],
             tracked: 0,
             groups: vec![],
-            awake: vec![],
-            grid: DormantGrid {
-                cell_mm: 4.0,
-                ..Default::default()
-            },
-            insect_body: None,
-            ground: RigidBodyHandle::invalid(),
-            obstacles_collide: scene.contact.obstacles_collide,
+            obstacles_collide: scene.contact_spec().obstacles_collide,
+            dormant_stems,
+            source: scene.source.clone(),
+            insect: None,
         };
-        w.ground = w.bodies.insert(RigidBodyBuilder::fixed());
         // obstacle order: stems, leaves, shapes (the tracked ones), then the meadow's stems
         let n_stems = scene.stems.len();
         for (i, st) in scene.stems.iter().enumerate() {
-            w.add_stem_spec(format!("stem{i}"), st);
+            m.add_stem_spec(format!("stem{i}"), st);
         }
         for (i, leaf) in scene.leaves.iter().enumerate() {
-            let parent = leaf.stem.filter(|&s| s < n_stems);
-            if leaf.stem.is_some() && parent.is_none() {
-                return Err(Error::Other(format!("leaf {i}: no stem {:?}", leaf.stem)));
-            }
-            let g = match parent {
-                Some(s) => w.obstacles[s].group.unwrap(),
-                None => w.new_group(),
-            };
-            w.groups[g].members.push(w.obstacles.len());
-            w.obstacles.push(Obstacle {
-                name: format!("leaf{i}"),
-                kind: ObstacleKind::Leaf,
-                bodies: vec![],
-                colliders: vec![],
-                min_mass_kg: mg_to_kg(
-                    leaf.density_kg_m3
-                        * MG_MM3_PER_KG_M3
-                        * m_to_mm(leaf.length_m)
-                        * m_to_mm(leaf.width_m)
-                        * m_to_mm(leaf.thickness_m),
-                ),
-                frequency_hz: None,
-                stem_geometry: None,
-                group: Some(g),
-                spec: ObstacleSpec::Leaf(Box::new(leaf.clone()), parent),
-            });
+            m.add_leaf_spec(i, leaf, n_stems)?;
         }
         for (i, sh) in scene.shapes.iter().enumerate() {
-            w.add_shape(i, sh, &scene.source)?;
+            m.obstacles.push(Obstacle {
+                name: format!("shape{i}"),
+                kind: ObstacleKind::Shape,
+                min_mass_kg: f64::INFINITY,
+                frequency_hz: None,
+                stem_geometry: None,
+                group: None,
+                spec: ObstacleSpec::Shape(Box::new(sh.clone()), i),
+            });
         }
-        w.tracked = w.obstacles.len();
+        m.tracked = m.obstacles.len();
         for (i, st) in scene.meadow_stems.iter().enumerate() {
-            w.add_stem_spec(format!("meadow{i}"), st);
+            m.add_stem_spec(format!("meadow{i}"), st);
         }
-        // a group with a leaf starts awake (its blade settles under gravity); a bare stem stands
-        // at rest and may start dormant
         let sc_min_window = scene.activity.min_sleep_window_s;
-        for g in 0..w.groups.len() {
-            let slowest_hz = w.groups[g]
+        for g in 0..m.groups.len() {
+            let slowest_hz = m.groups[g]
                 .members
                 .iter()
-                .filter_map(|&o| w.obstacles[o].frequency_hz)
+                .filter_map(|&o| m.obstacles[o].frequency_hz)
                 .fold(f64::INFINITY, f64::min);
-            w.groups[g].window_s = if slowest_hz.is_finite() {
+            m.groups[g].window_s = if slowest_hz.is_finite() {
                 (1.0 / slowest_hz).max(sc_min_window)
             } else {
                 sc_min_window
             };
-            let bare_stem = w.groups[g]
+            m.groups[g].bare_stem = m.groups[g]
                 .members
                 .iter()
-                .all(|&o| w.obstacles[o].kind == ObstacleKind::Stem);
-            if dormant_stems && bare_stem {
-                let b = w.dormant_aabb(g);
-                w.groups[g].aabb = b;
-                w.grid.insert(g, &b);
-            } else {
-                w.materialize(g);
-            }
+                .all(|&o| m.obstacles[o].kind == ObstacleKind::Stem);
         }
         // the insect body: turning about the stroke axis (body.kind = "free"), translating
         // (flight.kind = "free"), or both
@@ -350,60 +370,40 @@ impl ObstacleWorld {
             .as_ref()
             .is_some_and(|f| f.kind == super::scene::FlightKind::Free);
         if turns || flies {
-            let inertia = scene.body.inertia_kg_m2.unwrap_or(1.0) * MGMM2_PER_KGM2;
             let mass_kg = scene
                 .flight
                 .as_ref()
                 .and_then(|f| f.mass_kg)
                 .or(scene.body.mass_kg)
-                .expect("validated: a free body has a mass");
-            let locked = match (turns, flies) {
-                (true, false) => LockedAxes::TRANSLATION_LOCKED,
-                (false, true) => LockedAxes::ROTATION_LOCKED,
-                _ => LockedAxes::empty(),
-            };
-            let v0 = scene.flight.as_ref().map_or([0.0; 3], |f| f.velocity_m_s);
-            let b = RigidBodyBuilder::dynamic()
-                .translation(point_m_to_mm(scene.body.root_position_m))
-                .additional_mass_properties(MassProperties::new(
-                    Vector::ZERO,
-                    kg_to_mg(mass_kg),
-                    Vector::new(inertia, inertia, inertia),
-                ))
-                .linvel(Vector::new(v0[0], v0[1], v0[2]) * (MM_PER_M / MS_PER_S))
-                .gravity_scale(0.0)
-                .locked_axes(locked)
-                .can_sleep(false);
-            w.insect_body = Some(w.bodies.insert(b));
+                .ok_or_else(|| {
+                    Error::invalid(
+                        &scene.source,
+                        "body.mass_kg",
+                        "a free body needs its mass (body.mass_kg or flight.mass_kg)",
+                    )
+                })?;
+            m.insect = Some(InsectBody {
+                turns,
+                flies,
+                mass_kg,
+                inertia_kg_m2: scene.body.inertia_kg_m2.unwrap_or(1.0),
+                velocity_m_s: scene.flight.as_ref().map_or([0.0; 3], |f| f.velocity_m_s),
+                position_m: scene.body.root_position_m,
+            });
         }
-        if !dormant_stems {
-            w.ready();
-        }
-        Ok(w)
-    }
-
-    /// Fills the broad phase (done by each `step` afterwards) so that the first contact query
-    /// sees every collider built so far.
-    pub fn ready(&mut self) {
-        self.update_broad_phase();
+        Ok(m)
     }
 
     fn new_group(&mut self) -> usize {
-        self.groups.push(ActivityGroup {
+        self.groups.push(GroupDesc {
             members: vec![],
-            awake: false,
-            saved: vec![],
-            aabb: Aabb::new_invalid(),
-            peak_kinetic_j: 0.0,
-            calm_s: 0.0,
             window_s: 0.0,
-            wakes: 0,
-            sleeps: 0,
+            bare_stem: true,
         });
         self.groups.len() - 1
     }
 
-    /// A stem's obstacle and group, not yet built.
+    /// A stem's obstacle and group.
     fn add_stem_spec(&mut self, name: String, st: &super::scene::StemSpec) {
         let g = self.new_group();
         let o = self.obstacles.len();
@@ -420,8 +420,6 @@ impl ObstacleWorld {
         self.obstacles.push(Obstacle {
             name,
             kind: ObstacleKind::Stem,
-            bodies: vec![],
-            colliders: vec![],
             min_mass_kg: mg_to_kg(link_mass),
             frequency_hz: Some(w_target / (2.0 * PI)),
             stem_geometry: Some((point_m_to_mm(st.base_m), l)),
@@ -430,25 +428,183 @@ impl ObstacleWorld {
         });
     }
 
+    /// A leaf's obstacle, in its stem's group or its own.
+    fn add_leaf_spec(
+        &mut self,
+        i: usize,
+        leaf: &super::scene::LeafSpec,
+        n_stems: usize,
+    ) -> Result<()> {
+        let parent = leaf.stem.filter(|&s| s < n_stems);
+        if leaf.stem.is_some() && parent.is_none() {
+            return Err(Error::invalid(
+                "scene",
+                format!("leaf[{i}].stem"),
+                format!("no stem number {:?}", leaf.stem),
+            ));
+        }
+        let g = match parent.and_then(|s| self.obstacles[s].group) {
+            Some(g) => g,
+            None => self.new_group(),
+        };
+        self.groups[g].members.push(self.obstacles.len());
+        self.obstacles.push(Obstacle {
+            name: format!("leaf{i}"),
+            kind: ObstacleKind::Leaf,
+            min_mass_kg: mg_to_kg(
+                leaf.density_kg_m3
+                    * MG_MM3_PER_KG_M3
+                    * m_to_mm(leaf.length_m)
+                    * m_to_mm(leaf.width_m)
+                    * m_to_mm(leaf.thickness_m),
+            ),
+            frequency_hz: None,
+            stem_geometry: None,
+            group: Some(g),
+            spec: ObstacleSpec::Leaf(Box::new(leaf.clone()), parent),
+        });
+        Ok(())
+    }
+
+    /// Number of bodies an obstacle has when awake.
+    pub fn poses_len(&self, o: usize) -> usize {
+        match &self.obstacles[o].spec {
+            ObstacleSpec::Stem(st) => st.links,
+            _ => 1,
+        }
+    }
+
+    /// Names of the tracked obstacles (the time series' columns).
+    pub fn tracked_names(&self) -> impl Iterator<Item = &str> {
+        self.obstacles[..self.tracked]
+            .iter()
+            .map(|o| o.name.as_str())
+    }
+
+    /// Half extents [mm] of a leaf's blade (length, thickness, width).
+    pub fn leaf_half_extents_mm(&self, o: usize) -> Vector {
+        match &self.obstacles[o].spec {
+            ObstacleSpec::Leaf(l, _) => {
+                Vector::new(
+                    m_to_mm(l.length_m),
+                    m_to_mm(l.thickness_m),
+                    m_to_mm(l.width_m),
+                ) / 2.0
+            }
+            _ => Vector::ZERO,
+        }
+    }
+}
+
+impl ObstacleWorld {
+    /// The scene's world with every obstacle in Rapier.
+    pub fn build(scene: &Scene) -> Result<Self> {
+        Self::build_with(scene, false)
+    }
+
+    /// The scene's world; with `dormant_stems`, stems start dormant (see
+    /// [`WorldModel::from_scene`]). Call `ready` before the first query.
+    pub fn build_with(scene: &Scene, dormant_stems: bool) -> Result<Self> {
+        Self::new(std::sync::Arc::new(WorldModel::from_scene(
+            scene,
+            dormant_stems,
+        )?))
+    }
+
+    /// The world of `model` at its start: the fixed shapes and the awake groups built, the
+    /// dormant ones in the grid, the insect body.
+    pub fn new(model: std::sync::Arc<WorldModel>) -> Result<Self> {
+        let n = model.obstacles.len();
+        let mut w = ObstacleWorld {
+            islands: IslandManager::new(),
+            broad_phase: BroadPhaseBvh::new(),
+            narrow_phase: NarrowPhase::new(),
+            bodies: RigidBodySet::new(),
+            colliders: ColliderSet::new(),
+            impulse_joints: ImpulseJointSet::new(),
+            multibody_joints: MultibodyJointSet::new(),
+            soft_bodies: SoftBodySet::new(),
+            ccd: CCDSolver::new(),
+            handles: vec![ObstacleBodies::default(); n],
+            groups: vec![
+                ActivityGroup {
+                    awake: false,
+                    saved: vec![],
+                    aabb: Aabb::new_invalid(),
+                    peak_kinetic_j: 0.0,
+                    calm_s: 0.0,
+                    wakes: 0,
+                    sleeps: 0,
+                };
+                model.groups.len()
+            ],
+            awake: vec![],
+            grid: DormantGrid {
+                cell_mm: 4.0,
+                ..Default::default()
+            },
+            insect_body: None,
+            ground: RigidBodyHandle::invalid(),
+            model,
+        };
+        w.ground = w.bodies.insert(RigidBodyBuilder::fixed());
+        for o in 0..n {
+            if let ObstacleSpec::Shape(sh, i) = &w.model.obstacles[o].spec {
+                let (sh, i) = (sh.clone(), *i);
+                w.add_shape(o, i, &sh)?;
+            }
+        }
+        // a group with a leaf starts awake (its blade settles under gravity); a bare stem stands
+        // at rest and may start dormant
+        for g in 0..w.groups.len() {
+            if w.model.dormant_stems && w.model.groups[g].bare_stem {
+                let b = w.dormant_aabb(g);
+                w.groups[g].aabb = b;
+                w.grid.insert(g, &b);
+            } else {
+                w.materialize(g);
+            }
+        }
+        if let Some(ib) = w.model.insect {
+            w.insect_body = Some(w.bodies.insert(insect_builder(&ib)));
+        }
+        if !w.model.dormant_stems {
+            w.ready();
+        }
+        Ok(w)
+    }
+
+    /// Attaches the model again after a restore (the state does not carry it).
+    pub fn attach(&mut self, model: std::sync::Arc<WorldModel>) {
+        self.model = model;
+    }
+
+    /// Fills the broad phase (done by each `step` afterwards) so that the first contact query
+    /// sees every collider built so far.
+    pub fn ready(&mut self) {
+        self.update_broad_phase();
+    }
+
     /// The box [mm] of a dormant group: its saved poses, or its stems as specified.
     fn dormant_aabb(&self, g: usize) -> Aabb {
         let grp = &self.groups[g];
         let mut b = Aabb::new_invalid();
         let mut saved = grp.saved.iter();
-        for &o in &grp.members {
-            let ob = &self.obstacles[o];
-            let ObstacleSpec::Stem(st) = &ob.spec else {
-                // leaves never start dormant; asleep, their box is their saved pose's
-                let p = saved.next().expect("a sleeping leaf has its pose");
-                let ObstacleSpec::Leaf(leaf, _) = &ob.spec else {
-                    unreachable!()
-                };
-                let half = 0.5 * m_to_mm(leaf.length_m.max(leaf.width_m));
-                b.take_point(p.translation - Vector::splat(half));
-                b.take_point(p.translation + Vector::splat(half));
-                continue;
+        for &o in &self.model.groups[g].members {
+            let ob = &self.model.obstacles[o];
+            let (st, (base, l)) = match (&ob.spec, ob.stem_geometry) {
+                (ObstacleSpec::Stem(st), Some(geometry)) => (st, geometry),
+                (ObstacleSpec::Leaf(leaf, _), _) => {
+                    // leaves never start dormant; asleep, their box is their saved pose's
+                    if let Some(p) = saved.next() {
+                        let half = 0.5 * m_to_mm(leaf.length_m.max(leaf.width_m));
+                        b.take_point(p.translation - Vector::splat(half));
+                        b.take_point(p.translation + Vector::splat(half));
+                    }
+                    continue;
+                }
+                _ => continue,
             };
-            let (base, l) = ob.stem_geometry.unwrap();
             let r = m_to_mm(st.radius_m);
             for i in 0..st.links {
                 let c = match saved.next() {
@@ -467,12 +623,13 @@ impl ObstacleWorld {
     fn materialize(&mut self, g: usize) {
         let saved = std::mem::take(&mut self.groups[g].saved);
         let mut poses = saved.into_iter();
-        let members = self.groups[g].members.clone();
+        let members = self.model.groups[g].members.clone();
         for o in members {
-            match self.obstacles[o].spec.clone() {
+            match self.model.obstacles[o].spec.clone() {
                 ObstacleSpec::Stem(st) => self.build_stem(o, &st, &mut poses),
                 ObstacleSpec::Leaf(leaf, parent) => self.build_leaf(o, &leaf, parent, poses.next()),
-                ObstacleSpec::Shape => unreachable!("shapes have no group"),
+                // shapes have no group
+                ObstacleSpec::Shape(..) => {}
             }
         }
         let grp = &mut self.groups[g];
@@ -487,10 +644,10 @@ impl ObstacleWorld {
     /// Takes an awake group out of Rapier, keeping its bodies' poses (velocities go, as in
     /// Rapier's own sleeping).
     fn dematerialize(&mut self, g: usize) {
-        let members = self.groups[g].members.clone();
+        let members = self.model.groups[g].members.clone();
         let mut saved = vec![];
         for &o in &members {
-            for h in std::mem::take(&mut self.obstacles[o].bodies) {
+            for h in std::mem::take(&mut self.handles[o].bodies) {
                 saved.push(*self.bodies[h].position());
                 self.bodies.remove(
                     h,
@@ -502,7 +659,7 @@ impl ObstacleWorld {
                     true,
                 );
             }
-            self.obstacles[o].colliders.clear();
+            self.handles[o].colliders.clear();
         }
         self.groups[g].saved = saved;
         self.groups[g].awake = false;
@@ -538,7 +695,7 @@ impl ObstacleWorld {
     /// `margin_mm`, when obstacles collide (a struck stem swinging into a dormant one). Returns
     /// how many woke.
     pub fn wake_near_awake(&mut self, margin_mm: f64, scratch: &mut Vec<usize>) -> usize {
-        if !self.obstacles_collide {
+        if !self.model.obstacles_collide {
             return 0;
         }
         let regions: Vec<Aabb> = self
@@ -546,8 +703,8 @@ impl ObstacleWorld {
             .iter()
             .map(|&g| {
                 let mut b = Aabb::new_invalid();
-                for &o in &self.groups[g].members {
-                    for &c in &self.obstacles[o].colliders {
+                for &o in &self.model.groups[g].members {
+                    for &c in &self.handles[o].colliders {
                         b.merge(&self.colliders[c].compute_aabb());
                     }
                 }
@@ -570,11 +727,11 @@ impl ObstacleWorld {
     ) -> usize {
         let mut to_sleep = vec![];
         for &g in &self.awake {
-            let grp = &self.groups[g];
-            let ke: f64 = grp
+            let desc = &self.model.groups[g];
+            let ke: f64 = desc
                 .members
                 .iter()
-                .flat_map(|&o| self.obstacles[o].bodies.iter())
+                .flat_map(|&o| self.handles[o].bodies.iter())
                 .map(|&h| self.bodies[h].kinetic_energy())
                 .sum::<f64>()
                 * J_PER_MG_MM2_PER_MS2;
@@ -586,16 +743,16 @@ impl ObstacleWorld {
             } else {
                 grp.calm_s = 0.0;
             }
-            if grp.calm_s >= grp.window_s && !grp.members.iter().any(|&o| busy(o)) {
+            if grp.calm_s >= desc.window_s && !desc.members.iter().any(|&o| busy(o)) {
                 to_sleep.push(g);
             }
         }
         let mut n = 0;
         for g in to_sleep {
-            let near = self.groups[g]
+            let near = self.model.groups[g]
                 .members
                 .iter()
-                .flat_map(|&o| self.obstacles[o].colliders.iter())
+                .flat_map(|&o| self.handles[o].colliders.iter())
                 .any(|&c| self.colliders[c].compute_aabb().intersects(keep_awake));
             if !near {
                 self.dematerialize(g);
@@ -605,65 +762,38 @@ impl ObstacleWorld {
         n
     }
 
-    /// Number of bodies an obstacle has when awake.
-    pub fn poses_len(&self, o: &Obstacle) -> usize {
-        match &o.spec {
-            ObstacleSpec::Stem(st) => st.links,
-            _ => 1,
-        }
-    }
-
-    /// Names of the tracked obstacles (the time series' columns).
-    pub fn tracked_names(&self) -> impl Iterator<Item = &str> {
-        self.obstacles[..self.tracked]
-            .iter()
-            .map(|o| o.name.as_str())
-    }
-
     /// Radius [mm] of a stem or of a cylinder or capsule shape (0 for leaves, 0.1 for other
     /// shapes: what the viewer draws).
     pub fn radius_mm(&self, o: usize) -> f64 {
-        let ob = &self.obstacles[o];
-        match &ob.spec {
+        match &self.model.obstacles[o].spec {
             ObstacleSpec::Stem(st) => m_to_mm(st.radius_m),
             ObstacleSpec::Leaf(..) => 0.0,
-            ObstacleSpec::Shape => {
-                let sh = self.colliders[ob.colliders[0]].shape();
-                sh.as_capsule()
-                    .map(|c| c.radius)
-                    .or_else(|| sh.as_cylinder().map(|c| c.radius))
-                    .unwrap_or(0.1)
-            }
-        }
-    }
-
-    /// Half extents [mm] of a leaf's blade (length, thickness, width).
-    pub fn leaf_half_extents_mm(&self, o: usize) -> Vector {
-        match &self.obstacles[o].spec {
-            ObstacleSpec::Leaf(l, _) => {
-                Vector::new(
-                    m_to_mm(l.length_m),
-                    m_to_mm(l.thickness_m),
-                    m_to_mm(l.width_m),
-                ) / 2.0
-            }
-            _ => Vector::ZERO,
+            ObstacleSpec::Shape(..) => self.handles[o]
+                .colliders
+                .first()
+                .and_then(|c| {
+                    let sh = self.colliders[*c].shape();
+                    sh.as_capsule()
+                        .map(|c| c.radius)
+                        .or_else(|| sh.as_cylinder().map(|c| c.radius))
+                })
+                .unwrap_or(0.1),
         }
     }
 
     /// The awake groups' bodies.
     pub fn awake_bodies(&self) -> impl Iterator<Item = RigidBodyHandle> + '_ {
         self.awake.iter().flat_map(move |&g| {
-            self.groups[g]
+            self.model.groups[g]
                 .members
                 .iter()
-                .flat_map(move |&o| self.obstacles[o].bodies.iter().copied())
+                .flat_map(move |&o| self.handles[o].bodies.iter().copied())
         })
     }
 
     /// The poses [mm] of an obstacle's bodies, awake or dormant.
     pub fn poses(&self, o: usize) -> Vec<Pose> {
-        let ob = &self.obstacles[o];
+        let ob = &self.handles[o];
         if ob.bodies.is_empty() {
             self.dormant_poses(o)
         } else {
@@ -676,8 +806,7 @@ impl ObstacleWorld {
 
     /// Position [mm] of an obstacle's last body (a stem's top link), awake or dormant.
     pub fn top_position_mm(&self, o: usize) -> Vector {
-        let ob = &self.obstacles[o];
-        if let Some(h) = ob.bodies.last() {
+        if let Some(h) = self.handles[o].bodies.last() {
             return self.bodies[*h].translation();
         }
         self.dormant_poses(o)
@@ -687,33 +816,27 @@ impl ObstacleWorld {
 
     /// The poses [mm] of a dormant obstacle's bodies (saved, or as specified).
     pub fn dormant_poses(&self, o: usize) -> Vec<Pose> {
-        let ob = &self.obstacles[o];
+        let ob = &self.model.obstacles[o];
         let Some(g) = ob.group else {
             return vec![];
         };
         let grp = &self.groups[g];
         // the saved poses of the members before this one
-        let mut skip = 0;
-        for &m in &grp.members {
-            if m == o {
-                break;
-            }
-            skip += match &self.obstacles[m].spec {
-                ObstacleSpec::Stem(st) => st.links,
-                _ => 1,
-            };
-        }
-        match &ob.spec {
-            ObstacleSpec::Stem(st) => {
-                if grp.saved.is_empty() {
-                    let (base, l) = ob.stem_geometry.unwrap();
-                    (0..st.links)
-                        .map(|i| Pose::from_translation(straight_link_centre(base, l, i)))
-                        .collect()
-                } else {
-                    grp.saved[skip..skip + st.links].to_vec()
-                }
-            }
+        let skip: usize = self.model.groups[g]
+            .members
+            .iter()
+            .take_while(|&&m| m != o)
+            .map(|&m| self.model.poses_len(m))
+            .sum();
+        match (&ob.spec, ob.stem_geometry) {
+            (ObstacleSpec::Stem(st), Some((base, l))) if grp.saved.is_empty() => (0..st.links)
+                .map(|i| Pose::from_translation(straight_link_centre(base, l, i)))
+                .collect(),
+            (ObstacleSpec::Stem(st), _) => grp
+                .saved
+                .get(skip..skip + st.links)
+                .map(<[Pose]>::to_vec)
+                .unwrap_or_default(),
             _ => grp.saved.get(skip).copied().into_iter().collect(),
         }
     }
@@ -725,15 +848,17 @@ impl ObstacleWorld {
         obstacle: usize,
     ) -> ColliderHandle {
         let mut co = co
-            .collision_groups(obstacle_groups(self.obstacles_collide))
-            .active_hooks(if self.obstacles_collide {
+            .collision_groups(obstacle_groups(self.model.obstacles_collide))
+            .active_hooks(if self.model.obstacles_collide {
                 ActiveHooks::FILTER_CONTACT_PAIRS
             } else {
                 ActiveHooks::empty()
             })
             .build();
-        co.user_data =
-            collider_user_data(obstacle, self.obstacles.get(obstacle).and_then(|o| o.group));
+        co.user_data = collider_user_data(
+            obstacle,
+            self.model.obstacles.get(obstacle).and_then(|o| o.group),
+        );
         self.colliders
             .insert_with_parent(co, body, &mut self.bodies)
     }
@@ -811,9 +936,7 @@ impl ObstacleWorld {
             let j = Self::spring_joint(a1, Vector::new(0.0, -l / 2.0, 0.0), k[i], c_over_k * k[i]);
             self.impulse_joints.insert(parent, bodies[i], j, true);
         }
-        let ob = &mut self.obstacles[idx];
-        ob.bodies = bodies;
-        ob.colliders = colliders;
+        self.handles[idx] = ObstacleBodies { bodies, colliders };
     }
 
     /// A leaf's blade (cuboid) on its petiole joint in Rapier, at `pose` (at rest) or as specified.
@@ -830,18 +953,25 @@ impl ObstacleWorld {
             m_to_mm(leaf.thickness_m),
         );
         // attachment point, parent body, and the anchor in the parent's frame as built straight
-        let (parent, anchor_world, a1) = match (parent_stem, leaf.height_m, leaf.position_m) {
-            (Some(s), Some(hgt), _) => {
-                let stem = &self.obstacles[s];
-                let (base, link_len) = stem.stem_geometry.expect("stems record their geometry");
+        let on_stem = parent_stem.and_then(|s| {
+            Some((
+                self.model.obstacles[s].stem_geometry?,
+                &self.handles[s].bodies,
+                leaf.height_m?,
+            ))
+        });
+        let (parent, anchor_world, a1) = match (on_stem, leaf.position_m) {
+            (Some(((base, link_len), links, hgt)), _) if !links.is_empty() => {
                 let y = m_to_mm(hgt);
-                let i = ((y / link_len).floor() as usize).min(stem.bodies.len() - 1);
+                let i = ((y / link_len).floor() as usize).min(links.len() - 1);
                 let anchor = base + Vector::new(0.0, y, 0.0);
                 let centre = straight_link_centre(base, link_len, i);
-                (stem.bodies[i], anchor, anchor - centre)
+                (links[i], anchor, anchor - centre)
             }
-            (_, _, Some(pos)) => (self.ground, point_m_to_mm(pos), point_m_to_mm(pos)),
-            _ => unreachable!("validated"),
+            (_, Some(pos)) => (self.ground, point_m_to_mm(pos), point_m_to_mm(pos)),
+            // a leaf hangs on a stem or on the ground (checked on load): on the ground at the
+            // origin otherwise
+            _ => (self.ground, Vector::ZERO, Vector::ZERO),
         };
         let rot = Rotation::from_scaled_axis(Vector::new(0.0, leaf.yaw_deg.to_radians(), 0.0))
             * Rotation::from_scaled_axis(Vector::new(0.0, 0.0, leaf.tilt_deg.to_radians()));
@@ -865,38 +995,45 @@ impl ObstacleWorld {
             Self::spring_joint(a1, Vector::new(-len / 2.0, 0.0, 0.0), k, cd),
             true,
         );
-        let ob = &mut self.obstacles[idx];
-        ob.bodies = vec![b];
-        ob.colliders = vec![c];
+        self.handles[idx] = ObstacleBodies {
+            bodies: vec![b],
+            colliders: vec![c],
+        };
     }
 
-    fn add_shape(
-        &mut self,
-        index: usize,
-        sh: &super::scene::ShapeSpec,
-        source: &str,
-    ) -> Result<()> {
-        let idx = self.obstacles.len();
-        let mm = |v: Option<f64>| m_to_mm(v.unwrap());
+    /// A fixed shape (obstacle `idx`, the scene's `shape[index]`) in Rapier.
+    fn add_shape(&mut self, idx: usize, index: usize, sh: &super::scene::ShapeSpec) -> Result<()> {
+        let field = |n: &str| format!("shape[{index}].{n}");
+        let need = |v: Option<f64>, n: &str| {
+            v.map(m_to_mm)
+                .ok_or_else(|| Error::invalid(&self.model.source, field(n), "missing"))
+        };
         let co = match sh.kind {
-            ShapeKind::Cylinder => ColliderBuilder::cylinder(mm(sh.half_height_m), mm(sh.radius_m)),
-            ShapeKind::Capsule => ColliderBuilder::capsule_y(mm(sh.half_height_m), mm(sh.radius_m)),
+            ShapeKind::Cylinder => ColliderBuilder::cylinder(
+                need(sh.half_height_m, "half_height_m")?,
+                need(sh.radius_m, "radius_m")?,
+            ),
+            ShapeKind::Capsule => ColliderBuilder::capsule_y(
+                need(sh.half_height_m, "half_height_m")?,
+                need(sh.radius_m, "radius_m")?,
+            ),
             ShapeKind::Cuboid => {
-                let h = sh.half_extents_m.unwrap();
+                let h = sh.half_extents_m.ok_or_else(|| {
+                    Error::invalid(&self.model.source, field("half_extents_m"), "missing")
+                })?;
                 ColliderBuilder::cuboid(m_to_mm(h[0]), m_to_mm(h[1]), m_to_mm(h[2]))
             }
             ShapeKind::Convex => {
                 let pts: Vec<Vector> = sh
                     .points_m
-                    .as_ref()
-                    .unwrap()
                     .iter()
+                    .flatten()
                     .map(|p| point_m_to_mm(*p))
                     .collect();
                 ColliderBuilder::convex_hull(&pts).ok_or_else(|| {
                     Error::invalid(
-                        source,
-                        format!("shape[{index}].points_m"),
+                        &self.model.source,
+                        field("points_m"),
                         "points do not span a volume (no convex hull)",
                     )
                 })?
@@ -912,17 +1049,10 @@ impl ObstacleWorld {
             RigidBodyBuilder::fixed().pose(Pose::from_parts(point_m_to_mm(sh.position_m), rot)),
         );
         let c = self.attach_collider(co, b, idx);
-        self.obstacles.push(Obstacle {
-            name: format!("shape{index}"),
-            kind: ObstacleKind::Shape,
+        self.handles[idx] = ObstacleBodies {
             bodies: vec![b],
             colliders: vec![c],
-            min_mass_kg: f64::INFINITY,
-            frequency_hz: None,
-            stem_geometry: None,
-            group: None,
-            spec: ObstacleSpec::Shape,
-        });
+        };
         Ok(())
     }
 
@@ -931,7 +1061,7 @@ impl ObstacleWorld {
         let mut events = vec![];
         let handles: Vec<ColliderHandle> = self.colliders.iter().map(|(h, _)| h).collect();
         self.broad_phase.update(
-            &self.params,
+            &self.model.params,
             &self.colliders,
             &self.bodies,
             &handles,
@@ -948,11 +1078,11 @@ impl ObstacleWorld {
         }
     }
 
-    /// One Rapier step of the obstacles.
-    pub fn step(&mut self) {
-        self.pipeline.step(
-            self.gravity,
-            &self.params,
+    /// One Rapier step of the obstacles (`pipeline`: Rapier's workspace).
+    pub fn step(&mut self, pipeline: &mut PhysicsPipeline) {
+        pipeline.step(
+            self.model.gravity,
+            &self.model.params,
             &mut self.islands,
             &mut self.broad_phase,
             &mut self.narrow_phase,
@@ -970,4 +1100,26 @@ impl ObstacleWorld {
     pub fn obstacle_of(&self, c: ColliderHandle) -> usize {
         (self.colliders[c].user_data & u64::MAX as u128) as usize
     }
+}
+
+/// The free insect body in Rapier: turning about the stroke axis, translating, or both.
+fn insect_builder(ib: &InsectBody) -> RigidBodyBuilder {
+    let inertia = ib.inertia_kg_m2 * MGMM2_PER_KGM2;
+    let locked = match (ib.turns, ib.flies) {
+        (true, false) => LockedAxes::TRANSLATION_LOCKED,
+        (false, true) => LockedAxes::ROTATION_LOCKED,
+        _ => LockedAxes::empty(),
+    };
+    let v0 = ib.velocity_m_s;
+    RigidBodyBuilder::dynamic()
+        .translation(point_m_to_mm(ib.position_m))
+        .additional_mass_properties(MassProperties::new(
+            Vector::ZERO,
+            kg_to_mg(ib.mass_kg),
+            Vector::new(inertia, inertia, inertia),
+        ))
+        .linvel(Vector::new(v0[0], v0[1], v0[2]) * (MM_PER_M / MS_PER_S))
+        .gravity_scale(0.0)
+        .locked_axes(locked)
+        .can_sleep(false)
 }
