@@ -29,7 +29,7 @@ high = 5.0
 
 fn run_all(e: &Ensemble, dir: &Path) -> usize {
     let _ = std::fs::remove_dir_all(dir);
-    shard::run_shard(e, dir, shard::Shard::WHOLE, &|_, _| {})
+    shard::run_shard(e, dir, shard::Shard::WHOLE, &Default::default(), &|_, _| {})
         .unwrap()
         .len()
 }
@@ -54,9 +54,15 @@ fn bench(c: &mut Criterion) {
     run_all(&pulse, &done);
     g.bench_function("pulse_60_runs/resume_finished_shard", |b| {
         b.iter(|| {
-            shard::run_shard(&pulse, &done, shard::Shard::WHOLE, &|_, _| {})
-                .unwrap()
-                .len()
+            shard::run_shard(
+                &pulse,
+                &done,
+                shard::Shard::WHOLE,
+                &Default::default(),
+                &|_, _| {},
+            )
+            .unwrap()
+            .len()
         })
     });
     g.bench_function("pulse_60_runs/merge", |b| {

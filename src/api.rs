@@ -1018,16 +1018,19 @@ pub struct EnsembleRun {
 pub use crate::ensemble::run::RunRecord;
 
 /// Runs an ensemble (or shard `sh` of it) into `dir`, in parallel, resuming what a killed run
-/// left; a whole run also writes results.csv, the statistics and the figures.
+/// left; a whole run also writes results.csv, the statistics and the figures. `ck`: the scene
+/// runs' checkpoints (when to write them, and the flag that stops the shard: then an
+/// [`Error::Interrupted`], and the shard's next start resumes the runs it was in).
 pub fn ensemble(
     e: &Ensemble,
     dir: &Path,
     sh: shard::Shard,
+    ck: &crate::ensemble::run::Checkpointing,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<EnsembleRun> {
     finishing_outputs(|| {
         OutDir::check(dir)?;
-        let records = shard::run_shard(e, dir, sh, progress)?;
+        let records = shard::run_shard(e, dir, sh, ck, progress)?;
         let summary = if sh == shard::Shard::WHOLE {
             let d = OutDir::in_place(dir)?;
             Some(summary::write_all(&d, &shard::Layout::of(e), &records)?)

@@ -305,6 +305,10 @@ pub enum Command {
         /// Slurm: CPUs per task (the shard's threads).
         #[arg(long, default_value_t = 2)]
         cpus: usize,
+        /// Checkpoint each scene run in progress every T seconds of wall time (a SIGTERM or
+        /// Ctrl-C always checkpoints them and exits 75; the shard's next start resumes them).
+        #[arg(long, value_name = "T")]
+        checkpoint_every_s: Option<f64>,
         /// Print the summary as one JSON object instead of tables.
         #[arg(long)]
         json: bool,
@@ -594,6 +598,7 @@ pub fn run(cli: Cli) -> Result<()> {
             time,
             account,
             cpus,
+            checkpoint_every_s,
             json,
         } => {
             use crate::ensemble::{shard, Ensemble};
@@ -615,6 +620,7 @@ pub fn run(cli: Cli) -> Result<()> {
                         time,
                         account,
                         cpus,
+                        checkpoint_every_s: checkpoint_every_s.unwrap_or(300.0),
                     },
                 )?;
                 return say(&script);
@@ -650,7 +656,17 @@ pub fn run(cli: Cli) -> Result<()> {
                     b.set_position(done as u64);
                 }
             };
-            let run = api::ensemble(&e, &dir, sh, &tick)?;
+            let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+            for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+                signal_hook::flag::register(sig, stop.clone())
+                    .map_err(|e| Error::Other(format!("cannot handle signal {sig}: {e}")))?;
+            }
+            let ck = crate::ensemble::run::Checkpointing {
+                dir: None,
+                every_s: checkpoint_every_s,
+                stop: Some(stop),
+            };
+            let run = api::ensemble(&e, &dir, sh, &ck, &tick)?;
             if let Some(b) = bar {
                 b.finish_and_clear();
             }

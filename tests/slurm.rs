@@ -286,5 +286,145 @@ fn a_slurm_job_array_merges_to_the_single_machine_run() {
             == std::fs::read(local.join("results.csv")).unwrap(),
         "the Slurm array's merged results differ from the local run"
     );
+    preempted_tasks_are_requeued_and_resume_their_runs(&cluster, d.path());
     drop(cluster);
+}
+
+/// Submits the script of `ens` as `shards` array tasks; returns the job id.
+fn submit(cluster: &Cluster, ens: &Path, out: &Path, shards: usize, dir: &Path) -> String {
+    let script = Command::new(env!("CARGO_BIN_EXE_wingstrike"))
+        .arg("ensemble")
+        .arg(ens)
+        .arg("--out")
+        .arg(out)
+        .args([
+            "--slurm-script",
+            "--shards",
+            &shards.to_string(),
+            "--cpus",
+            "1",
+        ])
+        .args(["--time", "00:10:00", "--checkpoint-every-s", "1"])
+        .output()
+        .unwrap();
+    assert!(
+        script.status.success(),
+        "{}",
+        String::from_utf8_lossy(&script.stderr)
+    );
+    let p = dir.join("job2.sh");
+    std::fs::write(&p, &script.stdout).unwrap();
+    let o = Command::new("sbatch")
+        .arg("--parsable")
+        .arg(&p)
+        .env("SLURM_CONF", &cluster.conf)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "sbatch: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout)
+        .trim()
+        .split(';')
+        .next()
+        .unwrap()
+        .to_string()
+}
+
+fn queue(cluster: &Cluster, job: &str) -> String {
+    let q = sh(&format!("squeue -h -j {job} -o %T"), Some(&cluster.conf)).unwrap();
+    String::from_utf8_lossy(&q.stdout).trim().to_string()
+}
+
+/// Preemption: SIGTERM to running array tasks (what Slurm sends at a time limit or on
+/// preemption) makes each checkpoint the scene runs it was in, exit 75 and requeue itself; the
+/// requeued tasks resume those runs, and the merge equals the single-machine run byte for byte.
+fn preempted_tasks_are_requeued_and_resume_their_runs(cluster: &Cluster, dir: &Path) {
+    let scene = std::fs::read_to_string("scenes/single-stem.toml")
+        .unwrap()
+        .replace("duration_wingbeats = 1.0", "duration_wingbeats = 5.0");
+    std::fs::write(dir.join("long.toml"), scene).unwrap();
+    let ens = dir.join("scenes.toml");
+    std::fs::write(
+        &ens,
+        "name = \"preempted\"\ndraws = 2\nseed = 5\n\n[base]\nscene = \"long.toml\"\n\n[[axis]]\npath = \"wing.case\"\nvalues = [\"cb\", \"buckle\"]\npaired = true\n",
+    )
+    .unwrap();
+    let out = dir.join("preempted");
+    let job = submit(cluster, &ens, &out, 2, dir);
+    // wait until both tasks run and have taken a checkpoint, then preempt them
+    let t0 = Instant::now();
+    loop {
+        let ckpts = ["shard-1-of-2", "shard-2-of-2"]
+            .iter()
+            .filter(|s| {
+                std::fs::read_dir(out.join(s).join("runs"))
+                    .map(|r| {
+                        r.flatten()
+                            .any(|e| e.path().extension().is_some_and(|x| x == "ckpt"))
+                    })
+                    .unwrap_or(false)
+            })
+            .count();
+        if ckpts == 2 {
+            break;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(300),
+            "the tasks never checkpointed: {}",
+            queue(cluster, &job)
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let o = sh(
+        &format!("scancel --signal=TERM --full {job}"),
+        Some(&cluster.conf),
+    )
+    .unwrap();
+    assert!(
+        o.status.success(),
+        "scancel: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let t0 = Instant::now();
+    while !queue(cluster, &job).is_empty() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(600),
+            "the requeued array did not finish"
+        );
+        std::thread::sleep(Duration::from_millis(500));
+    }
+    let logs: String = std::fs::read_dir(&out)
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with("slurm-"))
+        .map(|e| std::fs::read_to_string(e.path()).unwrap_or_default())
+        .collect();
+    assert!(logs.contains("was stopped"), "no task was stopped: {logs}");
+    let merge = Command::new(env!("CARGO_BIN_EXE_wingstrike"))
+        .arg("merge")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        merge.status.success(),
+        "{}\n{logs}",
+        String::from_utf8_lossy(&merge.stderr)
+    );
+    let local = dir.join("preempted-local");
+    let o = Command::new(env!("CARGO_BIN_EXE_wingstrike"))
+        .arg("ensemble")
+        .arg(&ens)
+        .arg("--out")
+        .arg(&local)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    assert!(
+        std::fs::read(out.join("results.csv")).unwrap()
+            == std::fs::read(local.join("results.csv")).unwrap(),
+        "the preempted array's merged results differ from the local run"
+    );
 }

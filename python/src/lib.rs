@@ -550,7 +550,9 @@ fn ensemble(
         Some(s) => shard::Shard::parse(s).or_raise(py)?,
         None => shard::Shard::WHOLE,
     };
-    let r = detached(py, || api::ensemble(&e, &out, sh, &|_, _| {}))?;
+    let r = detached(py, || {
+        api::ensemble(&e, &out, sh, &Default::default(), &|_, _| {})
+    })?;
     let csv = summary::results_csv(&shard::Layout::of(&e), &r.records).or_raise(py)?;
     let s = r.summary.as_ref().map(|s| to_json(py, s)).transpose()?;
     Ok((s, String::from_utf8_lossy(&csv).into_owned()))
@@ -633,6 +635,35 @@ impl NativeSandbox {
                 Err(py_err(py, e))
             }
         }
+    }
+
+    /// Writes a checkpoint of the sandbox to `path` (atomically): `resume(path)` goes on from it
+    /// bit for bit.
+    fn checkpoint(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        use wingstrike::sandbox::checkpoint;
+        py.detach(|| {
+            let sb = self.lock();
+            let meta = checkpoint::CheckpointMeta::of(&sb, Default::default(), None)?;
+            checkpoint::save(&path, &meta, &sb)
+        })
+        .or_raise(py)
+    }
+
+    /// The sandbox a checkpoint holds (its scene and files checked against it).
+    #[staticmethod]
+    fn resume(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+        use wingstrike::sandbox::checkpoint;
+        let sb = py
+            .detach(|| {
+                let (meta, data) = checkpoint::load(&path)?;
+                checkpoint::restore(&path, &meta, data)
+            })
+            .or_raise(py)?;
+        Ok(NativeSandbox {
+            inner: Mutex::new(sb),
+            failed: Mutex::new(None),
+            finished: Mutex::new(false),
+        })
     }
 
     /// Closes open strikes; the summary JSON (status failed when a step failed).

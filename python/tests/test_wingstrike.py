@@ -231,6 +231,21 @@ def test_a_sandbox_stepped_by_hand_is_the_scene_run():
     assert all(c[2][1] == 2 for c in calls)
 
 
+def test_a_checkpointed_sandbox_resumes_bit_for_bit(tmp_path):
+    whole = ws.run_scene(FAST_SCENE).data
+    sb = ws.Sandbox(FAST_SCENE)
+    sb.step(sb.total_steps // 3)
+    path = tmp_path / "sb.ckpt"
+    sb.checkpoint(path)
+    del sb
+    again = ws.Sandbox.resume(path)
+    assert again.steps_done > 0
+    assert again.run() == whole, "a resumed sandbox ends as the one never stopped"
+    path.write_bytes(path.read_bytes()[:100])
+    with pytest.raises(ws.WingstrikeError, match="checkpoint"):
+        ws.Sandbox.resume(path)
+
+
 def test_an_observer_can_stop_the_run():
     sb = ws.Sandbox(FAST_SCENE)
     summary = sb.run(observers=[lambda s: s.steps_done < 50], every=10)

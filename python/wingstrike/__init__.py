@@ -556,6 +556,18 @@ class Sandbox:
         """What the run will cost on this machine (steps, seconds, memory)."""
         return self._sb.estimate
 
+    def checkpoint(self, path: Union[str, os.PathLike]) -> None:
+        """Writes the sandbox's whole state to ``path`` (atomically); :meth:`resume` goes on
+        from it bit for bit (its scene and the files it names must be unchanged)."""
+        self._sb.checkpoint(os.fspath(path))
+
+    @classmethod
+    def resume(cls, path: Union[str, os.PathLike]) -> "Sandbox":
+        """The sandbox a :meth:`checkpoint` wrote."""
+        sb = cls.__new__(cls)
+        sb._sb = _native.NativeSandbox.resume(os.fspath(path))
+        return sb
+
     def step(self, n: int = 1) -> int:
         """Up to ``n`` coupled steps (fewer at the scene's end); returns the steps taken."""
         return self._sb.step(n)

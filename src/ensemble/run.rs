@@ -250,7 +250,33 @@ pub fn value_cells(e: &Ensemble, p: &RunPoint) -> Vec<String> {
 }
 
 /// Runs one point and measures it; never panics out, never errs: the status says what happened.
-pub fn run_point(e: &Ensemble, p: &RunPoint) -> RunRecord {
+/// Where a shard's scene runs keep their checkpoints and when they write them.
+#[derive(Debug, Clone, Default)]
+pub struct Checkpointing {
+    /// The directory of the runs' checkpoints (`ID.ckpt`); None: no checkpoints.
+    pub dir: Option<std::path::PathBuf>,
+    /// Wall time between checkpoints of a scene run [s] (None: only when stopped).
+    pub every_s: Option<f64>,
+    /// Set to stop: a scene run checkpoints after its step, the others finish.
+    pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+}
+
+impl Checkpointing {
+    pub fn stopped(&self) -> bool {
+        self.stop
+            .as_ref()
+            .is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed))
+    }
+    fn path(&self, run_id: usize) -> Option<std::path::PathBuf> {
+        self.dir
+            .as_ref()
+            .map(|d| d.join(format!("{run_id:08}.ckpt")))
+    }
+}
+
+/// One run of the ensemble, measured; Err only when the run was stopped with a checkpoint
+/// (`ck.stop`), to be resumed by the shard's next start.
+pub fn run_point(e: &Ensemble, p: &RunPoint, ck: &Checkpointing) -> Result<RunRecord> {
     let src = format!("{} run {}", e.source, p.run_id);
     let mut rec = RunRecord {
         run_id: p.run_id,
@@ -266,33 +292,68 @@ pub fn run_point(e: &Ensemble, p: &RunPoint) -> RunRecord {
         Err(err) => {
             rec.status = "refused".into();
             rec.message = err.to_string();
-            return rec;
+            return Ok(rec);
         }
     };
-    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        measure(built, &mut rec.metrics)
-    }));
-    match outcome {
-        Ok(Ok(warnings)) => rec.message = warnings.join("; "),
-        Ok(Err((status, err))) => {
+    match measure(built, &mut rec.metrics, ck, p.run_id) {
+        Ok(warnings) => rec.message = warnings.join("; "),
+        Err((_, e @ Error::Interrupted { .. })) => return Err(e),
+        Err((status, err)) => {
             rec.status = status.into();
             rec.message = err.to_string();
             rec.metrics = vec![None; METRICS.len()];
         }
-        Err(panic) => {
-            rec.status = "failed".into();
-            rec.message = format!(
-                "panicked: {}",
-                panic
-                    .downcast_ref::<String>()
-                    .cloned()
-                    .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
-                    .unwrap_or_default()
-            );
-            rec.metrics = vec![None; METRICS.len()];
-        }
     }
-    rec
+    Ok(rec)
+}
+
+/// A scene run of the ensemble: from its checkpoint when a stopped shard left one, with
+/// checkpoints on the way (see [`Checkpointing`]).
+fn run_scene_point(
+    sc: Scene,
+    ck: &Checkpointing,
+    run_id: usize,
+) -> Result<(
+    crate::sandbox::run::Sandbox,
+    crate::sandbox::run::RunSummary,
+    Option<Error>,
+)> {
+    use crate::sandbox::{checkpoint, run::Sandbox};
+    let path = ck.path(run_id);
+    let sb = match path.as_ref().filter(|p| p.exists()) {
+        Some(p) => {
+            let (meta, data) = checkpoint::load(p)?;
+            checkpoint::restore(p, &meta, data)?
+        }
+        None => Sandbox::new(sc)?,
+    };
+    let mut last = std::time::Instant::now();
+    let mut after_step = |sb: &mut Sandbox| -> Result<()> {
+        let Some(path) = &path else { return Ok(()) };
+        let stop = ck.stopped();
+        let due = ck
+            .every_s
+            .is_some_and(|t| last.elapsed().as_secs_f64() >= t);
+        if stop || due {
+            let meta = checkpoint::CheckpointMeta::of(sb, Default::default(), None)?;
+            checkpoint::save(path, &meta, sb)?;
+            last = std::time::Instant::now();
+        }
+        if stop {
+            return Err(Error::Interrupted {
+                checkpoint: path.clone(),
+                out: path.clone(),
+                t_s: sb.data.t,
+                step: sb.data.steps_done,
+            });
+        }
+        Ok(())
+    };
+    let r = crate::sandbox::run::run_sandbox_with(sb, &mut |_, _| {}, &mut after_step)?;
+    if let Some(p) = &path {
+        let _ = std::fs::remove_file(p);
+    }
+    Ok(r)
 }
 
 type Measured = std::result::Result<Vec<String>, (&'static str, Error)>;
@@ -344,7 +405,7 @@ fn put_one_strike(m: &mut [Option<f64>], s: OneStrike) {
     put(m, "first_peak_force_n", s.peak_force);
 }
 
-fn measure(b: Built, m: &mut [Option<f64>]) -> Measured {
+fn measure(b: Built, m: &mut [Option<f64>], ck: &Checkpointing, run_id: usize) -> Measured {
     // what the run itself refuses (its own checks) is `refused`; what fails on the way `failed`
     let refused = |e: Error| match e {
         Error::Invalid { .. } => ("refused", e),
@@ -352,8 +413,7 @@ fn measure(b: Built, m: &mut [Option<f64>]) -> Measured {
     };
     match b {
         Built::Scene(sc) => {
-            let (_, s, failure) =
-                crate::sandbox::run::run_scene_keeping(*sc, &mut |_, _| {}).map_err(refused)?;
+            let (_, s, failure) = run_scene_point(*sc, ck, run_id).map_err(refused)?;
             if let Some(e) = failure {
                 return Err(("failed", e));
             }

@@ -5,7 +5,7 @@
 //! and the wingstrike version) and the layout the results need, so `merge` works from DIR alone
 //! and refuses shards of another ensemble or version, and missing or duplicated ones.
 
-use super::run::{run_point, RunRecord};
+use super::run::{run_point, Checkpointing, RunRecord};
 use super::{BaseKind, Ensemble};
 use crate::error::{Error, Result};
 use crate::report::write_atomic;
@@ -176,9 +176,14 @@ pub fn run_shard(
     e: &Ensemble,
     dir: &Path,
     shard: Shard,
+    ck: &Checkpointing,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Vec<RunRecord>> {
     let sdir = dir.join(shard.dir_name());
+    let ck = Checkpointing {
+        dir: Some(sdir.join("runs")),
+        ..ck.clone()
+    };
     std::fs::create_dir_all(sdir.join("runs"))
         .map_err(|x| Error::file(&sdir, format!("cannot create the shard directory: {x}")))?;
     let layout = Layout::of(e);
@@ -223,8 +228,16 @@ pub fn run_shard(
     progress(done.load(std::sync::atomic::Ordering::Relaxed), owned.len());
     let new = todo
         .par_iter()
-        .map(|&id| -> Result<RunRecord> {
-            let record = run_point(e, &e.point(id));
+        .map(|&id| -> Result<Option<RunRecord>> {
+            // stopped: the runs not begun wait for the shard's next start
+            if ck.stopped() {
+                return Ok(None);
+            }
+            let record = match run_point(e, &e.point(id), &ck) {
+                Ok(r) => r,
+                Err(Error::Interrupted { .. }) => return Ok(None),
+                Err(x) => return Err(x),
+            };
             write_json(
                 &record_path(&sdir, id),
                 &RecordFile {
@@ -234,10 +247,20 @@ pub fn run_shard(
             )?;
             let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             progress(d, owned.len());
-            Ok(record)
+            Ok(Some(record))
         })
         .collect::<Result<Vec<_>>>()?;
-    records.extend(new);
+    let stopped = new.iter().any(Option::is_none);
+    records.extend(new.into_iter().flatten());
+    if stopped {
+        write_json(&mpath, &manifest(records.len(), false))?;
+        return Err(Error::Interrupted {
+            checkpoint: sdir.join("runs"),
+            out: dir.to_path_buf(),
+            t_s: 0.0,
+            step: records.len(),
+        });
+    }
     records.sort_by_key(|r| r.run_id);
     write_json(&mpath, &manifest(owned.len(), true))?;
     Ok(records)
@@ -346,6 +369,8 @@ pub struct SlurmOptions {
     pub time: String,
     pub account: Option<String>,
     pub cpus: usize,
+    /// Wall time between checkpoints of a scene run in progress [s].
+    pub checkpoint_every_s: f64,
 }
 
 fn absolute(p: &Path) -> Result<PathBuf> {
@@ -388,15 +413,43 @@ pub fn slurm_script(e: &Ensemble, file: &Path, dir: &Path, o: &SlurmOptions) -> 
             }
         }
     }
+    crate::error::within(
+        "ensemble",
+        "--checkpoint-every-s",
+        o.checkpoint_every_s,
+        1.0,
+        1e7,
+    )?;
     std::fs::create_dir_all(dir)
         .map_err(|x| Error::file(dir, format!("cannot create the ensemble directory: {x}")))?;
     let exe = std::env::current_exe()
         .map_err(|x| Error::Other(format!("cannot find this binary's path: {x}")))?;
     let (exe, file, dir) = (absolute(&exe)?, absolute(file)?, absolute(dir)?);
+    // paths go into the script single-quoted; a directive line cannot quote, so a path with
+    // a line break or another control character is refused
+    for (what, p) in [
+        ("--out", &dir),
+        ("the ensemble file", &file),
+        ("the binary", &exe),
+    ] {
+        if p.display().to_string().chars().any(|c| c.is_control()) {
+            return Err(Error::invalid(
+                "ensemble",
+                what,
+                format!("{:?} holds a control character (a line break?): Slurm directives cannot carry it", p.display().to_string()),
+            ));
+        }
+    }
     let q = |p: &Path| format!("'{}'", p.display().to_string().replace('\'', "'\\''"));
+    // the ensemble's name appears in comments and the job name: printable, no line breaks
+    let printable: String = e
+        .name
+        .chars()
+        .map(|c| if c.is_control() { ' ' } else { c })
+        .collect();
     let mut s = format!(
-        "#!/bin/bash\n# wingstrike ensemble `{}` ({} runs) as a Slurm job array of {} shards.\n# Submit: sbatch THIS_FILE; when every task has ended: {} merge {}\n",
-        e.name,
+        "#!/bin/bash\n# wingstrike ensemble `{}` ({} runs) as a Slurm job array of {} shards.\n# Submit: sbatch THIS_FILE; when every task has ended: {} merge {}\n# A task stopped by its time limit or preemption checkpoints the scene runs it was in,\n# exits 75 and is requeued; its next start resumes them.\n",
+        printable,
         e.total_runs(),
         o.shards,
         q(&exe),
@@ -424,12 +477,20 @@ pub fn slurm_script(e: &Ensemble, file: &Path, dir: &Path, o: &SlurmOptions) -> 
         s += &format!("#SBATCH --account={a}\n");
     }
     s += &format!("#SBATCH --output={}/slurm-%A_%a.out\n", dir.display());
-    s += "set -euo pipefail\nexport RAYON_NUM_THREADS=\"${SLURM_CPUS_PER_TASK:-1}\"\n";
+    // SIGTERM to this shell a minute before the limit, passed on to the shard
+    s += "#SBATCH --signal=B:TERM@60\n#SBATCH --requeue\n#SBATCH --open-mode=append\n";
+    s += "set -uo pipefail\nexport RAYON_NUM_THREADS=\"${SLURM_CPUS_PER_TASK:-1}\"\n";
+    s += "child=\ntrap 'if [ -n \"$child\" ]; then kill -TERM \"$child\" 2>/dev/null; fi' TERM INT\n";
     s += &format!(
-        "exec {} ensemble {} --out {} --shard slurm\n",
+        "{} ensemble {} --out {} --shard slurm --checkpoint-every-s {} &\n",
         q(&exe),
         q(&file),
-        q(&dir)
+        q(&dir),
+        o.checkpoint_every_s
     );
+    s += "child=$!\nwait \"$child\"; rc=$?\n";
+    s += "# a trapped signal ends the wait early: wait for the shard itself\n";
+    s += "while kill -0 \"$child\" 2>/dev/null; do wait \"$child\"; rc=$?; done\n";
+    s += "if [ \"$rc\" -eq 75 ]; then\n  scontrol requeue \"${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}\"\nfi\nexit \"$rc\"\n";
     Ok(s)
 }
