@@ -356,7 +356,11 @@ fn large_deflection_pulse_and_tip_load_report_the_large_quantities() {
 fn large_deflection_inputs_are_refused_with_the_field() {
     assert_refused(&["clearance", "--radius-frac", "1.5"], "radius_frac");
     assert_refused(&["spinup", "--omega", "0"], "omega");
-    assert_refused(&["spinup", "--time-step-s", "1e-12"], "t_end_s");
+    assert_refused(&["spinup", "--time-step-s", "1e-12"], "time_step_s");
+    assert_refused(
+        &["spinup", "--t-end-s", "1e5", "--time-step-s", "1e-3"],
+        "1e6 steps",
+    );
     assert_refused(&["spinup", "--elements", "1"], "elements");
     assert_refused(&["clearance", "--friction", "-1"], "friction");
     assert_refused(&["clearance", "--theta-c-deg", "nan"], "theta_c_deg");

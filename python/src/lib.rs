@@ -114,10 +114,20 @@ fn scene(py: Python<'_>, file: Option<PathBuf>, json: Option<String>) -> PyResul
     .or_raise(py)
 }
 
-fn theory(py: Python<'_>, name: Option<&str>) -> PyResult<Option<wingstrike::fe::Deflection>> {
-    name.map(|n| api::deflection("options", "deflection", n))
-        .transpose()
-        .or_raise(py)
+/// A command's options from Python's keyword arguments (a JSON object): the library's options
+/// type, its defaults filled in, unknown or ill-typed keys refused naming them.
+fn options<T: for<'de> serde::Deserialize<'de>>(
+    py: Python<'_>,
+    command: &str,
+    json: &str,
+) -> PyResult<T> {
+    api::from_json(command, json).or_raise(py)
+}
+
+/// The defaults of a command's options (a JSON object), for the signatures' documentation.
+#[pyfunction]
+fn option_defaults(py: Python<'_>, command: &str) -> PyResult<String> {
+    api::defaults_json(command).or_raise(py)
 }
 
 /// Runs `f` without the GIL, finishing the manifests of the output directories it opened.
@@ -161,79 +171,52 @@ fn presets() -> Vec<&'static str> {
 }
 
 #[pyfunction]
-#[pyo3(signature = (wing_file, wing_json, preset, elements, modes, deflection, out))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (wing_file, wing_json, preset, opts, out))]
 fn modal(
     py: Python<'_>,
     wing_file: Option<PathBuf>,
     wing_json: Option<String>,
     preset: &str,
-    elements: Option<usize>,
-    modes: usize,
-    deflection: Option<&str>,
+    opts: &str,
     out: Option<PathBuf>,
 ) -> PyResult<String> {
     let w = wing(py, wing_file, wing_json, preset)?;
-    let o = api::ModalOptions {
-        elements,
-        modes,
-        deflection: theory(py, deflection)?,
-    };
+    let o: api::ModalOptions = options(py, "modal", opts)?;
     let r = detached(py, || api::modal(&w, &o, out.as_deref()))?;
     to_json(py, &r)
 }
 
 #[pyfunction]
-#[pyo3(signature = (wing_file, wing_json, preset, deflection, out))]
+#[pyo3(signature = (wing_file, wing_json, preset, opts, out))]
 fn convergence(
     py: Python<'_>,
     wing_file: Option<PathBuf>,
     wing_json: Option<String>,
     preset: &str,
-    deflection: Option<&str>,
+    opts: &str,
     out: Option<PathBuf>,
 ) -> PyResult<String> {
     let w = wing(py, wing_file, wing_json, preset)?;
-    let d = theory(py, deflection)?;
-    let r = detached(py, || api::convergence(&w, d, out.as_deref()))?;
+    let o: api::ConvergenceOptions = options(py, "convergence", opts)?;
+    let r = detached(py, || api::convergence(&w, &o, out.as_deref()))?;
     to_json(py, &r)
 }
 
 /// One pulse: (the summary as JSON, the time series as arrays or None).
 #[pyfunction]
-#[pyo3(signature = (wing_file, wing_json, preset, case, td_frac, theta_c_deg, steps, elements,
-    event_location, deflection, follower, hht_alpha, series, out))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (wing_file, wing_json, preset, opts, series, out))]
 fn pulse<'py>(
     py: Python<'py>,
     wing_file: Option<PathBuf>,
     wing_json: Option<String>,
     preset: &str,
-    case: &str,
-    td_frac: f64,
-    theta_c_deg: Option<f64>,
-    steps: usize,
-    elements: Option<usize>,
-    event_location: bool,
-    deflection: Option<&str>,
-    follower: bool,
-    hht_alpha: f64,
+    opts: &str,
     series: bool,
     out: Option<PathBuf>,
 ) -> PyResult<(String, Option<Bound<'py, PyDict>>)> {
     let w = wing(py, wing_file, wing_json, preset)?;
-    let o = api::PulseOptions {
-        theta_c_deg,
-        steps,
-        elements,
-        event_location,
-        deflection: theory(py, deflection)?,
-        follower,
-        hht_alpha,
-        record: series,
-        ..api::PulseOptions::new(api::wing_case("pulse", "case", case).or_raise(py)?, td_frac)
-    };
-    let mut r = detached(py, || api::pulse(&w, &o, out.as_deref()))?;
+    let o: api::PulseOptions = options(py, "pulse", opts)?;
+    let mut r = detached(py, || api::pulse(&w, &o, series, out.as_deref()))?;
     let s = if series { r.series.take() } else { None };
     r.series = None;
     let summary = to_json(py, &r)?;
@@ -278,16 +261,16 @@ fn _time_rust_pulse(
     n: usize,
 ) -> PyResult<Vec<f64>> {
     let w = api::load_wing(&WingSource::Preset("yellowjacket-dried")).or_raise(py)?;
+    let case = options(py, "pulse", &format!("{case:?}"))?;
     let o = api::PulseOptions {
         steps,
-        record: series,
-        ..api::PulseOptions::new(api::wing_case("pulse", "case", case).or_raise(py)?, td_frac)
+        ..api::PulseOptions::new(case, td_frac)
     };
     detached(py, || {
         (0..n)
             .map(|_| {
                 let t0 = std::time::Instant::now();
-                let r = api::pulse(&w, &o, None)?;
+                let r = api::pulse(&w, &o, series, None)?;
                 std::hint::black_box(&r);
                 Ok(t0.elapsed().as_secs_f64())
             })
@@ -296,54 +279,33 @@ fn _time_rust_pulse(
 }
 
 #[pyfunction]
-#[pyo3(signature = (wing_file, wing_json, preset, steps, deflection, out))]
+#[pyo3(signature = (wing_file, wing_json, preset, opts, out))]
 fn sweep(
     py: Python<'_>,
     wing_file: Option<PathBuf>,
     wing_json: Option<String>,
     preset: &str,
-    steps: usize,
-    deflection: Option<&str>,
+    opts: &str,
     out: Option<PathBuf>,
 ) -> PyResult<String> {
     let w = wing(py, wing_file, wing_json, preset)?;
-    let d = theory(py, deflection)?;
-    let r = detached(py, || {
-        api::sweep(&w, steps, d, out.as_deref(), &api::no_progress)
-    })?;
+    let o: api::SweepOptions = options(py, "sweep", opts)?;
+    let r = detached(py, || api::sweep(&w, &o, out.as_deref(), &api::no_progress))?;
     to_json(py, &r)
 }
 
 #[pyfunction]
-#[pyo3(signature = (wing_file, wing_json, preset, test, load_cell_x, tip_force_n, case,
-    deflection, max_angle_deg, step_deg, rate_deg_per_s, out))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (wing_file, wing_json, preset, opts, out))]
 fn static_test(
     py: Python<'_>,
     wing_file: Option<PathBuf>,
     wing_json: Option<String>,
     preset: &str,
-    test: &str,
-    load_cell_x: Option<f64>,
-    tip_force_n: Option<f64>,
-    case: Option<String>,
-    deflection: Option<&str>,
-    max_angle_deg: f64,
-    step_deg: f64,
-    rate_deg_per_s: Option<f64>,
+    opts: &str,
     out: Option<PathBuf>,
 ) -> PyResult<String> {
     let w = wing(py, wing_file, wing_json, preset)?;
-    let o = api::StaticOptions {
-        load_cell_x_m: load_cell_x,
-        tip_force_n,
-        tip_case: case,
-        deflection: theory(py, deflection)?,
-        max_angle_deg,
-        step_deg,
-        rate_deg_per_s,
-        ..api::StaticOptions::new(api::StaticKind::from_name(test).or_raise(py)?)
-    };
+    let o: api::StaticOptions = options(py, "static", opts)?;
     let r = detached(py, || api::static_test(&w, &o, out.as_deref()))?;
     to_json(py, &r)
 }
@@ -387,71 +349,35 @@ fn paper(
 }
 
 #[pyfunction]
-#[pyo3(signature = (wing_file, wing_json, preset, radius_frac, post_radius_m, friction,
-    pull_off_n, stiffness_n_per_m, rate_rad_per_s, theta_c_deg, time_step_s, max_base_angle_deg,
-    out))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (wing_file, wing_json, preset, opts, out))]
 fn clearance(
     py: Python<'_>,
     wing_file: Option<PathBuf>,
     wing_json: Option<String>,
     preset: &str,
-    radius_frac: f64,
-    post_radius_m: f64,
-    friction: f64,
-    pull_off_n: f64,
-    stiffness_n_per_m: f64,
-    rate_rad_per_s: Option<f64>,
-    theta_c_deg: Vec<f64>,
-    time_step_s: f64,
-    max_base_angle_deg: f64,
+    opts: &str,
     out: Option<PathBuf>,
 ) -> PyResult<String> {
     let w = wing(py, wing_file, wing_json, preset)?;
-    let o = api::ClearanceOptions {
-        radius_frac,
-        post_radius_m,
-        friction,
-        pull_off_n,
-        stiffness_n_per_m,
-        rate_rad_per_s,
-        theta_c_deg,
-        time_step_s,
-        max_base_angle_deg,
-    };
+    let o: api::ClearanceOptions = options(py, "clearance", opts)?;
     let r = detached(py, || api::clearance(&w, &o, out.as_deref()))?;
     to_json(py, &r)
 }
 
 #[pyfunction]
-#[pyo3(signature = (wing_file, wing_json, preset, theta_c_deg, damping_ratio, snap_fraction,
-    steps, clearance_theta_c_deg, deflection, out))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (wing_file, wing_json, preset, opts, out))]
 fn hinge_dissipation(
     py: Python<'_>,
     wing_file: Option<PathBuf>,
     wing_json: Option<String>,
     preset: &str,
-    theta_c_deg: f64,
-    damping_ratio: Vec<f64>,
-    snap_fraction: Vec<f64>,
-    steps: usize,
-    clearance_theta_c_deg: Option<f64>,
-    deflection: Option<&str>,
+    opts: &str,
     out: Option<PathBuf>,
 ) -> PyResult<String> {
-    use wingstrike::study::{clearance::ClearanceSpec, hinge_dissipation::HingeDissipationSpec};
     let w = wing(py, wing_file, wing_json, preset)?;
-    let spec = HingeDissipationSpec {
-        theta_c_deg,
-        damping_ratios: damping_ratio,
-        snap_fractions: snap_fraction,
-        steps,
-        deflection: api::theory_of(theory(py, deflection)?, &w),
-        clearance: clearance_theta_c_deg.map(|t| (ClearanceSpec::default(), t)),
-    };
+    let o: api::HingeDissipationOptions = options(py, "hinge-dissipation", opts)?;
     let r = detached(py, || {
-        api::hinge_dissipation(&w, &spec, out.as_deref(), &api::no_progress)
+        api::hinge_dissipation(&w, &o, out.as_deref(), &api::no_progress)
     })?;
     to_json(py, &r)
 }
@@ -486,14 +412,14 @@ fn pairs<'py>(py: Python<'py>, h: &[(f64, f64)]) -> PyResult<Bound<'py, PyArray2
 /// A scene run: (summary JSON, time-series header, kept samples, per strike its force and
 /// moment histories, the error that stopped it).
 #[pyfunction]
-#[pyo3(signature = (scene_file, scene_json, out, view))]
+#[pyo3(signature = (scene_file, scene_json, out, opts))]
 #[allow(clippy::type_complexity)]
 fn run_scene<'py>(
     py: Python<'py>,
     scene_file: Option<PathBuf>,
     scene_json: Option<String>,
     out: Option<PathBuf>,
-    view: bool,
+    opts: &str,
 ) -> PyResult<(
     String,
     Vec<String>,
@@ -502,8 +428,15 @@ fn run_scene<'py>(
     Option<String>,
 )> {
     let sc = scene(py, scene_file, scene_json)?;
+    let o: api::SceneRunOptions = options(py, "run", opts)?;
+    o.validate().or_raise(py)?;
+    let control = api::RunControl {
+        checkpoint_every_s: o.checkpoint_every_s,
+        stop: None,
+    };
     let r = detached(py, || {
-        api::run_scene(sc, out.as_deref(), view, &mut |_, _| {})
+        let sb = wingstrike::sandbox::run::Sandbox::new(sc)?;
+        api::run_controlled(sb, out.as_deref(), o.view, &control, None, &mut |_, _| {})
     })?;
     let summary = to_json(py, &r.summary)?;
     let (header, rows) = kept_timeseries(py, &r.sandbox)?;
@@ -757,6 +690,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<NativeSandbox>()?;
     m.add_function(wrap_pyfunction!(presets, m)?)?;
+    m.add_function(wrap_pyfunction!(option_defaults, m)?)?;
     m.add_function(wrap_pyfunction!(modal, m)?)?;
     m.add_function(wrap_pyfunction!(convergence, m)?)?;
     m.add_function(wrap_pyfunction!(pulse, m)?)?;

@@ -235,25 +235,52 @@ def _loads(text: str) -> Dict[str, Any]:
     return json.loads(text)
 
 
+def _opts(command: str, options: Mapping[str, Any]) -> str:
+    """A command's options (keyword arguments) as the JSON object the library's options type
+    reads: its defaults fill what is not given, an unknown or ill-typed option is refused by
+    name."""
+    try:
+        return json.dumps(dict(options), default=_plain, allow_nan=True)
+    except (TypeError, ValueError) as e:
+        raise WingstrikeError(f"{command}: {e}") from None
+
+
+def _options_doc(command: str) -> str:
+    """The options of ``command`` with their defaults, from the library (the one source)."""
+    defaults = json.loads(_native.option_defaults(command))
+    lines = [f"    ``{k}`` = {v!r}" for k, v in defaults.items()]
+    return (
+        f"\n\n    Options (keyword arguments; ``wingstrike {command} --help`` describes them),"
+        " with their defaults:\n\n" + "\n".join(lines) + "\n"
+    )
+
+
+def _documented(command: str):
+    def deco(f):
+        f.__doc__ = (f.__doc__ or "") + _options_doc(command)
+        return f
+
+    return deco
+
+
 def presets() -> List[str]:
     """The built-in wings (``preset=``)."""
     return list(_native.presets())
 
 
+@_documented("modal")
 def modal(
     wing: Optional[Document] = None,
     *,
     preset: str = "yellowjacket-dried",
-    elements: Optional[int] = None,
-    modes: int = 4,
-    deflection: Optional[str] = None,
     out: Optional[PathLike] = None,
+    **options: Any,
 ) -> Result:
     """Natural frequencies, FE beside exact, of the homogeneous, intact and buckled wing
     (Fig. 7). ``tables["frequencies"]``: one row per configuration and mode (``fe_hz``,
     ``exact_hz``). ``out``: also the CLI's CSVs and figure there."""
     f, j = _document(wing, "wing")
-    d = _loads(_native.modal(f, j, preset, elements, modes, deflection, _out(out)))
+    d = _loads(_native.modal(f, j, preset, _opts("modal", options), _out(out)))
     rows = [
         {"configuration": c["name"], "mode": k + 1, "fe_hz": fe, "exact_hz": ex}
         for c in d["configurations"]
@@ -262,79 +289,69 @@ def modal(
     return Result(d, {"frequencies": _table(rows)})
 
 
+@_documented("convergence")
 def convergence(
     wing: Optional[Document] = None,
     *,
     preset: str = "yellowjacket-dried",
-    deflection: Optional[str] = None,
     out: Optional[PathLike] = None,
+    **options: Any,
 ) -> Result:
     """Fig. 3: frequencies 1-4 against element count, and the dynamic convergence of a
     buckling run."""
     f, j = _document(wing, "wing")
-    return Result(_loads(_native.convergence(f, j, preset, deflection, _out(out))))
+    return Result(
+        _loads(_native.convergence(f, j, preset, _opts("convergence", options), _out(out)))
+    )
 
 
+@_documented("pulse")
 def pulse(
     case: str,
     td_frac: float,
     *,
-    theta_c_deg: Optional[float] = None,
-    steps: int = 500,
-    elements: Optional[int] = None,
-    event_location: bool = False,
-    deflection: Optional[str] = None,
-    follower: bool = False,
-    hht_alpha: float = 0.0,
     wing: Optional[Document] = None,
     preset: str = "yellowjacket-dried",
     series: bool = True,
     out: Optional[PathLike] = None,
+    **options: Any,
 ) -> PulseRun:
     """One half-sine tip pulse (paper §4.2), as ``wingstrike pulse``.
 
     ``case``: ``"homog"`` (no costal break), ``"cb"`` (never buckles) or ``"buckle"``.
     ``td_frac``: the pulse duration T_d as a fraction of the wingbeat period (0.02 = 2 %).
-    ``theta_c_deg``: the critical hinge angle (default: the wing's). ``deflection``:
-    ``"small"`` (the paper's wing) or ``"large"`` (co-rotational). ``series=False`` skips
-    the time series (the summary alone, as ``pulse --json``). ``out``: the CLI's files."""
+    ``series=False`` skips the time series (the summary alone, as ``pulse --json``). ``out``:
+    the CLI's files."""
     f, j = _document(wing, "wing")
-    s, arrays = _native.pulse(
-        f, j, preset, case, td_frac, theta_c_deg, steps, elements, event_location,
-        deflection, follower, hht_alpha, series, _out(out),
-    )
+    o = _opts("pulse", {"case": case, "td_frac": td_frac, **options})
+    s, arrays = _native.pulse(f, j, preset, o, series, _out(out))
     return PulseRun(_loads(s), arrays)
 
 
+@_documented("sweep")
 def sweep(
     wing: Optional[Document] = None,
     *,
     preset: str = "yellowjacket-dried",
-    steps: int = 500,
-    deflection: Optional[str] = None,
     out: Optional[PathLike] = None,
+    **options: Any,
 ) -> Result:
     """Fig. 8: the θc sweep for T_d = 1, 2 and 10 % beside the cb and homog wings.
     ``tables["points"]``: one row per (td_frac, θc) with the reductions against homog [%]."""
     f, j = _document(wing, "wing")
-    d = _loads(_native.sweep(f, j, preset, steps, deflection, _out(out)))
+    d = _loads(_native.sweep(f, j, preset, _opts("sweep", options), _out(out)))
     rows = [{"td_frac": s["td_frac"], **p} for s in d["series"] for p in s["points"]]
     return Result(d, {"points": _table(rows)})
 
 
+@_documented("static")
 def static_test(
     test: str,
     *,
-    load_cell_x: Optional[float] = None,
-    tip_force_n: Optional[float] = None,
-    case: Optional[str] = None,
-    deflection: Optional[str] = None,
-    max_angle_deg: float = 30.0,
-    step_deg: float = 1.0,
-    rate_deg_per_s: Optional[float] = None,
     wing: Optional[Document] = None,
     preset: str = "yellowjacket-dried",
     out: Optional[PathLike] = None,
+    **options: Any,
 ) -> Result:
     """A static test, as ``wingstrike static``: ``"trimmed"`` or ``"intact"`` (Fig. 6: the
     base turned in steps into a load cell at ``load_cell_x`` [m], loading then unloading;
@@ -342,12 +359,8 @@ def static_test(
     ``case`` ``"homog"``, ``"cb"`` or ``"buckled"`` wing, beside the exact solution).
     ``rate_deg_per_s``: the intact protocol run dynamically."""
     f, j = _document(wing, "wing")
-    d = _loads(
-        _native.static_test(
-            f, j, preset, test, load_cell_x, tip_force_n, case, deflection,
-            max_angle_deg, step_deg, rate_deg_per_s, _out(out),
-        )
-    )
+    o = _opts("static", {"test": test, **options})
+    d = _loads(_native.static_test(f, j, preset, o, _out(out)))
     tables = {"steps": _table(d["steps"])} if "steps" in d else {}
     return Result(d, tables)
 
@@ -387,69 +400,49 @@ def paper(
     return Result(d, {"reproduction": _table(d.get("reproduction", []))})
 
 
+@_documented("clearance")
 def clearance(
     *,
-    radius_frac: float = 0.9,
-    post_radius_m: float = 100e-6,
-    friction: float = 0.3,
-    pull_off_n: float = 0.0,
-    stiffness_n_per_m: float = 200.0,
-    rate_rad_per_s: Optional[float] = None,
-    theta_c_deg: Sequence[float] = (2, 4, 6, 8, 10, 12, 15, 19.1),
-    time_step_s: float = 2e-7,
-    max_base_angle_deg: float = 70.0,
     wing: Optional[Document] = None,
     preset: str = "yellowjacket-dried",
     out: Optional[PathLike] = None,
+    **options: Any,
 ) -> Result:
     """The paper's open question (§5): the base turns the wing (large deflection) into a post
     at r = ``radius_frac``·L; does buckling clear it with a smaller base angle and a lower peak
     stress? ``tables["cases"]``: homog, cb and a buckling wing per θc (``cleared``,
     ``clear_base_angle_deg``, ``peak_stress``, ...)."""
     f, j = _document(wing, "wing")
-    d = _loads(
-        _native.clearance(
-            f, j, preset, radius_frac, post_radius_m, friction, pull_off_n,
-            stiffness_n_per_m, rate_rad_per_s, [float(t) for t in theta_c_deg], time_step_s,
-            max_base_angle_deg, _out(out),
-        )
-    )
+    d = _loads(_native.clearance(f, j, preset, _opts("clearance", options), _out(out)))
     return Result(d, {"cases": _table(d["cases"])})
 
 
+@_documented("hinge-dissipation")
 def hinge_dissipation(
     *,
-    theta_c_deg: float = 2.0,
-    damping_ratio: Sequence[float] = (0, 0.05, 0.1, 0.2, 0.5, 1, 2),
-    snap_fraction: Sequence[float] = (0, 0.5, 1),
-    steps: int = 500,
-    clearance_theta_c_deg: Optional[float] = 6.0,
-    deflection: Optional[str] = None,
     wing: Optional[Document] = None,
     preset: str = "yellowjacket-dried",
     out: Optional[PathLike] = None,
+    **options: Any,
 ) -> Result:
     """A rate-dependent costal break: Fig. 8's pulses over the hinge dashpot ratio ζ_h and the
-    snap fraction, and a clearance case over ζ_h (``clearance_theta_c_deg=None``: pulses
-    only). ``tables["pulses"]``, ``tables["clearance"]``."""
+    snap fraction, and a clearance case over ζ_h (``no_clearance=True``: pulses only).
+    ``tables["pulses"]``, ``tables["clearance"]``."""
     f, j = _document(wing, "wing")
-    d = _loads(
-        _native.hinge_dissipation(
-            f, j, preset, theta_c_deg, [float(x) for x in damping_ratio],
-            [float(x) for x in snap_fraction], steps, clearance_theta_c_deg, deflection,
-            _out(out),
-        )
-    )
+    o = _opts("hinge-dissipation", options)
+    d = _loads(_native.hinge_dissipation(f, j, preset, o, _out(out)))
     return Result(d, {"pulses": _table(d["pulses"]), "clearance": _table(d["clearance"])})
 
 
-def run_scene(scene: Document, *, out: Optional[PathLike] = None, view: bool = False) -> SceneRun:
+@_documented("run")
+def run_scene(scene: Document, *, out: Optional[PathLike] = None, **options: Any) -> SceneRun:
     """Runs a scene (the FE wing flapped into Rapier obstacles), as ``wingstrike run``.
 
     A run that stops early (a blow-up, an unresolved contact) raises :class:`WingstrikeError`
     with the partial :class:`SceneRun` as ``e.result``; ``out`` then keeps what it had."""
     f, j = _document(scene, "scene")
-    s, header, rows, histories, failure = _native.run_scene(f, j, _out(out), view)
+    o = _opts("run", options)
+    s, header, rows, histories, failure = _native.run_scene(f, j, _out(out), o)
     r = SceneRun(_loads(s), header, rows, histories)
     if failure is not None:
         e = WingstrikeError(failure)

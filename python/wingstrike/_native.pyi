@@ -1,5 +1,6 @@
 """Stubs of the compiled module (python/src/lib.rs). Use the `wingstrike` package's functions:
-these take every option positionally and return the CLI's JSON text and NumPy arrays."""
+these take a command's options as one JSON object (deserialised into the library's options
+type) and return the CLI's JSON text and NumPy arrays."""
 
 from typing import Any, Dict, List, Optional, Tuple
 
@@ -20,30 +21,25 @@ class WingstrikeError(ValueError):
 FloatArray = npt.NDArray[np.float64]
 
 def presets() -> List[str]: ...
+def option_defaults(command: str) -> str:
+    """The defaults of a command's options (a JSON object): the library's options type."""
+# each study takes its options as one JSON object (the library's options type of the command)
 def modal(
-    wing_file: Optional[str], wing_json: Optional[str], preset: str, elements: Optional[int],
-    modes: int, deflection: Optional[str], out: Optional[str],
+    wing_file: Optional[str], wing_json: Optional[str], preset: str, opts: str, out: Optional[str],
 ) -> str: ...
 def convergence(
-    wing_file: Optional[str], wing_json: Optional[str], preset: str, deflection: Optional[str],
-    out: Optional[str],
+    wing_file: Optional[str], wing_json: Optional[str], preset: str, opts: str, out: Optional[str],
 ) -> str: ...
 def pulse(
-    wing_file: Optional[str], wing_json: Optional[str], preset: str, case: str, td_frac: float,
-    theta_c_deg: Optional[float], steps: int, elements: Optional[int], event_location: bool,
-    deflection: Optional[str], follower: bool, hht_alpha: float, series: bool,
+    wing_file: Optional[str], wing_json: Optional[str], preset: str, opts: str, series: bool,
     out: Optional[str],
 ) -> Tuple[str, Optional[Dict[str, np.ndarray]]]: ...
 def _time_rust_pulse(case: str, td_frac: float, steps: int, series: bool, n: int) -> List[float]: ...
 def sweep(
-    wing_file: Optional[str], wing_json: Optional[str], preset: str, steps: int,
-    deflection: Optional[str], out: Optional[str],
+    wing_file: Optional[str], wing_json: Optional[str], preset: str, opts: str, out: Optional[str],
 ) -> str: ...
 def static_test(
-    wing_file: Optional[str], wing_json: Optional[str], preset: str, test: str,
-    load_cell_x: Optional[float], tip_force_n: Optional[float], case: Optional[str],
-    deflection: Optional[str], max_angle_deg: float, step_deg: float,
-    rate_deg_per_s: Optional[float], out: Optional[str],
+    wing_file: Optional[str], wing_json: Optional[str], preset: str, opts: str, out: Optional[str],
 ) -> str: ...
 def fit(
     wing_file: Optional[str], wing_json: Optional[str], preset: str, trimmed: str,
@@ -51,18 +47,13 @@ def fit(
 ) -> str: ...
 def paper(wing_file: Optional[str], wing_json: Optional[str], preset: str, out: str) -> str: ...
 def clearance(
-    wing_file: Optional[str], wing_json: Optional[str], preset: str, radius_frac: float,
-    post_radius_m: float, friction: float, pull_off_n: float, stiffness_n_per_m: float,
-    rate_rad_per_s: Optional[float], theta_c_deg: List[float], time_step_s: float,
-    max_base_angle_deg: float, out: Optional[str],
+    wing_file: Optional[str], wing_json: Optional[str], preset: str, opts: str, out: Optional[str],
 ) -> str: ...
 def hinge_dissipation(
-    wing_file: Optional[str], wing_json: Optional[str], preset: str, theta_c_deg: float,
-    damping_ratio: List[float], snap_fraction: List[float], steps: int,
-    clearance_theta_c_deg: Optional[float], deflection: Optional[str], out: Optional[str],
+    wing_file: Optional[str], wing_json: Optional[str], preset: str, opts: str, out: Optional[str],
 ) -> str: ...
 def run_scene(
-    scene_file: Optional[str], scene_json: Optional[str], out: Optional[str], view: bool,
+    scene_file: Optional[str], scene_json: Optional[str], out: Optional[str], opts: str,
 ) -> Tuple[str, List[str], FloatArray, List[Tuple[FloatArray, FloatArray]], Optional[str]]: ...
 def compare(scene_file: Optional[str], scene_json: Optional[str], out: Optional[str]) -> str: ...
 def ensemble(file: str, out: str, shard: Optional[str]) -> Tuple[Optional[str], str]: ...

@@ -535,6 +535,25 @@ impl Ensemble {
     /// Each varied field must change the run it builds: two values are set in the base and the
     /// built runs compared (a field shadowed by another, or one the run ignores, is refused).
     fn check_fields_take_effect(&self) -> Result<()> {
+        // the base as written must pass its own command's checks on every field the ensemble
+        // does not vary (a follower load on a wing whose sections never turn, say)
+        if let Err(Error::Invalid { field, reason, .. }) = run::build_fingerprint(self, &self.base)
+        {
+            let bare = field.trim_start_matches("--");
+            let varied = self
+                .axes
+                .iter()
+                .map(|a| &a.path.text)
+                .chain(self.vary.iter().map(|v| &v.path.text))
+                .any(|p| p.ends_with(bare));
+            if !varied {
+                return Err(Error::invalid(
+                    &self.source,
+                    format!("base.{bare}"),
+                    format!("every run would be refused: {reason}"),
+                ));
+            }
+        }
         let base_point = RunPoint {
             run_id: 0,
             draw: 0,

@@ -4,7 +4,7 @@
 
 use super::{BaseKind, Ensemble, RunPoint};
 use crate::error::{Error, Result};
-use crate::fe::{Deflection, WingCase, WingParams};
+use crate::fe::{WingCase, WingParams};
 use crate::sandbox::scene::Scene;
 use crate::study::clearance::{run_case, ClearanceSpec};
 use crate::study::pulse::{run_pulse, PulseSpec};
@@ -96,39 +96,6 @@ pub struct RunRecord {
     pub metrics: Vec<Option<f64>>,
 }
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct PulseDoc {
-    case: WingCase,
-    td_frac: f64,
-    theta_c_deg: Option<f64>,
-    steps: Option<usize>,
-    elements: Option<usize>,
-    deflection: Option<Deflection>,
-    #[serde(default)]
-    event_location: bool,
-    #[serde(default)]
-    follower: bool,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct ClearanceDoc {
-    case: WingCase,
-    theta_c_deg: Option<f64>,
-    radius_frac: Option<f64>,
-    post_radius_m: Option<f64>,
-    post_angle_deg: Option<f64>,
-    friction: Option<f64>,
-    stiffness_n_per_m: Option<f64>,
-    damping_ns_per_m: Option<f64>,
-    pull_off_n: Option<f64>,
-    slip_velocity_m_s: Option<f64>,
-    rate_rad_per_s: Option<f64>,
-    max_base_angle_deg: Option<f64>,
-    time_step_s: Option<f64>,
-}
-
 /// A run built from its document, ready to go.
 #[derive(Debug)]
 enum Built {
@@ -160,59 +127,25 @@ fn build(e: &Ensemble, doc: &toml::Table, src: &str) -> Result<Built> {
             e.base_dir.clone(),
         )?))),
         BaseKind::Pulse => {
-            let p: PulseDoc = toml::from_str(&parse("pulse")?).map_err(|x| {
+            let p: crate::api::PulseOptions = toml::from_str(&parse("pulse")?).map_err(|x| {
                 Error::Other(format!("{src} [pulse]: {}", x.to_string().trim_end()))
             })?;
             let w = wing()?;
-            let mut s = PulseSpec::paper(p.case, p.td_frac);
-            s.theta_c_rad = p.theta_c_deg.map(f64::to_radians);
-            s.steps = p.steps.unwrap_or(s.steps);
-            s.elements = p.elements;
-            s.deflection = p.deflection.or(w.deflection).unwrap_or(Deflection::Small);
-            if p.event_location {
-                s.switch = crate::fe::newmark::SwitchMode::EventLocation;
-            }
-            if p.follower {
-                s.direction = crate::fe::LoadDirection::Follower;
-            }
+            // the pulse command's own checks (a follower on a wing whose sections never turn is
+            // refused so, naming the field)
+            let s = p.spec(&w)?;
             let w = s.wing(&w)?;
             Ok(Built::Pulse(w, s))
         }
         BaseKind::Clearance => {
-            let c: ClearanceDoc = toml::from_str(&parse("clearance")?).map_err(|x| {
-                Error::Other(format!("{src} [clearance]: {}", x.to_string().trim_end()))
-            })?;
+            let c: crate::api::ClearanceOptions =
+                toml::from_str(&parse("clearance")?).map_err(|x| {
+                    Error::Other(format!("{src} [clearance]: {}", x.to_string().trim_end()))
+                })?;
             let w = wing()?;
-            let mut s = ClearanceSpec::default();
-            let set = |v: &mut f64, x: Option<f64>| {
-                if let Some(x) = x {
-                    *v = x
-                }
-            };
-            set(&mut s.radius_frac, c.radius_frac);
-            set(&mut s.post_radius_m, c.post_radius_m);
-            set(&mut s.post_angle_rad, c.post_angle_deg.map(f64::to_radians));
-            set(&mut s.friction, c.friction);
-            set(&mut s.stiffness_n_per_m, c.stiffness_n_per_m);
-            set(&mut s.damping_ns_per_m, c.damping_ns_per_m);
-            set(&mut s.pull_off_n, c.pull_off_n);
-            set(&mut s.slip_velocity_m_s, c.slip_velocity_m_s);
-            set(&mut s.rate_rad_per_s, c.rate_rad_per_s);
-            set(
-                &mut s.max_base_angle_rad,
-                c.max_base_angle_deg.map(f64::to_radians),
-            );
-            set(&mut s.time_step_s, c.time_step_s);
-            s.validate(&w)?;
-            if let Some(tc) = c.theta_c_deg {
-                crate::error::within(src, "clearance.theta_c_deg", tc, 1e-3, 90.0)?;
-            }
-            Ok(Built::Clearance(
-                w,
-                c.case,
-                c.theta_c_deg.map(f64::to_radians),
-                s,
-            ))
+            let (case, tc) = c.one_case()?;
+            let s = c.spec(&w)?;
+            Ok(Built::Clearance(w, case, tc, s))
         }
     }
 }

@@ -521,6 +521,14 @@ pub fn build(
     })
 }
 
+/// What theory `d` can do (without building it).
+pub fn info(d: Deflection) -> FormulationInfo {
+    match d {
+        Deflection::Small => super::small_wing::INFO,
+        Deflection::Large => super::large_wing::INFO,
+    }
+}
+
 /// The formulation refusing a state that another made.
 pub(crate) fn foreign_state(expected: &str) -> crate::Error {
     crate::Error::invalid(

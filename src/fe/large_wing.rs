@@ -35,6 +35,21 @@ pub struct LargeWing {
     linear: WingModel,
 }
 
+/// What the large-deflection wing can do.
+pub const INFO: FormulationInfo = FormulationInfo {
+    deflection: super::formulation::Deflection::Large,
+    transverse_only: false,
+    explicit_loads: false,
+    tip_deflection_limit: None,
+    hinge_angle_limit_deg: LARGE_HINGE_ANGLE_LIMIT_DEG,
+    // the wing cannot reach 1.5 spans across its root's span direction
+    diverged_tip_spans: 1.5,
+    contact_margin_frac: 0.5,
+    step_cost_per_element_s: 0.28e-6,
+    static_angle_limit_deg: None,
+    point_springs: false,
+};
+
 impl LargeWing {
     pub fn new(wing: &WingParams, spec: &FormulationSpec) -> Result<Self> {
         let model = CorotModel::with_damping(wing, spec.case, spec.damping)?;
@@ -65,19 +80,7 @@ impl LargeWing {
             integ.tolerance = tol;
         }
         Ok(LargeWing {
-            info: FormulationInfo {
-                deflection: super::formulation::Deflection::Large,
-                transverse_only: false,
-                explicit_loads: false,
-                tip_deflection_limit: None,
-                hinge_angle_limit_deg: LARGE_HINGE_ANGLE_LIMIT_DEG,
-                // the wing cannot reach 1.5 spans across its root's span direction
-                diverged_tip_spans: 1.5,
-                contact_margin_frac: 0.5,
-                step_cost_per_element_s: 0.28e-6,
-                static_angle_limit_deg: None,
-                point_springs: false,
-            },
+            info: INFO,
             integ,
             mesh,
             linear,

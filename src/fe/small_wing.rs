@@ -50,6 +50,22 @@ pub const SMALL_HINGE_ANGLE_LIMIT_DEG: f64 = 20.0;
 /// Base angles of a static test above this make the linear model doubtful: tan ψ / ψ − 1 > 1 %.
 pub const SMALL_ANGLE_LIMIT_DEG: f64 = 10.0;
 
+/// What the small-deflection wing can do.
+pub const INFO: FormulationInfo = FormulationInfo {
+    deflection: super::formulation::Deflection::Small,
+    transverse_only: true,
+    explicit_loads: true,
+    tip_deflection_limit: Some(SMALL_DEFLECTION_LIMIT),
+    hinge_angle_limit_deg: SMALL_HINGE_ANGLE_LIMIT_DEG,
+    // the linear wing can be pushed anywhere (its warnings say when it leaves its
+    // range): only 100 spans count as a numerical blow-up
+    diverged_tip_spans: 100.0,
+    contact_margin_frac: 0.0,
+    step_cost_per_element_s: 0.013e-6,
+    static_angle_limit_deg: Some(SMALL_ANGLE_LIMIT_DEG),
+    point_springs: true,
+};
+
 impl SmallWing {
     pub fn new(wing: &WingParams, spec: &FormulationSpec) -> Result<Self> {
         let model = WingModel::with_damping(wing, spec.case, spec.damping)?;
@@ -77,20 +93,7 @@ impl SmallWing {
         let integ = Integrator::new(model, spec.time_step_s, spec.scheme, spec.switch)?
             .with_energy_tracking(spec.track_energy);
         Ok(SmallWing {
-            info: FormulationInfo {
-                deflection: super::formulation::Deflection::Small,
-                transverse_only: true,
-                explicit_loads: true,
-                tip_deflection_limit: Some(SMALL_DEFLECTION_LIMIT),
-                hinge_angle_limit_deg: SMALL_HINGE_ANGLE_LIMIT_DEG,
-                // the linear wing can be pushed anywhere (its warnings say when it leaves its
-                // range): only 100 spans count as a numerical blow-up
-                diverged_tip_spans: 100.0,
-                contact_margin_frac: 0.0,
-                step_cost_per_element_s: 0.013e-6,
-                static_angle_limit_deg: Some(SMALL_ANGLE_LIMIT_DEG),
-                point_springs: true,
-            },
+            info: INFO,
             integ,
             mesh,
             spec: *spec,

@@ -425,12 +425,8 @@ pub struct ClearanceStudy {
     pub cases: Vec<ClearanceCase>,
 }
 
-pub fn run_clearance(
-    wing: &WingParams,
-    spec: &ClearanceSpec,
-    theta_c_deg: &[f64],
-) -> Result<ClearanceStudy> {
-    use rayon::prelude::*;
+/// The study's critical angles: each in (0, 180) deg.
+pub fn check_theta_c(theta_c_deg: &[f64]) -> Result<()> {
     for tc in theta_c_deg {
         if !(tc.is_finite() && *tc > 0.0 && *tc < 180.0) {
             return Err(Error::invalid(
@@ -440,6 +436,16 @@ pub fn run_clearance(
             ));
         }
     }
+    Ok(())
+}
+
+/// The study: homog and cb once, buckle over the θc list.
+pub fn run_clearance(
+    wing: &WingParams,
+    spec: &ClearanceSpec,
+    theta_c_deg: &[f64],
+) -> Result<ClearanceStudy> {
+    check_theta_c(theta_c_deg)?;
     let mut jobs: Vec<(WingCase, Option<f64>)> =
         vec![(WingCase::Homog, None), (WingCase::Cb, None)];
     jobs.extend(
@@ -447,6 +453,33 @@ pub fn run_clearance(
             .iter()
             .map(|tc| (WingCase::Buckle, Some(tc.to_radians()))),
     );
+    run_jobs(wing, spec, &jobs)
+}
+
+/// One case only: `case` (buckle: over the θc list).
+pub fn run_cases(
+    wing: &WingParams,
+    spec: &ClearanceSpec,
+    case: WingCase,
+    theta_c_deg: &[f64],
+) -> Result<ClearanceStudy> {
+    check_theta_c(theta_c_deg)?;
+    let jobs: Vec<(WingCase, Option<f64>)> = match case {
+        WingCase::Buckle => theta_c_deg
+            .iter()
+            .map(|tc| (case, Some(tc.to_radians())))
+            .collect(),
+        _ => vec![(case, None)],
+    };
+    run_jobs(wing, spec, &jobs)
+}
+
+fn run_jobs(
+    wing: &WingParams,
+    spec: &ClearanceSpec,
+    jobs: &[(WingCase, Option<f64>)],
+) -> Result<ClearanceStudy> {
+    use rayon::prelude::*;
     let cases = jobs
         .par_iter()
         .map(|(c, tc)| run_case(wing, *c, *tc, spec))

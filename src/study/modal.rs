@@ -6,11 +6,12 @@ use crate::fe::formulation::{self, Formulation};
 use crate::fe::{exact, Deflection, FormulationSpec, HingeState, WingCase, WingParams};
 use serde::Serialize;
 
-/// The three configurations of the paper.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+/// The three configurations of the paper (`cb` names the intact one too).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Configuration {
     Homog,
+    #[serde(alias = "cb")]
     Intact,
     Buckled,
 }

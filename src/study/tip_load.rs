@@ -59,6 +59,18 @@ fn linear_exact(wing: &WingParams, cfg: Configuration, p: f64, k: Option<f64>) -
     }
 }
 
+/// A tip force the test takes: finite, at most 1 kN.
+pub fn check_force(p: f64) -> Result<()> {
+    if !p.is_finite() || p.abs() > 1e3 {
+        return Err(Error::invalid(
+            "static",
+            "tip_force_n",
+            format!("must be a finite force of at most 1e3 N, got {p}"),
+        ));
+    }
+    Ok(())
+}
+
 /// Runs the test with a tip force `p` [N] (positive: along −w) on `wing`.
 pub fn run_tip_load(
     wing: &WingParams,
@@ -67,13 +79,7 @@ pub fn run_tip_load(
     p: f64,
 ) -> Result<TipLoadResult> {
     wing.require_uniform("static", "the tip-load test beside the elastica")?;
-    if !p.is_finite() || p.abs() > 1e3 {
-        return Err(Error::invalid(
-            "static",
-            "tip_force_n",
-            format!("must be a finite force of at most 1e3 N, got {p}"),
-        ));
-    }
+    check_force(p)?;
     wing.validate(&wing.name)?;
     let (case, state) = cfg.case_and_state();
     let k_hinge = match cfg {

@@ -15,9 +15,12 @@
 //! # Ok::<(), wingstrike::Error>(())
 //! ```
 
+pub mod options;
+pub use options::*;
+
 use crate::ensemble::{shard, summary, Ensemble};
-use crate::error::{count_within, Error, Result};
-use crate::fe::{Deflection, LoadDirection, SwitchMode, WingCase, WingParams};
+use crate::error::{Error, Result};
+use crate::fe::WingParams;
 use crate::report::{OutDir, OutputStatus};
 use crate::sandbox::checkpoint::CheckpointMeta;
 use crate::sandbox::{self, run::RunSummary, run::Sandbox, scene::Scene};
@@ -57,38 +60,6 @@ pub fn load_wing(src: &WingSource) -> Result<WingParams> {
     }
 }
 
-/// `homog`, `cb` or `buckle`.
-pub fn wing_case(source: &str, field: &str, name: &str) -> Result<WingCase> {
-    match name {
-        "homog" => Ok(WingCase::Homog),
-        "cb" => Ok(WingCase::Cb),
-        "buckle" => Ok(WingCase::Buckle),
-        _ => Err(Error::invalid(
-            source,
-            field,
-            format!("unknown wing case `{name}`; known: homog, cb, buckle"),
-        )),
-    }
-}
-
-/// `small` or `large`.
-pub fn deflection(source: &str, field: &str, name: &str) -> Result<Deflection> {
-    match name {
-        "small" => Ok(Deflection::Small),
-        "large" => Ok(Deflection::Large),
-        _ => Err(Error::invalid(
-            source,
-            field,
-            format!("unknown beam theory `{name}`; known: small, large"),
-        )),
-    }
-}
-
-/// The beam theory of a study: the option, else the wing file's, else small.
-pub fn theory_of(option: Option<Deflection>, w: &WingParams) -> Deflection {
-    option.or(w.deflection).unwrap_or(Deflection::Small)
-}
-
 /// Runs `f` and then finishes every output directory it opened (on this thread): published
 /// with a `complete` manifest when it succeeded; discarded (the old directory kept) when it
 /// failed; left as it is, checkpoint and all, when a run was stopped to be resumed. Every
@@ -113,34 +84,12 @@ pub fn no_progress() {}
 
 // ----- modal and convergence (Figs. 3, 7) ------------------------------------------------------
 
-#[derive(Debug, Clone)]
-pub struct ModalOptions {
-    /// Element count (None: the wing's).
-    pub elements: Option<usize>,
-    pub modes: usize,
-    /// None: the wing file's theory, else small.
-    pub deflection: Option<Deflection>,
-}
-
-impl Default for ModalOptions {
-    fn default() -> Self {
-        ModalOptions {
-            elements: None,
-            modes: 4,
-            deflection: None,
-        }
-    }
-}
-
 /// FE and exact natural frequencies and mode shapes of the three wings (Fig. 7); `out`: the
 /// modal CSVs and Fig. 7.
 pub fn modal(w: &WingParams, o: &ModalOptions, out: Option<&Path>) -> Result<modal::ModalStudy> {
     finishing_outputs(|| {
+        o.validate()?;
         let mut w = w.clone();
-        if o.elements == Some(0) {
-            return Err(Error::invalid("modal", "elements", "must be at least 1"));
-        }
-        count_within("modal", "modes", o.modes, (1, 50), None)?;
         w.elements = o.elements.unwrap_or(w.elements);
         let m = modal::run_modal(&w, o.modes, theory_of(o.deflection, &w))?;
         if let Some(dir) = open(out)? {
@@ -170,11 +119,11 @@ impl ConvergenceStudy {
 
 pub fn convergence(
     w: &WingParams,
-    deflection: Option<Deflection>,
+    o: &ConvergenceOptions,
     out: Option<&Path>,
 ) -> Result<ConvergenceStudy> {
     finishing_outputs(|| {
-        let deflection = theory_of(deflection, w);
+        let deflection = theory_of(o.deflection, w);
         let frequencies = convergence::frequency_convergence(w, 4, deflection)?;
         let dynamics = convergence::dynamic_convergence(
             w,
@@ -196,75 +145,17 @@ pub fn convergence(
 
 // ----- one pulse, the sweep (§4.2, Figs. 8-10) -------------------------------------------------
 
-#[derive(Debug, Clone)]
-pub struct PulseOptions {
-    pub case: WingCase,
-    /// T_d / T_wb.
-    pub td_frac: f64,
-    /// None: the wing's θc.
-    pub theta_c_deg: Option<f64>,
-    pub steps: usize,
-    pub elements: Option<usize>,
-    /// Locate hinge transitions inside a step.
-    pub event_location: bool,
-    pub deflection: Option<Deflection>,
-    /// Large deflection: the tip load turns with the tip section.
-    pub follower: bool,
-    /// Large deflection: HHT-α in [0, 1/3].
-    pub hht_alpha: f64,
-    /// Keep the time series and the stress map in the result (always, when writing `out`).
-    pub record: bool,
-}
-
-impl PulseOptions {
-    /// The CLI's defaults for a case and a pulse duration.
-    pub fn new(case: WingCase, td_frac: f64) -> Self {
-        PulseOptions {
-            case,
-            td_frac,
-            theta_c_deg: None,
-            steps: 500,
-            elements: None,
-            event_location: false,
-            deflection: None,
-            follower: false,
-            hht_alpha: 0.0,
-            record: false,
-        }
-    }
-
-    /// The study's spec on wing `w`.
-    pub fn spec(&self, w: &WingParams) -> Result<pulse::PulseSpec> {
-        let mut spec = pulse::PulseSpec::paper(self.case, self.td_frac);
-        spec.deflection = theory_of(self.deflection, w);
-        spec.hht_alpha = self.hht_alpha;
-        if self.follower {
-            if spec.deflection == Deflection::Small {
-                return Err(Error::invalid(
-                    "pulse",
-                    "follower",
-                    "a follower load needs deflection large (the small wing's load never turns)",
-                ));
-            }
-            spec.direction = LoadDirection::Follower;
-        }
-        spec.theta_c_rad = self.theta_c_deg.map(f64::to_radians);
-        spec.steps = self.steps;
-        spec.elements = self.elements;
-        spec.switch = if self.event_location {
-            SwitchMode::EventLocation
-        } else {
-            SwitchMode::EndOfStep
-        };
-        Ok(spec)
-    }
-}
-
 /// One half-sine tip pulse (§4.2); `out`: the time series, Figs. 9-10 and `summary.json`.
-pub fn pulse(w: &WingParams, o: &PulseOptions, out: Option<&Path>) -> Result<pulse::PulseResult> {
+/// `record`: keep the time series and the stress map in the result (always, with `out`).
+pub fn pulse(
+    w: &WingParams,
+    o: &PulseOptions,
+    record: bool,
+    out: Option<&Path>,
+) -> Result<pulse::PulseResult> {
     finishing_outputs(|| {
         let mut spec = o.spec(w)?;
-        spec.record = o.record || out.is_some();
+        spec.record = record || out.is_some();
         let mut r = pulse::run_pulse(w, &spec)?;
         if let Some(dir) = open(out)? {
             output::write_pulse_series(&r, &dir, "")?;
@@ -283,16 +174,13 @@ pub fn pulse(w: &WingParams, o: &PulseOptions, out: Option<&Path>) -> Result<pul
 /// each run.
 pub fn sweep(
     w: &WingParams,
-    steps: usize,
-    deflection: Option<Deflection>,
+    o: &SweepOptions,
     out: Option<&Path>,
     progress: &(dyn Fn() + Sync),
 ) -> Result<sweep::Sweep> {
     finishing_outputs(|| {
-        if steps == 0 {
-            return Err(Error::invalid("sweep", "steps", "must be at least 1"));
-        }
-        let s = sweep::run_sweep_with(w, steps, theory_of(deflection, w), progress)?;
+        o.validate()?;
+        let s = sweep::run_sweep_with(w, o.steps, theory_of(o.deflection, w), progress)?;
         if let Some(dir) = open(out)? {
             output::write_sweep(&s, &dir)?;
             figures::fig8(&s, &dir)?;
@@ -302,70 +190,6 @@ pub fn sweep(
 }
 
 // ----- static tests (Fig. 6, a tip load) -------------------------------------------------------
-
-/// Which static test.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum StaticKind {
-    /// Fig. 6, the wing trimmed at the costal break.
-    Trimmed,
-    /// Fig. 6, the intact wing.
-    Intact,
-    /// A dead tip force beside the exact solution.
-    TipLoad,
-}
-
-impl StaticKind {
-    pub fn from_name(name: &str) -> Result<Self> {
-        match name {
-            "trimmed" => Ok(StaticKind::Trimmed),
-            "intact" => Ok(StaticKind::Intact),
-            "tip-load" => Ok(StaticKind::TipLoad),
-            _ => Err(Error::invalid(
-                "static",
-                "test",
-                format!("unknown test `{name}`; known: trimmed, intact, tip-load"),
-            )),
-        }
-    }
-    pub fn name(self) -> &'static str {
-        match self {
-            StaticKind::Trimmed => "trimmed",
-            StaticKind::Intact => "intact",
-            StaticKind::TipLoad => "tip-load",
-        }
-    }
-}
-
-#[derive(Debug, Clone)]
-pub struct StaticOptions {
-    pub test: StaticKind,
-    /// Fig. 6: the load cell's position along the wing [m].
-    pub load_cell_x_m: Option<f64>,
-    /// tip-load: the force across the undeformed span [N] (positive along −w).
-    pub tip_force_n: Option<f64>,
-    /// tip-load: `homog`, `cb` (intact hinge) or `buckled`.
-    pub tip_case: Option<String>,
-    pub deflection: Option<Deflection>,
-    pub max_angle_deg: f64,
-    pub step_deg: f64,
-    /// intact, small wing: run the protocol dynamically at this base rate [deg/s].
-    pub rate_deg_per_s: Option<f64>,
-}
-
-impl StaticOptions {
-    pub fn new(test: StaticKind) -> Self {
-        StaticOptions {
-            test,
-            load_cell_x_m: None,
-            tip_force_n: None,
-            tip_case: None,
-            deflection: None,
-            max_angle_deg: 30.0,
-            step_deg: 1.0,
-            rate_deg_per_s: None,
-        }
-    }
-}
 
 /// What a static test returns: the Fig. 6 protocol, its dynamic run, or the tip load.
 #[derive(Debug, Clone, Serialize)]
@@ -390,93 +214,65 @@ impl StaticOutcome {
 pub fn static_test(w: &WingParams, o: &StaticOptions, out: Option<&Path>) -> Result<StaticOutcome> {
     finishing_outputs(|| {
         let deflection = theory_of(o.deflection, w);
-        let load_cell = || {
-            o.load_cell_x_m.ok_or_else(|| {
-                Error::invalid(
-                    "static",
-                    "load_cell_x",
-                    format!("the {} test needs a load cell position X", o.test.name()),
-                )
-            })
-        };
         if let Some(rate) = o.rate_deg_per_s {
-            if o.test != StaticKind::Intact {
-                return Err(Error::invalid(
-                    "static",
-                    "rate_deg_per_s",
-                    "the dynamic test runs the intact protocol: test intact",
-                ));
-            }
-            let spec = static_dynamic::DynamicStaticSpec {
-                load_cell_x_m: load_cell()?,
-                deflection,
-                rate_deg_per_s: rate,
-                max_angle_deg: o.max_angle_deg,
-                steps_per_period: 200,
-            };
-            let r = static_dynamic::run_dynamic_static(w, &spec)?;
-            if let Some(dir) = open(out)? {
-                let rows = r
-                    .samples
-                    .iter()
-                    .map(|s| vec![s.0, s.1, s.2, s.3 as u8 as f64]);
-                dir.write_csv(
-                    "static_dynamic.csv",
-                    &[
-                        "base_angle_deg",
-                        "force_n",
-                        "hinge_angle_rad",
-                        "hinge_buckled",
-                    ],
-                    rows,
-                )?;
-            }
-            return Ok(StaticOutcome::Dynamic(r));
+            return static_dynamic_test(w, o, rate, out);
         }
         if o.test == StaticKind::TipLoad {
-            let p = o.tip_force_n.ok_or_else(|| {
-                Error::invalid(
-                    "static",
-                    "tip_force_n",
-                    "the tip-load test needs a tip force P",
-                )
-            })?;
-            let cfg = match o.tip_case.as_deref() {
-                Some("homog") => modal::Configuration::Homog,
-                Some("cb") => modal::Configuration::Intact,
-                Some("buckled") => modal::Configuration::Buckled,
-                _ => {
-                    return Err(Error::invalid(
-                        "static",
-                        "case",
-                        "the tip-load test needs case homog, cb or buckled",
-                    ))
-                }
-            };
+            let (cfg, p) = o.tip_load()?;
             let r = tip_load::run_tip_load(w, cfg, deflection, p)?;
             if let Some(dir) = open(out)? {
                 dir.write_json("tip_load.json", &r)?;
             }
             return Ok(StaticOutcome::TipLoad(r));
         }
-        let spec = static_test::StaticSpec {
-            test: if o.test == StaticKind::Trimmed {
-                static_test::StaticTest::Trimmed
-            } else {
-                static_test::StaticTest::Intact
-            },
-            load_cell_x_m: load_cell()?,
-            max_angle_deg: o.max_angle_deg,
-            step_deg: o.step_deg,
-            deflection,
-        };
-        let r = static_test::run_static(w, &spec)?;
+        let r = static_test::run_static(w, &o.protocol(w)?)?;
         if let Some(dir) = open(out)? {
             r.write_csv(&dir, "static.csv")?;
             figures::fig6(&[&r], &dir, "force_vs_base_angle")?;
         }
         Ok(StaticOutcome::Protocol(r))
     })
+}
+
+/// The intact protocol run dynamically at `rate` [deg/s].
+fn static_dynamic_test(
+    w: &WingParams,
+    o: &StaticOptions,
+    rate: f64,
+    out: Option<&Path>,
+) -> Result<StaticOutcome> {
+    if o.test != StaticKind::Intact {
+        return Err(Error::invalid(
+            "static",
+            "rate_deg_per_s",
+            "the dynamic test runs the intact protocol: test intact",
+        ));
+    }
+    let spec = static_dynamic::DynamicStaticSpec {
+        load_cell_x_m: o.load_cell()?,
+        deflection: theory_of(o.deflection, w),
+        rate_deg_per_s: rate,
+        max_angle_deg: o.max_angle_deg,
+        steps_per_period: 200,
+    };
+    let r = static_dynamic::run_dynamic_static(w, &spec)?;
+    if let Some(dir) = open(out)? {
+        let rows = r
+            .samples
+            .iter()
+            .map(|s| vec![s.0, s.1, s.2, s.3 as u8 as f64]);
+        dir.write_csv(
+            "static_dynamic.csv",
+            &[
+                "base_angle_deg",
+                "force_n",
+                "hinge_angle_rad",
+                "hinge_buckled",
+            ],
+            rows,
+        )?;
+    }
+    Ok(StaticOutcome::Dynamic(r))
 }
 
 // ----- Table 1 fit, the paper ------------------------------------------------------------------
@@ -535,60 +331,6 @@ pub fn paper(w: &WingParams, out: &Path) -> Result<paper::PaperReport> {
 
 // ----- clearance, hinge dissipation, spin-up ---------------------------------------------------
 
-/// The post, the contact and the base motion of the clearance study (the large wing).
-#[derive(Debug, Clone)]
-pub struct ClearanceOptions {
-    /// Post position r/L along the span.
-    pub radius_frac: f64,
-    pub post_radius_m: f64,
-    /// Coulomb friction between wing and post.
-    pub friction: f64,
-    /// Adhesive pull-off force per node [N] (0: none).
-    pub pull_off_n: f64,
-    pub stiffness_n_per_m: f64,
-    /// Base rotation rate (None: the paper's 2π·150 rad/s).
-    pub rate_rad_per_s: Option<f64>,
-    /// θc of the buckling wings [deg].
-    pub theta_c_deg: Vec<f64>,
-    pub time_step_s: f64,
-    /// Largest base rotation after first contact.
-    pub max_base_angle_deg: f64,
-}
-
-impl Default for ClearanceOptions {
-    fn default() -> Self {
-        let s = clearance::ClearanceSpec::default();
-        ClearanceOptions {
-            radius_frac: s.radius_frac,
-            post_radius_m: s.post_radius_m,
-            friction: s.friction,
-            pull_off_n: s.pull_off_n,
-            stiffness_n_per_m: s.stiffness_n_per_m,
-            rate_rad_per_s: None,
-            theta_c_deg: vec![2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 19.1],
-            time_step_s: s.time_step_s,
-            max_base_angle_deg: 70.0,
-        }
-    }
-}
-
-impl ClearanceOptions {
-    pub fn spec(&self) -> clearance::ClearanceSpec {
-        let d = clearance::ClearanceSpec::default();
-        clearance::ClearanceSpec {
-            radius_frac: self.radius_frac,
-            post_radius_m: self.post_radius_m,
-            friction: self.friction,
-            pull_off_n: self.pull_off_n,
-            stiffness_n_per_m: self.stiffness_n_per_m,
-            rate_rad_per_s: self.rate_rad_per_s.unwrap_or(d.rate_rad_per_s),
-            time_step_s: self.time_step_s,
-            max_base_angle_rad: self.max_base_angle_deg.to_radians(),
-            ..d
-        }
-    }
-}
-
 /// §5's open question: does buckling clear a post with a smaller base angle and a lower peak
 /// stress? `out`: clearance.json and its figure.
 pub fn clearance(
@@ -597,7 +339,11 @@ pub fn clearance(
     out: Option<&Path>,
 ) -> Result<clearance::ClearanceStudy> {
     finishing_outputs(|| {
-        let r = clearance::run_clearance(w, &o.spec(), &o.theta_c_deg)?;
+        let spec = o.spec(w)?;
+        let r = match o.case {
+            None => clearance::run_clearance(w, &spec, &o.theta_c_deg)?,
+            Some(case) => clearance::run_cases(w, &spec, case, &o.theta_c_deg)?,
+        };
         if let Some(dir) = open(out)? {
             dir.write_json("clearance.json", &r)?;
             figures::clearance(&r, &dir)?;
@@ -610,12 +356,12 @@ pub fn clearance(
 /// and the snap; `progress` after each run.
 pub fn hinge_dissipation(
     w: &WingParams,
-    spec: &hinge_dissipation::HingeDissipationSpec,
+    o: &HingeDissipationOptions,
     out: Option<&Path>,
     progress: &(dyn Fn() + Sync),
 ) -> Result<hinge_dissipation::HingeDissipationStudy> {
     finishing_outputs(|| {
-        let r = hinge_dissipation::run_hinge_dissipation(w, spec, progress)?;
+        let r = hinge_dissipation::run_hinge_dissipation(w, &o.spec(w), progress)?;
         if let Some(dir) = open(out)? {
             dir.write_json("hinge_dissipation.json", &r)?;
             r.write_csv(&dir)?;
@@ -635,38 +381,11 @@ pub struct SpinupSummary {
 
 /// The spin-up of Simo & Vu-Quoc (1986) at each final rate [rad/s]; `out`: a CSV per rate and
 /// the figure.
-pub fn spinup(
-    omega: &[f64],
-    t_end_s: f64,
-    time_step_s: f64,
-    elements: usize,
-    out: Option<&Path>,
-) -> Result<Vec<spinup::SpinUpRun>> {
+pub fn spinup(o: &SpinupOptions, out: Option<&Path>) -> Result<Vec<spinup::SpinUpRun>> {
     finishing_outputs(|| {
-        for om in omega {
-            if !(om.is_finite() && *om != 0.0 && om.abs() <= 100.0) {
-                return Err(Error::invalid(
-                    "spinup",
-                    "omega",
-                    format!("each rate must be non-zero and at most 100 rad/s, got {om}"),
-                ));
-            }
-        }
-        if !(t_end_s.is_finite()
-            && t_end_s > 0.0
-            && time_step_s.is_finite()
-            && time_step_s > 0.0
-            && t_end_s / time_step_s <= 1e6)
-        {
-            return Err(Error::invalid(
-                "spinup",
-                "t_end_s",
-                "need t_end_s > 0, time_step_s > 0 and at most 1e6 steps",
-            ));
-        }
-        if !(2..=1000).contains(&elements) {
-            return Err(Error::invalid("spinup", "elements", "must lie in 2..=1000"));
-        }
+        o.validate()?;
+        let (omega, t_end_s, time_step_s, elements) =
+            (&o.omega, o.t_end_s, o.time_step_s, o.elements);
         let runs = omega
             .iter()
             .map(|om| spinup::run_spinup(*om, t_end_s, time_step_s, elements))
@@ -1031,6 +750,21 @@ pub fn ensemble(
     finishing_outputs(|| {
         OutDir::check(dir)?;
         let records = shard::run_shard(e, dir, sh, ck, progress)?;
+        // a set of runs none of which could be built is not an answer
+        if let Some(first) = records
+            .first()
+            .filter(|_| records.iter().all(|r| r.status == "refused"))
+        {
+            return Err(Error::invalid(
+                &e.source,
+                "ensemble",
+                format!(
+                    "all {} runs were refused, the first so: {}",
+                    records.len(),
+                    first.message
+                ),
+            ));
+        }
         let summary = if sh == shard::Shard::WHOLE {
             let d = OutDir::in_place(dir)?;
             Some(summary::write_all(&d, &shard::Layout::of(e), &records)?)
