@@ -22,12 +22,12 @@ fn bench_step(c: &mut Criterion) {
     let mut load = |_t: f64, f: &mut [f64]| tip.add(f, -p.f_max_n);
     let mut st = integ.rest_state(&mut load);
     c.bench_function("newmark_step_intact", |b| {
-        b.iter(|| black_box(integ.step(&mut st, &mut load)))
+        b.iter(|| black_box(integ.step(&mut st, &mut load).unwrap()))
     });
     let model = integ.model().clone();
     c.bench_function("newmark_step_intact_with_outputs", |b| {
         b.iter(|| {
-            integ.step(&mut st, &mut load);
+            integ.step(&mut st, &mut load).unwrap();
             black_box((
                 model.base_moment(&st.q),
                 model.peak_stress(&st.q),
@@ -49,7 +49,7 @@ fn bench_step(c: &mut Criterion) {
         let mut st = integ.rest_state(&mut load);
         loop {
             let mut probe = st.clone();
-            if !integ.step(&mut probe, &mut load).events.is_empty() {
+            if !integ.step(&mut probe, &mut load).unwrap().events.is_empty() {
                 break;
             }
             st = probe;
@@ -58,7 +58,7 @@ fn bench_step(c: &mut Criterion) {
             b.iter_batched_ref(
                 || st.clone(),
                 |s| {
-                    let r = integ.step(s, &mut load);
+                    let r = integ.step(s, &mut load).unwrap();
                     assert!(!r.events.is_empty());
                     black_box(r)
                 },

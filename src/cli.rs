@@ -23,7 +23,7 @@ pub struct Cli {
 
 #[derive(Args, Debug, Clone)]
 pub struct WingArgs {
-    /// TOML wing file (every parameter; see README, "Wing files").
+    /// TOML wing file (every parameter; docs §3.1).
     #[arg(long, value_name = "FILE")]
     pub wing: Option<PathBuf>,
     /// Built-in wing when no file is given.
@@ -136,7 +136,7 @@ pub enum Command {
         output: OutputArgs,
     },
     /// An ensemble: a base scene, pulse or clearance case run over grid axes and random draws
-    /// (see docs/ensembles.md); in parallel here, or a shard of it (Slurm job arrays).
+    /// (docs §6); in parallel here, or a shard of it (Slurm job arrays).
     Ensemble {
         /// Ensemble file (TOML).
         file: PathBuf,
@@ -180,7 +180,7 @@ pub enum Command {
     /// --out, SIGTERM or Ctrl-C stops it with a checkpoint (exit status 75), and
     /// `run --resume DIR` goes on from the last one.
     Run {
-        /// Scene file (TOML; see docs/scenes.md); not with --resume.
+        /// Scene file (TOML; docs §5.1); not with --resume.
         #[arg(required_unless_present = "resume")]
         scene: Option<PathBuf>,
         #[command(flatten)]
@@ -634,11 +634,11 @@ pub fn main() -> std::process::ExitCode {
         .skip_while(|a| a != "--wing")
         .nth(1)
         .or_else(|| std::env::args().find_map(|a| a.strip_prefix("--wing=").map(String::from)));
-    let result = result.map_err(|e| match (e, &wing_file) {
-        (Error::Other(m), Some(w)) if !m.contains(w.as_str()) => {
-            Error::Other(format!("{m} (with the wing of {w})"))
+    let result = result.map_err(|e| match &wing_file {
+        Some(w) if e.source_name().is_none() && !matches!(e, Error::BrokenPipe) => {
+            e.within(w.as_str(), None)
         }
-        (e, _) => e,
+        _ => e,
     });
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

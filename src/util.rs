@@ -167,3 +167,25 @@ pub fn ramp(start: f64, omega: f64, ramp_s: f64, t: f64) -> (f64, f64, f64) {
         )
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ramp_is_smooth_and_reaches_its_rate() {
+        let (om, tr) = (4.0, 15.0);
+        for t in [0.0, 3.0, 7.5, 15.0, 20.0] {
+            let h = 1e-5;
+            let (p0, v0, _) = ramp(0.0, om, tr, t - h);
+            let (p1, v1, _) = ramp(0.0, om, tr, t + h);
+            let (_, v, a) = ramp(0.0, om, tr, t);
+            if t > 0.0 {
+                assert!(((p1 - p0) / (2.0 * h) - v).abs() < 1e-6, "{t}");
+                assert!(((v1 - v0) / (2.0 * h) - a).abs() < 1e-5, "{t}");
+            }
+        }
+        assert_eq!(ramp(0.0, om, tr, 20.0).1, om);
+        assert!((ramp(0.0, om, tr, tr).0 - om * tr / 2.0).abs() < 1e-12);
+    }
+}

@@ -244,7 +244,7 @@ fn newmark_converges_at_second_order_to_exact_time_integration() {
         let mut load = |t: f64, f: &mut [f64]| st_tip.add(f, pulse.force(t));
         let mut st = integ.rest_state(&mut load);
         for _ in 0..steps {
-            integ.step(&mut st, &mut load);
+            integ.step(&mut st, &mut load).unwrap();
         }
         (m.base_moment(&st.q) - exact_end).abs() / exact_end.abs()
     };
@@ -459,7 +459,7 @@ fn the_hinge_dashpot_decays_the_hinge_mode_as_the_closed_form() {
     let mut peaks = [0.0f64; 12];
     let steps = 20_000;
     for _ in 0..steps {
-        integ.step(&mut st, &mut |_, _| {});
+        integ.step(&mut st, &mut |_, _| {}).unwrap();
         let t = st.t;
         let exact = amp * (-zeta * omega * t).exp() * (omega_d * t).sin();
         worst = worst.max((integ.model().hinge_angle(&st.q) - exact).abs());

@@ -31,7 +31,7 @@ fn scene(extra: &str) -> Scene {
 }
 
 /// A 50 µm-radius vein proxy in contact with a 0.25 mm stem capsule by 10 µm: parry in mm finds
-/// the depth to round-off; the same query in SI metres is recorded beside it (RAPIER-NOTES §8).
+/// the depth to round-off; the same query in SI metres is recorded beside it (docs §12.6).
 #[test]
 fn vein_proxy_finds_contact_at_the_right_depth() {
     let sc = scene(
@@ -98,7 +98,7 @@ radius_m = 0.25e-3
     assert!((mm - 0.01).abs() < 1e-9, "mm: {mm}");
     let si = depth(1e-3);
     eprintln!("segment-capsule closest points, 10 um contact: mm {mm}, SI metres {si:?}");
-    // RAPIER-NOTES §8: capsule–capsule `query::contact` of 0.2 mm capsules overlapping by 25 µm,
+    // docs §12.6: capsule–capsule `query::contact` of 0.2 mm capsules overlapping by 25 µm,
     // along x against a second one at z = 0.375 mm from (b0) to (b1), in mm (scale 1) or m (1e-3)
     let overlap = |b0: Vector, b1: Vector, scale: f64| {
         let a = Capsule::new(
@@ -1151,7 +1151,7 @@ fn the_cruise_control_keeps_the_set_speed() {
 #[test]
 fn a_snap_that_a_stem_starves_is_a_warning() {
     let d = tempfile::tempdir().unwrap();
-    let mut wing = WingParams::yellowjacket_dried().to_toml();
+    let mut wing = WingParams::yellowjacket_dried().to_toml().unwrap();
     wing = wing.replace("[hinge]\n", "[hinge]\nsnap_fraction = 1.0\n");
     std::fs::write(d.path().join("wing.toml"), wing).unwrap();
     let text = std::fs::read_to_string("scenes/single-stem.toml")

@@ -21,31 +21,75 @@ pyo3::create_exception!(
     WingstrikeError,
     PyValueError,
     "An input wingstrike cannot use, or a run that could not finish. The message names the file \
-     (or option), the field and the reason; `source`, `field` and `reason` hold them apart when \
-     the error is about one field."
+     (or option), the field and the reason; `source`, `field` and `reason` hold them apart \
+     (`field`: the field at fault, or for a run that diverged the input most likely to cure it), \
+     `kind` says which failure it is (invalid, file, input, diverged, newton_failed, \
+     energy_balance, singular, interrupted, other) and `details` holds its numbers (t_s, step, \
+     iterations, residual, …)."
 );
 
-/// The Rust error as a `WingstrikeError` with `source`, `field` and `reason` attributes.
+/// The Rust error as a `WingstrikeError` with `source`, `field`, `reason`, `kind` and
+/// `details` attributes.
 fn py_err(py: Python<'_>, e: Error) -> PyErr {
     let err = WingstrikeError::new_err(e.to_string());
     let v = err.value(py);
-    let (source, field, reason) = match &e {
-        Error::Invalid {
-            source_name,
-            field,
-            reason,
-        } => (
-            Some(source_name.clone()),
-            Some(field.clone()),
-            reason.clone(),
-        ),
-        Error::File { path, reason } => (Some(path.display().to_string()), None, reason.clone()),
-        other => (None, None, other.to_string()),
-    };
-    // attributes of a fresh exception object cannot fail to set
-    let _ = v.setattr("source", source);
-    let _ = v.setattr("field", field);
-    let _ = v.setattr("reason", reason);
+    let details = PyDict::new(py);
+    // items and attributes of fresh objects cannot fail to set
+    match e.root() {
+        Error::Diverged {
+            t_s,
+            step,
+            what,
+            cause,
+            ..
+        } => {
+            let _ = details.set_item("t_s", t_s);
+            let _ = details.set_item("step", step);
+            let _ = details.set_item("what", what);
+            let _ = details.set_item("cause", cause);
+        }
+        Error::NewtonFailed {
+            solver,
+            at,
+            iterations,
+            residual,
+            scale,
+            ..
+        } => {
+            let _ = details.set_item("solver", solver);
+            let _ = details.set_item("at", at.to_string());
+            if let wingstrike::error::Station::Time(t) = at {
+                let _ = details.set_item("t_s", t);
+            }
+            let _ = details.set_item("iterations", iterations);
+            let _ = details.set_item("residual", residual);
+            let _ = details.set_item("scale", scale);
+        }
+        Error::EnergyBalance { error, limit, .. } => {
+            let _ = details.set_item("error", error);
+            let _ = details.set_item("limit", limit);
+        }
+        Error::Singular { what, row } => {
+            let _ = details.set_item("what", what);
+            let _ = details.set_item("row", row);
+        }
+        Error::Interrupted {
+            checkpoint,
+            t_s,
+            step,
+            ..
+        } => {
+            let _ = details.set_item("checkpoint", checkpoint.display().to_string());
+            let _ = details.set_item("t_s", t_s);
+            let _ = details.set_item("step", step);
+        }
+        _ => {}
+    }
+    let _ = v.setattr("source", e.source_name());
+    let _ = v.setattr("field", e.field());
+    let _ = v.setattr("reason", e.reason());
+    let _ = v.setattr("kind", e.kind());
+    let _ = v.setattr("details", details);
     err
 }
 
@@ -88,11 +132,12 @@ fn wing(
 /// (the same checks and messages as a file).
 fn json_as_toml(json: &str, source: &str) -> wingstrike::Result<String> {
     let table: toml::Table = serde_json::from_str(json).map_err(|e| {
-        Error::Other(format!(
-            "{source}: not a TOML document (a dict of numbers, strings, booleans, lists and dicts; no None): {e}"
-        ))
+        Error::input(
+            source,
+            format!("not a TOML document (a dict of numbers, strings, booleans, lists and dicts; no None): {e}"),
+        )
     })?;
-    toml::to_string(&table).map_err(|e| Error::Other(format!("{source}: {e}")))
+    toml::to_string(&table).map_err(|e| Error::input(source, e.to_string()))
 }
 
 fn scene(py: Python<'_>, file: Option<PathBuf>, json: Option<String>) -> PyResult<Scene> {
@@ -151,10 +196,10 @@ fn array2<'py>(
     if let Some(r) = rows.iter().find(|r| r.len() != m) {
         return Err(py_err(
             py,
-            Error::Other(format!(
-                "a row of {} values where {m} were expected",
-                r.len()
-            )),
+            Error::input(
+                "a time series",
+                format!("a row of {} values where {m} were expected", r.len()),
+            ),
         ));
     }
     // a Rust Vec becomes the array's buffer (numpy's own fresh buffer costs page faults)
@@ -425,7 +470,7 @@ fn run_scene<'py>(
     Vec<String>,
     Bound<'py, PyArray2<f64>>,
     Vec<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)>,
-    Option<String>,
+    Option<PyErr>,
 )> {
     let sc = scene(py, scene_file, scene_json)?;
     let o: api::SceneRunOptions = options(py, "run", opts)?;
@@ -451,7 +496,7 @@ fn run_scene<'py>(
         header,
         rows,
         histories,
-        r.failure.map(|e| e.to_string()),
+        r.failure.map(|e| py_err(py, e)),
     ))
 }
 
@@ -510,7 +555,7 @@ fn show_run(py: Python<'_>, file: PathBuf, run_id: usize) -> PyResult<String> {
 struct NativeSandbox {
     inner: Mutex<Sandbox>,
     /// The error that stopped it, if one did: it steps no further.
-    failed: Mutex<Option<String>>,
+    failed: Mutex<Option<Error>>,
     finished: Mutex<bool>,
 }
 
@@ -541,13 +586,15 @@ impl NativeSandbox {
 
     /// Up to `n` coupled steps (fewer at the scene's end), without the GIL; the steps taken.
     fn step(&self, py: Python<'_>, n: usize) -> PyResult<usize> {
-        if let Some(e) = self.failed.lock().unwrap().clone() {
-            return Err(py_err(
-                py,
-                Error::Other(format!("the sandbox stopped: {e}")),
-            ));
+        if let Some(e) = self
+            .failed
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .clone()
+        {
+            return Err(py_err(py, e.within("the sandbox had stopped", None)));
         }
-        if *self.finished.lock().unwrap() {
+        if *self.finished.lock().unwrap_or_else(|p| p.into_inner()) {
             return Err(py_err(py, Error::Other("the sandbox is finished".into())));
         }
         let r = py.detach(|| {
@@ -564,7 +611,7 @@ impl NativeSandbox {
         match r {
             Ok(n) => Ok(n),
             Err((_, e)) => {
-                *self.failed.lock().unwrap() = Some(e.to_string());
+                *self.failed.lock().unwrap_or_else(|p| p.into_inner()) = Some(e.clone());
                 Err(py_err(py, e))
             }
         }
@@ -602,14 +649,19 @@ impl NativeSandbox {
     /// Closes open strikes; the summary JSON (status failed when a step failed).
     fn finish(&self, py: Python<'_>) -> PyResult<String> {
         let mut sb = self.lock();
-        if !*self.finished.lock().unwrap() {
+        if !*self.finished.lock().unwrap_or_else(|p| p.into_inner()) {
             sb.finish().or_raise(py)?;
-            *self.finished.lock().unwrap() = true;
+            *self.finished.lock().unwrap_or_else(|p| p.into_inner()) = true;
         }
         let mut s = sb.summary();
-        if let Some(e) = self.failed.lock().unwrap().clone() {
+        if let Some(e) = self
+            .failed
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .clone()
+        {
             s.status = wingstrike::sandbox::run::RunStatus::Failed;
-            s.error = Some(e);
+            s.error = Some(e.to_string());
         }
         to_json(py, &s)
     }

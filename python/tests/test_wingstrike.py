@@ -182,8 +182,9 @@ def test_errors_name_the_file_and_the_field(tmp_path):
 
     doc = tomllib.loads(FAST_SCENE.read_text())
     doc["contact"]["stiffnes"] = 1.0
-    with pytest.raises(ws.WingstrikeError, match=r"(?s)scene \(dict\).*stiffnes"):
+    with pytest.raises(ws.WingstrikeError, match=r"(?s)scene \(dict\).*stiffnes") as e:
         ws.run_scene(doc)
+    assert (e.value.source, e.value.field, e.value.kind) == ("scene (dict)", "contact.stiffnes", "invalid")
     with pytest.raises(ws.WingstrikeError, match="preset"):
         ws.modal(preset="dragonfly")
     with pytest.raises(ws.WingstrikeError, match="None"):
@@ -193,6 +194,13 @@ def test_errors_name_the_file_and_the_field(tmp_path):
     doc["time"]["dt_s"] = 1e-3
     with pytest.raises(ws.WingstrikeError, match="dt_s"):
         ws.run_scene(doc)
+    # a run that fails: its kind, the input to change and its numbers
+    doc = tomllib.loads((ROOT / "scenes" / "single-stem.toml").read_text())
+    doc["contact"]["friction"] = 5.0
+    with pytest.raises(ws.WingstrikeError, match="energy balance") as e:
+        ws.run_scene(doc)
+    assert e.value.kind == "energy_balance" and e.value.field == "time.dt_s"
+    assert e.value.source == "scene (dict)" and e.value.details["error"] > e.value.details["limit"]
 
 
 def test_output_directories_are_final_when_a_call_returns(tmp_path):

@@ -445,10 +445,9 @@ def run_scene(scene: Document, *, out: Optional[PathLike] = None, **options: Any
     s, header, rows, histories, failure = _native.run_scene(f, j, _out(out), o)
     r = SceneRun(_loads(s), header, rows, histories)
     if failure is not None:
-        e = WingstrikeError(failure)
-        e.source, e.field, e.reason = f or "scene (dict)", None, failure
-        e.result = r
-        raise e
+        # the run's own error (source, field, reason, kind, details) with the partial result
+        failure.result = r
+        raise failure
     return r
 
 

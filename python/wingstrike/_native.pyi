@@ -15,8 +15,14 @@ class WingstrikeError(ValueError):
     source: Optional[str]
     """The file (or option) the error is about."""
     field: Optional[str]
-    """The field, when the error is about one."""
+    """The field at fault, or for a failed run the input most likely to cure it."""
     reason: str
+    """Why, without the source and the field."""
+    kind: str
+    """invalid, file, input, diverged, newton_failed, energy_balance, singular, interrupted or
+    other."""
+    details: Dict[str, Any]
+    """The failure's numbers: t_s, step, iterations, residual, error, limit, … by kind."""
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -54,7 +60,7 @@ def hinge_dissipation(
 ) -> str: ...
 def run_scene(
     scene_file: Optional[str], scene_json: Optional[str], out: Optional[str], opts: str,
-) -> Tuple[str, List[str], FloatArray, List[Tuple[FloatArray, FloatArray]], Optional[str]]: ...
+) -> Tuple[str, List[str], FloatArray, List[Tuple[FloatArray, FloatArray]], Optional[WingstrikeError]]: ...
 def compare(scene_file: Optional[str], scene_json: Optional[str], out: Optional[str]) -> str: ...
 def ensemble(file: str, out: str, shard: Optional[str]) -> Tuple[Optional[str], str]: ...
 def merge(dir: str) -> Tuple[str, str]: ...

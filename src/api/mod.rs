@@ -10,13 +10,12 @@
 //! use wingstrike::api::{self, PulseOptions, WingSource};
 //! use wingstrike::fe::WingCase;
 //! let wing = api::load_wing(&WingSource::Preset("yellowjacket-dried"))?;
-//! let r = api::pulse(&wing, &PulseOptions::new(WingCase::Buckle, 0.02), None)?;
+//! let r = api::pulse(&wing, &PulseOptions::new(WingCase::Buckle, 0.02), false, None)?;
 //! println!("ΔL = {:.3e} N m s", r.angular_impulse);
 //! # Ok::<(), wingstrike::Error>(())
 //! ```
 
-pub mod options;
-pub use options::*;
+pub use crate::options::{self, *};
 
 use crate::ensemble::{shard, summary, Ensemble};
 use crate::error::{Error, Result};
@@ -650,8 +649,17 @@ pub fn compare(
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<CompareReport> {
     finishing_outputs(|| {
-        let inertia = (scene.body.kind == sandbox::scene::BodyKind::Free)
-            .then(|| scene.body.inertia_kg_m2.unwrap());
+        let inertia = match (scene.body.kind, scene.body.inertia_kg_m2) {
+            (sandbox::scene::BodyKind::Free, Some(i)) => Some(i),
+            (sandbox::scene::BodyKind::Free, None) => {
+                return Err(Error::invalid(
+                    &scene.source,
+                    "body.inertia_kg_m2",
+                    "a free body needs its moment of inertia",
+                ))
+            }
+            _ => None,
+        };
         let case = scene.wing.case;
         let mut free = scene.clone();
         free.stems.clear();

@@ -250,6 +250,70 @@ fn line_of(text: &str, offset: usize) -> usize {
     text[..offset.min(text.len())].matches('\n').count() + 1
 }
 
+/// The base of an ensemble: its kind, its document (the scene's, or `{pulse|clearance, wing}`)
+/// and the directory its paths resolve against; the texts it read are pushed to `hashed`.
+fn read_base(
+    b: &BaseFile,
+    source: &str,
+    dir: &Path,
+    hashed: &mut Vec<Vec<u8>>,
+) -> Result<(BaseKind, toml::Table, PathBuf)> {
+    let inv = |field: &str, why: &str| Error::invalid(source, field, why);
+    let (kind, key, table) = match (&b.scene, &b.pulse, &b.clearance) {
+        (Some(scene), None, None) => {
+            if b.wing.is_some() || b.wing_preset.is_some() {
+                return Err(inv(
+                    "base.wing",
+                    "a scene names its wing itself ([wing] in the scene); vary wing.* instead",
+                ));
+            }
+            let p = dir.join(scene);
+            let t = read(&p, "base scene")?;
+            hashed.push(t.as_bytes().to_vec());
+            let name = p.display().to_string();
+            let doc: toml::Table = toml::from_str(&t).map_err(|e| Error::toml(&name, &t, &e))?;
+            // the scene's own checks, once, before any run
+            Scene::from_str_in(&t, &name, parent(&p))?;
+            return Ok((BaseKind::Scene, doc, parent(&p)));
+        }
+        (None, Some(p), None) => (BaseKind::Pulse, "pulse", p.clone()),
+        (None, None, Some(c)) => (BaseKind::Clearance, "clearance", c.clone()),
+        _ => {
+            return Err(inv(
+                "base",
+                "give exactly one of scene = \"FILE\", [base.pulse] or [base.clearance]",
+            ))
+        }
+    };
+    let (wing_text, wing_source) = match (&b.wing, &b.wing_preset) {
+        (Some(_), Some(_)) => return Err(inv("base.wing", "give wing or wing_preset, not both")),
+        (Some(w), None) => {
+            let p = dir.join(w);
+            let t = read(&p, "wing file")?;
+            let name = p.display().to_string();
+            crate::fe::WingParams::from_toml_str(&t, &name)?;
+            (t, name)
+        }
+        (None, preset) => {
+            let name = preset.as_deref().unwrap_or("yellowjacket-dried");
+            let w = crate::fe::WingParams::preset(name).ok_or_else(|| {
+                inv(
+                    "base.wing_preset",
+                    &format!("no preset `{name}` (known: yellowjacket-dried)"),
+                )
+            })?;
+            (w.to_toml()?, format!("preset {name}"))
+        }
+    };
+    hashed.push(wing_text.as_bytes().to_vec());
+    let wing: toml::Table =
+        toml::from_str(&wing_text).map_err(|e| Error::toml(&wing_source, &wing_text, &e))?;
+    let mut doc = toml::Table::new();
+    doc.insert(key.into(), toml::Value::Table(table));
+    doc.insert("wing".into(), toml::Value::Table(wing));
+    Ok((kind, doc, dir.to_path_buf()))
+}
+
 fn read(path: &Path, what: &str) -> Result<String> {
     std::fs::read_to_string(path).map_err(|e| Error::file(path, format!("cannot read {what}: {e}")))
 }
@@ -263,78 +327,13 @@ impl Ensemble {
 
     /// Parses and checks an ensemble; relative paths resolve against `dir`.
     pub fn from_str_in(text: &str, source: &str, dir: &Path) -> Result<Self> {
-        let f: EnsembleFile = toml::from_str(text)
-            .map_err(|e| Error::Other(format!("{source}: {}", e.to_string().trim_end())))?;
+        let f: EnsembleFile = toml::from_str(text).map_err(|e| Error::toml(source, text, &e))?;
         let inv = |field: &str, why: String| Error::invalid(source, field, why);
         if f.draws == 0 {
             return Err(inv("draws", "must be at least 1".into()));
         }
         let mut hashed: Vec<Vec<u8>> = vec![text.as_bytes().to_vec()];
-        let (kind, base, base_dir) = match (&f.base.scene, &f.base.pulse, &f.base.clearance) {
-            (Some(scene), None, None) => {
-                if f.base.wing.is_some() || f.base.wing_preset.is_some() {
-                    return Err(inv(
-                        "base.wing",
-                        "a scene names its wing itself ([wing] in the scene); vary wing.* instead"
-                            .into(),
-                    ));
-                }
-                let p = dir.join(scene);
-                let t = read(&p, "base scene")?;
-                hashed.push(t.as_bytes().to_vec());
-                let doc: toml::Table = toml::from_str(&t).map_err(|e| {
-                    Error::Other(format!("{}: {}", p.display(), e.to_string().trim_end()))
-                })?;
-                // the scene's own checks, once, before any run
-                Scene::from_str_in(&t, &p.display().to_string(), parent(&p))?;
-                (BaseKind::Scene, doc, parent(&p))
-            }
-            (None, pulse, clearance) if pulse.is_some() != clearance.is_some() => {
-                let wing_text = match (&f.base.wing, &f.base.wing_preset) {
-                    (Some(_), Some(_)) => {
-                        return Err(inv(
-                            "base.wing",
-                            "give wing or wing_preset, not both".into(),
-                        ))
-                    }
-                    (Some(w), None) => {
-                        let p = dir.join(w);
-                        let t = read(&p, "wing file")?;
-                        crate::fe::WingParams::from_toml_str(&t, &p.display().to_string())?;
-                        t
-                    }
-                    (None, preset) => {
-                        let name = preset.as_deref().unwrap_or("yellowjacket-dried");
-                        crate::fe::WingParams::preset(name)
-                            .ok_or_else(|| {
-                                inv(
-                                    "base.wing_preset",
-                                    format!("no preset `{name}` (known: yellowjacket-dried)"),
-                                )
-                            })?
-                            .to_toml()
-                    }
-                };
-                hashed.push(wing_text.as_bytes().to_vec());
-                let wing: toml::Table = toml::from_str(&wing_text)
-                    .map_err(|e| Error::Other(format!("{source}: base wing: {e}")))?;
-                let mut doc = toml::Table::new();
-                let (kind, key, table) = match (pulse, clearance) {
-                    (Some(p), _) => (BaseKind::Pulse, "pulse", p.clone()),
-                    (_, Some(c)) => (BaseKind::Clearance, "clearance", c.clone()),
-                    _ => unreachable!("one of the two is set"),
-                };
-                doc.insert(key.into(), toml::Value::Table(table));
-                doc.insert("wing".into(), toml::Value::Table(wing));
-                (kind, doc, dir.to_path_buf())
-            }
-            _ => {
-                return Err(inv(
-                    "base",
-                    "give exactly one of scene = \"FILE\", [base.pulse] or [base.clearance]".into(),
-                ))
-            }
-        };
+        let (kind, base, base_dir) = read_base(&f.base, source, dir, &mut hashed)?;
         let mut axes = vec![];
         let mut paired = 0;
         for a in &f.axis {
@@ -626,125 +625,14 @@ fn parent(p: &Path) -> PathBuf {
     p.parent().map(Path::to_path_buf).unwrap_or_default()
 }
 
+/// The distribution of one `[[vary]]`: the keys its kind needs, none it does not take, and a
+/// truncation that keeps some of it.
 fn distribution(v: &VaryFile, at: &str, path: &str) -> Result<Distribution> {
-    let need = |name: &str, x: Option<f64>| -> Result<f64> {
-        match x {
-            Some(x) if x.is_finite() => Ok(x),
-            Some(x) => Err(Error::invalid(at, name, format!("must be finite, got {x}"))),
-            None => Err(Error::invalid(
-                at,
-                name,
-                format!("`{path}`: distribution `{}` needs `{name}`", v.distribution),
-            )),
-        }
-    };
-    let unused = |names: &[(&str, Option<f64>)]| -> Result<()> {
-        for (n, x) in names {
-            if x.is_some() {
-                return Err(Error::invalid(
-                    at,
-                    *n,
-                    format!("`{path}`: distribution `{}` takes no `{n}`", v.distribution),
-                ));
-            }
-        }
-        Ok(())
-    };
-    let bounds = || -> Result<(f64, f64)> {
-        let (lo, hi) = (
-            v.min.unwrap_or(f64::NEG_INFINITY),
-            v.max.unwrap_or(f64::INFINITY),
-        );
-        if lo.is_nan() || hi.is_nan() || lo >= hi {
-            return Err(Error::invalid(
-                at,
-                "min",
-                format!("`{path}`: needs min < max, got {lo} and {hi}"),
-            ));
-        }
-        Ok((lo, hi))
-    };
+    let f = VaryFields { v, at, path };
     let d = match v.distribution.as_str() {
-        "uniform" | "integer" => {
-            unused(&[
-                ("mean", v.mean),
-                ("sd", v.sd),
-                ("median", v.median),
-                ("sigma", v.sigma),
-                ("min", v.min),
-                ("max", v.max),
-            ])?;
-            let (low, high) = (need("low", v.low)?, need("high", v.high)?);
-            if low >= high {
-                return Err(Error::invalid(
-                    at,
-                    "high",
-                    format!("`{path}`: needs low < high, got {low} and {high}"),
-                ));
-            }
-            if v.distribution == "uniform" {
-                Distribution::Uniform { low, high }
-            } else {
-                if low.fract() != 0.0
-                    || high.fract() != 0.0
-                    || low.abs() > 9e15
-                    || high.abs() > 9e15
-                {
-                    return Err(Error::invalid(
-                        at,
-                        "low",
-                        format!(
-                            "`{path}`: integer bounds must be whole numbers, got {low} and {high}"
-                        ),
-                    ));
-                }
-                Distribution::Integer {
-                    low: low as i64,
-                    high: high as i64,
-                }
-            }
-        }
-        "normal" => {
-            unused(&[
-                ("low", v.low),
-                ("high", v.high),
-                ("median", v.median),
-                ("sigma", v.sigma),
-            ])?;
-            let (mean, sd) = (need("mean", v.mean)?, need("sd", v.sd)?);
-            if sd <= 0.0 {
-                return Err(Error::invalid(
-                    at,
-                    "sd",
-                    format!("`{path}`: must be > 0, got {sd}"),
-                ));
-            }
-            let (min, max) = bounds()?;
-            Distribution::Normal { mean, sd, min, max }
-        }
-        "lognormal" => {
-            unused(&[
-                ("low", v.low),
-                ("high", v.high),
-                ("mean", v.mean),
-                ("sd", v.sd),
-            ])?;
-            let (median, sigma) = (need("median", v.median)?, need("sigma", v.sigma)?);
-            if median <= 0.0 || sigma <= 0.0 {
-                return Err(Error::invalid(
-                    at,
-                    "sigma",
-                    format!("`{path}`: median and sigma must be > 0, got {median} and {sigma}"),
-                ));
-            }
-            let (min, max) = bounds()?;
-            Distribution::Lognormal {
-                median,
-                sigma,
-                min,
-                max,
-            }
-        }
+        "uniform" | "integer" => f.uniform_or_integer()?,
+        "normal" => f.normal()?,
+        "lognormal" => f.lognormal()?,
         other => {
             return Err(Error::invalid(
                 at,
@@ -763,6 +651,146 @@ fn distribution(v: &VaryFile, at: &str, path: &str) -> Result<Distribution> {
         ));
     }
     Ok(d)
+}
+
+/// A `[[vary]]` table being read: its keys, where it is (`at`) and the field it varies.
+struct VaryFields<'a> {
+    v: &'a VaryFile,
+    at: &'a str,
+    path: &'a str,
+}
+
+impl VaryFields<'_> {
+    fn need(&self, name: &str, x: Option<f64>) -> Result<f64> {
+        match x {
+            Some(x) if x.is_finite() => Ok(x),
+            Some(x) => Err(Error::invalid(
+                self.at,
+                name,
+                format!("must be finite, got {x}"),
+            )),
+            None => Err(Error::invalid(
+                self.at,
+                name,
+                format!(
+                    "`{}`: distribution `{}` needs `{name}`",
+                    self.path, self.v.distribution
+                ),
+            )),
+        }
+    }
+
+    fn unused(&self, names: &[(&str, Option<f64>)]) -> Result<()> {
+        for (n, x) in names {
+            if x.is_some() {
+                return Err(Error::invalid(
+                    self.at,
+                    *n,
+                    format!(
+                        "`{}`: distribution `{}` takes no `{n}`",
+                        self.path, self.v.distribution
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The truncation [min, max] (either side open).
+    fn bounds(&self) -> Result<(f64, f64)> {
+        let (lo, hi) = (
+            self.v.min.unwrap_or(f64::NEG_INFINITY),
+            self.v.max.unwrap_or(f64::INFINITY),
+        );
+        if lo.is_nan() || hi.is_nan() || lo >= hi {
+            return Err(Error::invalid(
+                self.at,
+                "min",
+                format!("`{}`: needs min < max, got {lo} and {hi}", self.path),
+            ));
+        }
+        Ok((lo, hi))
+    }
+
+    fn uniform_or_integer(&self) -> Result<Distribution> {
+        let (v, path) = (self.v, self.path);
+        self.unused(&[
+            ("mean", v.mean),
+            ("sd", v.sd),
+            ("median", v.median),
+            ("sigma", v.sigma),
+            ("min", v.min),
+            ("max", v.max),
+        ])?;
+        let (low, high) = (self.need("low", v.low)?, self.need("high", v.high)?);
+        if low >= high {
+            return Err(Error::invalid(
+                self.at,
+                "high",
+                format!("`{path}`: needs low < high, got {low} and {high}"),
+            ));
+        }
+        if v.distribution == "uniform" {
+            Ok(Distribution::Uniform { low, high })
+        } else {
+            if low.fract() != 0.0 || high.fract() != 0.0 || low.abs() > 9e15 || high.abs() > 9e15 {
+                return Err(Error::invalid(
+                    self.at,
+                    "low",
+                    format!("`{path}`: integer bounds must be whole numbers, got {low} and {high}"),
+                ));
+            }
+            Ok(Distribution::Integer {
+                low: low as i64,
+                high: high as i64,
+            })
+        }
+    }
+
+    fn normal(&self) -> Result<Distribution> {
+        let (v, path) = (self.v, self.path);
+        self.unused(&[
+            ("low", v.low),
+            ("high", v.high),
+            ("median", v.median),
+            ("sigma", v.sigma),
+        ])?;
+        let (mean, sd) = (self.need("mean", v.mean)?, self.need("sd", v.sd)?);
+        if sd <= 0.0 {
+            return Err(Error::invalid(
+                self.at,
+                "sd",
+                format!("`{path}`: must be > 0, got {sd}"),
+            ));
+        }
+        let (min, max) = self.bounds()?;
+        Ok(Distribution::Normal { mean, sd, min, max })
+    }
+
+    fn lognormal(&self) -> Result<Distribution> {
+        let (v, path) = (self.v, self.path);
+        self.unused(&[
+            ("low", v.low),
+            ("high", v.high),
+            ("mean", v.mean),
+            ("sd", v.sd),
+        ])?;
+        let (median, sigma) = (self.need("median", v.median)?, self.need("sigma", v.sigma)?);
+        if median <= 0.0 || sigma <= 0.0 {
+            return Err(Error::invalid(
+                self.at,
+                "sigma",
+                format!("`{path}`: median and sigma must be > 0, got {median} and {sigma}"),
+            ));
+        }
+        let (min, max) = self.bounds()?;
+        Ok(Distribution::Lognormal {
+            median,
+            sigma,
+            min,
+            max,
+        })
+    }
 }
 
 impl Distribution {

@@ -127,9 +127,9 @@ fn build(e: &Ensemble, doc: &toml::Table, src: &str) -> Result<Built> {
             e.base_dir.clone(),
         )?))),
         BaseKind::Pulse => {
-            let p: crate::api::PulseOptions = toml::from_str(&parse("pulse")?).map_err(|x| {
-                Error::Other(format!("{src} [pulse]: {}", x.to_string().trim_end()))
-            })?;
+            let t = parse("pulse")?;
+            let p: crate::options::PulseOptions = toml::from_str(&t)
+                .map_err(|x| Error::toml(&format!("{src} [base.pulse]"), &t, &x))?;
             let w = wing()?;
             // the pulse command's own checks (a follower on a wing whose sections never turn is
             // refused so, naming the field)
@@ -138,10 +138,9 @@ fn build(e: &Ensemble, doc: &toml::Table, src: &str) -> Result<Built> {
             Ok(Built::Pulse(w, s))
         }
         BaseKind::Clearance => {
-            let c: crate::api::ClearanceOptions =
-                toml::from_str(&parse("clearance")?).map_err(|x| {
-                    Error::Other(format!("{src} [clearance]: {}", x.to_string().trim_end()))
-                })?;
+            let t = parse("clearance")?;
+            let c: crate::options::ClearanceOptions = toml::from_str(&t)
+                .map_err(|x| Error::toml(&format!("{src} [base.clearance]"), &t, &x))?;
             let w = wing()?;
             let (case, tc) = c.one_case()?;
             let s = c.spec(&w)?;
@@ -292,11 +291,10 @@ fn run_scene_point(
 type Measured = std::result::Result<Vec<String>, (&'static str, Error)>;
 
 fn put(m: &mut [Option<f64>], name: &str, v: f64) {
-    let k = METRICS
-        .iter()
-        .position(|(n, _)| *n == name)
-        .expect("a metric of METRICS");
-    m[k] = Some(v);
+    match METRICS.iter().position(|(n, _)| *n == name) {
+        Some(k) => m[k] = Some(v),
+        None => debug_assert!(false, "`{name}` is not one of METRICS"),
+    }
 }
 
 /// A run that is one strike (a pulse, a clearance contact).

@@ -352,13 +352,12 @@ pub fn collect(dir: &Path) -> Result<(Layout, Vec<RunRecord>)> {
             records[id] = Some(r.record);
         }
     }
-    Ok((
-        layout,
-        records
-            .into_iter()
-            .map(|r| r.expect("every run owned once"))
-            .collect(),
-    ))
+    // every run is owned by one shard, whose record was read above
+    let records = records
+        .into_iter()
+        .collect::<Option<Vec<_>>>()
+        .ok_or_else(|| Error::file(dir, "a run without a record: run its shard again"))?;
+    Ok((layout, records))
 }
 
 /// What a cluster needs of the job array.

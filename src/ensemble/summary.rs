@@ -247,7 +247,8 @@ pub fn results_csv(l: &Layout, records: &[RunRecord]) -> Result<Vec<u8>> {
 /// results.jsonl: one object per run, keys in the CSV's order (values that read as numbers are
 /// numbers; empty metrics are null).
 pub fn results_jsonl(l: &Layout, records: &[RunRecord]) -> String {
-    let key = |k: &str| serde_json::to_string(k).expect("a string serialises");
+    // a JSON value's text (infallible, the serialiser's own formatting)
+    let key = |k: &str| serde_json::Value::from(k).to_string();
     let mut out = String::new();
     for r in records {
         let mut parts = vec![
@@ -258,14 +259,14 @@ pub fn results_jsonl(l: &Layout, records: &[RunRecord]) -> String {
         let paths = l.axes.iter().map(|a| &a.path).chain(&l.vary);
         for (p, v) in paths.zip(&r.values) {
             let value = match v.parse::<f64>() {
-                Ok(x) if x.is_finite() => serde_json::to_string(&x).expect("finite"),
+                Ok(x) if x.is_finite() => serde_json::Value::from(x).to_string(),
                 _ => key(v),
             };
             parts.push(format!("{}:{value}", key(p)));
         }
         for ((n, _), m) in METRICS.iter().zip(&r.metrics) {
             let value = match m {
-                Some(x) if x.is_finite() => serde_json::to_string(x).expect("finite"),
+                Some(x) if x.is_finite() => serde_json::Value::from(*x).to_string(),
                 _ => "null".into(),
             };
             parts.push(format!("{}:{value}", key(n)));
@@ -383,15 +384,10 @@ fn case_label(l: &Layout, digits: &[usize]) -> String {
 fn figures(out: &OutDir, l: &Layout, records: &[RunRecord]) -> Result<()> {
     let lens = lens(l);
     let g: usize = lens.iter().product();
-    let idx = |name: &str| {
-        METRICS
-            .iter()
-            .position(|(n, _)| *n == name)
-            .expect("a metric")
-    };
+    let idx = |name: &str| METRICS.iter().position(|(n, _)| *n == name);
     let present: Vec<(usize, &str, f64)> = FIGURE_METRICS
         .iter()
-        .map(|(n, label, scale)| (idx(n), *label, *scale))
+        .filter_map(|(n, label, scale)| Some((idx(n)?, *label, *scale)))
         .filter(|(k, _, _)| {
             let vals: Vec<f64> = records.iter().filter_map(|r| r.metrics[*k]).collect();
             vals.iter().any(|v| *v != vals[0])

@@ -5,7 +5,7 @@
 //! Storage is by diagonals, `diag[k][i] = A[i][i−k]`, so mat-vecs run one diagonal at a time
 //! over contiguous slices. The factorisation keeps L by rows (forward sweep) and by columns
 //! (back sweep) and 1/d, and the sweeps carry the last solved values in registers
-//! (see PERFORMANCE-NOTES: the sweeps are a chain of dependent rows).
+//! (docs §11: the sweeps are a chain of dependent rows).
 
 /// Half-bandwidth of the Hermite wing: 3 for a plain beam, 4 with the hinge's extra rotation.
 pub const BW: usize = 4;
@@ -432,6 +432,12 @@ pub struct BandLuW<const W: usize> {
     /// `u_row[i][k-1] = U[i][i+k]`, zero where i+k ≥ n.
     u_row: Vec<[f64; W]>,
     u_inv: Vec<f64>,
+}
+
+impl<const W: usize> Default for BandLuW<W> {
+    fn default() -> Self {
+        Self::empty()
+    }
 }
 
 impl<const W: usize> BandLuW<W> {

@@ -1,5 +1,5 @@
 //! The large-deflection wing: planar co-rotational Euler–Bernoulli elements (Crisfield; Battini)
-//! in the inertial plane of the root (SPEC §10).
+//! in the inertial plane of the root (docs §2.8).
 //!
 //! DOFs: node j carries (u_j, w_j, θ_j), the displacements of its material point x_j along the
 //! undeformed span (X) and across it (Y), and the absolute section rotation. The hinge node h
@@ -469,204 +469,60 @@ impl CorotModel {
         ma: &mut [f64],
         mut jac: Option<(&mut Band5Full, [f64; 4])>,
     ) -> f64 {
-        let Rayleigh {
-            mass_coeff: ar,
-            stiffness_coeff: br,
-        } = self.damping[i];
+        let rayleigh = self.damping[i];
         let mut energy = 0.0;
         for (el, loc) in self.elements.iter().zip(locals) {
-            let d = &el.dofs;
-            let (c, s, il) = (loc.c, loc.s, 1.0 / loc.l);
-            let k = el.ei / el.l0;
-            let ka = el.ea / el.l0;
-            // B rows: r (axial), a = e₃ − z/l, b = e₆ − z/l; z/l = (s, −c, 0, −s, c, 0)/l
-            let (zs, zc) = (s * il, c * il);
-            let r = [-c, -s, 0.0, c, s, 0.0];
-            let zl = [zs, -zc, 0.0, -zs, zc, 0.0];
-            let ba = [-zs, zc, 1.0, zs, -zc, 0.0];
-            let bb = [-zs, zc, 0.0, zs, -zc, 1.0];
-            // internal force
-            let n = ka * loc.u_l;
-            let ma_ = k * (4.0 * loc.th_a + 2.0 * loc.th_b);
-            let mb_ = k * (2.0 * loc.th_a + 4.0 * loc.th_b);
-            energy += 0.5 * (n * loc.u_l + ma_ * loc.th_a + mb_ * loc.th_b);
-            // deformation rates (B v) and the velocity relative to the root's rigid rotation
-            let ve = [v[d[0]], v[d[1]], v[d[2]], v[d[3]], v[d[4]], v[d[5]]];
-            let mut ud = 0.0;
-            let mut tha = ve[2];
-            let mut thb = ve[5];
-            for m in 0..6 {
-                ud += r[m] * ve[m];
-                tha -= zl[m] * ve[m];
-                thb -= zl[m] * ve[m];
-            }
-            let nd = br * ka * ud;
-            let mad = br * k * (4.0 * tha + 2.0 * thb);
-            let mbd = br * k * (2.0 * tha + 4.0 * thb);
-            for m in 0..6 {
-                fint[d[m]] += n * r[m] + ma_ * ba[m] + mb_ * bb[m];
-                fd[d[m]] += nd * r[m] + mad * ba[m] + mbd * bb[m];
-            }
-            // mass: the element's consistent mass in its frame, on acc and on a_R (v − v_rig)
-            let (mu, mw) = Self::local_mass(el);
-            let pa = (el.x0 + q[d[0]], q[d[1]]);
-            let pb = (el.x0 + el.l0 + q[d[3]], q[d[4]]);
-            let rel = [
-                ve[0] + psi_dot * pa.1,
-                ve[1] - psi_dot * pa.0,
-                ve[2] - psi_dot,
-                ve[3] + psi_dot * pb.1,
-                ve[4] - psi_dot * pb.0,
-                ve[5] - psi_dot,
-            ];
-            let ae = [
-                acc[d[0]], acc[d[1]], acc[d[2]], acc[d[3]], acc[d[4]], acc[d[5]],
-            ];
-            // M_l on local (u, w, θ) of both nodes; T x = local components, Tᵀ back
-            let m_local = |y: [f64; 6]| -> [f64; 6] {
-                let w4 = [y[1], y[2], y[4], y[5]];
-                let mut fw = [0.0; 4];
-                for (p, row) in mw.iter().enumerate() {
-                    fw[p] = row[0] * w4[0] + row[1] * w4[1] + row[2] * w4[2] + row[3] * w4[3];
-                }
-                [
-                    mu[0] * y[0] + mu[1] * y[3],
-                    fw[0],
-                    fw[1],
-                    mu[1] * y[0] + mu[0] * y[3],
-                    fw[2],
-                    fw[3],
-                ]
-            };
-            let to_local = |x: &[f64; 6]| -> [f64; 6] {
-                [
-                    c * x[0] + s * x[1],
-                    -s * x[0] + c * x[1],
-                    x[2],
-                    c * x[3] + s * x[4],
-                    -s * x[3] + c * x[4],
-                    x[5],
-                ]
-            };
-            let to_global = |f: [f64; 6]| -> [f64; 6] {
-                [
-                    c * f[0] - s * f[1],
-                    s * f[0] + c * f[1],
-                    f[2],
-                    c * f[3] - s * f[4],
-                    s * f[3] + c * f[4],
-                    f[5],
-                ]
-            };
-            // M(β)·x = Tᵀ M_l T x
-            let mass_apply = |x: &[f64; 6]| to_global(m_local(to_local(x)));
-            // ∂(M(β)·x)/∂β = Tᵀ(M_l Ĵ + Ĵᵀ M_l)T x, Ĵ = ∂T/∂β·Tᵀ: (u, w, θ) ↦ (w, −u, 0) per node
-            let mass_dbeta = |x: &[f64; 6]| -> [f64; 6] {
-                let y = to_local(x);
-                let p1 = m_local([y[1], -y[0], 0.0, y[4], -y[3], 0.0]);
-                let p2 = m_local(y);
-                to_global([
-                    p1[0] - p2[1],
-                    p1[1] + p2[0],
-                    p1[2],
-                    p1[3] - p2[4],
-                    p1[4] + p2[3],
-                    p1[5],
-                ])
-            };
-            let fa = mass_apply(&ae);
-            for m in 0..6 {
-                ma[d[m]] += fa[m];
-            }
-            if ar != 0.0 {
-                let fr = mass_apply(&rel);
-                for m in 0..6 {
-                    fd[d[m]] += ar * fr[m];
-                }
-            }
-            if let Some((jm, [cm, ck, cc, cmq])) = jac.as_mut() {
-                let (cm, ck, cc, cmq) = (*cm, *ck, *cc, *cmq);
-                let c_mass = cm + cc * ar;
-                let c_mat = ck + cc * br;
-                // geometric terms of f_int and of the strain-rate damping Bᵀ(N_d, M_ad, M_bd)
-                let g1 = ck * (n + nd) * il;
-                let g2 = ck * (ma_ + mb_ + mad + mbd) * il * il;
-                let z = [s, -c, 0.0, -s, c, 0.0];
-                let mg = Self::element_mass_global(el, c, s);
-                // the frame turning under the mass: ∂(M(β)x)/∂q = (∂M/∂β·x) ⊗ z/l, for x = q̈
-                // (coefficient c_mq) and x = q̇ − q̇_rig (damping, c_k·a); and the strain rates
-                // B q̇ changing with q: ∂(r·q̇) = (z·q̇) z/l, ∂(θ̄̇) = ((r·q̇) z + (z·q̇) r)/l²
-                let (rv, zv) = (ud, (0..6).map(|m| z[m] * ve[m]).sum::<f64>());
-                let ga = mass_dbeta(&ae);
-                let gr = if ar != 0.0 {
-                    mass_dbeta(&rel)
-                } else {
-                    [0.0; 6]
-                };
-                let cd = ck * br;
-                let mut col_z = [0.0; 6];
-                let mut col_r = [0.0; 6];
-                for p in 0..6 {
-                    let bsum = 6.0 * k * (ba[p] + bb[p]);
-                    col_z[p] =
-                        cmq * ga[p] + ck * ar * gr[p] + cd * (ka * zv * r[p] + bsum * rv * il);
-                    col_r[p] = cd * bsum * zv * il * il;
-                }
-                let cp = ck * ar * psi_dot;
-                let mut block = [[0.0; 6]; 6];
-                // every term is a sum of outer products: row p = c_mass·M_g[p] + cr·r + cba·b_a
-                // + cbb·b_b + cz·z (the material part ka r rᵀ + k(4b_a + 2b_b) b_aᵀ
-                // + k(2b_a + 4b_b) b_bᵀ)
-                for p in 0..6 {
-                    let cr = c_mat * ka * r[p] + g2 * z[p] + col_r[p];
-                    let cba = c_mat * k * (4.0 * ba[p] + 2.0 * bb[p]);
-                    let cbb = c_mat * k * (2.0 * ba[p] + 4.0 * bb[p]);
-                    let cz = g1 * z[p] + g2 * r[p] + col_z[p] * il;
-                    let row = &mut block[p];
-                    for qq in 0..6 {
-                        row[qq] = c_mass * mg[p][qq]
-                            + cr * r[qq]
-                            + cba * ba[qq]
-                            + cbb * bb[qq]
-                            + cz * z[qq];
-                    }
-                    // q̇_rig = ψ̇ e₃ × x moves with the nodes
-                    row[1] += cp * mg[p][0];
-                    row[0] -= cp * mg[p][1];
-                    row[4] += cp * mg[p][3];
-                    row[3] -= cp * mg[p][4];
-                }
-                jm.add_block(d, &block);
+            let ev = ElementEval::new(el, loc, q, v, acc, psi_dot, rayleigh);
+            energy += ev.strain_energy;
+            ev.add_forces(&el.dofs, fint, fd, ma);
+            if let Some((jm, coeffs)) = jac.as_mut() {
+                jm.add_block(&el.dofs, &ev.jacobian(el, *coeffs));
             }
         }
-        if let Some(h) = self.hinge {
-            let (tm, tp) = (h.theta_minus, h.theta_plus);
-            let m = k_hinge * (q[tm] - q[tp]);
-            fint[tm] += m;
-            fint[tp] -= m;
-            let kc = self.spring_in_damping[i];
-            let mut md = br * kc * (v[tm] - v[tp]);
-            // the hinge dashpot c_h·θ̇
-            let ch = self.law.dashpot;
-            if ch > 0.0 {
-                md += ch * (v[tm] - v[tp]);
-            }
-            fd[tm] += md;
-            fd[tp] -= md;
-            if let Some((jm, [_, ck, cc, _])) = jac.as_mut() {
-                let mut ks = *ck * k_hinge + *cc * br * kc;
-                if ch > 0.0 {
-                    ks += *cc * ch;
-                }
-                jm.add(tm, tm, ks);
-                jm.add(tp, tp, ks);
-                jm.add_sym(tm, tp, -ks);
-            }
-        }
+        self.add_hinge(q, v, k_hinge, i, fint, fd, jac);
         energy
     }
 
-    /// Base reaction moment M_base = E₁I₁·κ(0⁺) = −M_a of the first element (SPEC §10); equal to
+    /// The costal-break spring k_h(θ⁻ − θ⁺), its share of the stiffness-proportional damping
+    /// and the hinge dashpot c_h·θ̇, with their derivatives (coefficients c_k, c_c) into J.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn add_hinge(
+        &self,
+        q: &[f64],
+        v: &[f64],
+        k_hinge: f64,
+        i: usize,
+        fint: &mut [f64],
+        fd: &mut [f64],
+        jac: Option<(&mut Band5Full, [f64; 4])>,
+    ) {
+        let Some(h) = self.hinge else { return };
+        let br = self.damping[i].stiffness_coeff;
+        let (tm, tp) = (h.theta_minus, h.theta_plus);
+        let m = k_hinge * (q[tm] - q[tp]);
+        fint[tm] += m;
+        fint[tp] -= m;
+        let kc = self.spring_in_damping[i];
+        let mut md = br * kc * (v[tm] - v[tp]);
+        let ch = self.law.dashpot;
+        if ch > 0.0 {
+            md += ch * (v[tm] - v[tp]);
+        }
+        fd[tm] += md;
+        fd[tp] -= md;
+        if let Some((jm, [_, ck, cc, _])) = jac {
+            let mut ks = ck * k_hinge + cc * br * kc;
+            if ch > 0.0 {
+                ks += cc * ch;
+            }
+            jm.add(tm, tm, ks);
+            jm.add(tp, tp, ks);
+            jm.add_sym(tm, tp, -ks);
+        }
+    }
+
+    /// Base reaction moment M_base = E₁I₁·κ(0⁺) = −M_a of the first element (docs §2.8); equal to
     /// the Hermite E₁I₁·w''(0⁺) in the small-deflection limit.
     pub fn base_moment(&self, q: &[f64], frames: &Frames) -> f64 {
         let loc = self.local(0, q, frames);
@@ -720,8 +576,9 @@ impl CorotModel {
 
     /// The tip node's (u, w, θ) DOFs.
     pub fn tip_dofs(&self) -> [usize; 3] {
-        let el = self.elements.last().unwrap();
-        [el.dofs[3], el.dofs[4], el.dofs[5]]
+        // the tip node is the last node; its DOFs the last three
+        let n = self.n_dofs();
+        [n - 3, n - 2, n - 1]
     }
 
     /// Element containing material coordinate x and the local ξ.
@@ -773,12 +630,268 @@ impl CorotModel {
     /// Factorises the free block (past the clamp) of a band matrix.
     pub fn factor_free(m: &Band5Full) -> Result<Band5Lu> {
         let mut f = Band5Lu::empty();
-        f.refactor(m, FIXED_LARGE).map_err(|p| {
-            Error::Other(format!(
-                "co-rotational matrix singular at free row {}",
-                p.row
-            ))
+        f.refactor(m, FIXED_LARGE).map_err(|p| Error::Singular {
+            what: "the co-rotational matrix (free block)".into(),
+            row: Some(p.row),
         })?;
         Ok(f)
+    }
+}
+
+/// One element's share of a Newton iteration at (q, q̇, q̈): its B rows, section forces and
+/// their rates, the velocity relative to the root's rigid rotation, and its mass in its frame.
+struct ElementEval {
+    c: f64,
+    s: f64,
+    /// 1/l of the current chord
+    il: f64,
+    /// EI/l₀ and EA/l₀
+    k: f64,
+    ka: f64,
+    /// B rows: r (axial), a = e₃ − z/l, b = e₆ − z/l
+    r: [f64; 6],
+    ba: [f64; 6],
+    bb: [f64; 6],
+    /// N, M_a, M_b and their stiffness-proportional damping terms
+    n: f64,
+    m_a: f64,
+    m_b: f64,
+    nd: f64,
+    mad: f64,
+    mbd: f64,
+    /// ½(N u_l + M_a θ_a + M_b θ_b)
+    strain_energy: f64,
+    /// r·q̇ (the chord's stretching rate)
+    ud: f64,
+    ve: [f64; 6],
+    /// q̇ − q̇_rig (ψ̇ e₃ × x at the nodes) and q̈ of the element's DOFs
+    rel: [f64; 6],
+    ae: [f64; 6],
+    mu: [f64; 2],
+    mw: [[f64; 4]; 4],
+    rayleigh: Rayleigh,
+    psi_dot: f64,
+}
+
+impl ElementEval {
+    #[inline(always)]
+    fn new(
+        el: &CorotElement,
+        loc: &Local,
+        q: &[f64],
+        v: &[f64],
+        acc: &[f64],
+        psi_dot: f64,
+        rayleigh: Rayleigh,
+    ) -> Self {
+        let d = &el.dofs;
+        let br = rayleigh.stiffness_coeff;
+        let (c, s, il) = (loc.c, loc.s, 1.0 / loc.l);
+        let k = el.ei / el.l0;
+        let ka = el.ea / el.l0;
+        // z/l = (s, −c, 0, −s, c, 0)/l
+        let (zs, zc) = (s * il, c * il);
+        let r = [-c, -s, 0.0, c, s, 0.0];
+        let zl = [zs, -zc, 0.0, -zs, zc, 0.0];
+        let ba = [-zs, zc, 1.0, zs, -zc, 0.0];
+        let bb = [-zs, zc, 0.0, zs, -zc, 1.0];
+        let n = ka * loc.u_l;
+        let m_a = k * (4.0 * loc.th_a + 2.0 * loc.th_b);
+        let m_b = k * (2.0 * loc.th_a + 4.0 * loc.th_b);
+        // deformation rates (B v)
+        let ve = [v[d[0]], v[d[1]], v[d[2]], v[d[3]], v[d[4]], v[d[5]]];
+        let mut ud = 0.0;
+        let mut tha = ve[2];
+        let mut thb = ve[5];
+        for m in 0..6 {
+            ud += r[m] * ve[m];
+            tha -= zl[m] * ve[m];
+            thb -= zl[m] * ve[m];
+        }
+        let pa = (el.x0 + q[d[0]], q[d[1]]);
+        let pb = (el.x0 + el.l0 + q[d[3]], q[d[4]]);
+        let (mu, mw) = CorotModel::local_mass(el);
+        ElementEval {
+            c,
+            s,
+            il,
+            k,
+            ka,
+            r,
+            ba,
+            bb,
+            n,
+            m_a,
+            m_b,
+            nd: br * ka * ud,
+            mad: br * k * (4.0 * tha + 2.0 * thb),
+            mbd: br * k * (2.0 * tha + 4.0 * thb),
+            strain_energy: 0.5 * (n * loc.u_l + m_a * loc.th_a + m_b * loc.th_b),
+            ud,
+            ve,
+            rel: [
+                ve[0] + psi_dot * pa.1,
+                ve[1] - psi_dot * pa.0,
+                ve[2] - psi_dot,
+                ve[3] + psi_dot * pb.1,
+                ve[4] - psi_dot * pb.0,
+                ve[5] - psi_dot,
+            ],
+            ae: [
+                acc[d[0]], acc[d[1]], acc[d[2]], acc[d[3]], acc[d[4]], acc[d[5]],
+            ],
+            mu,
+            mw,
+            rayleigh,
+            psi_dot,
+        }
+    }
+
+    /// Bᵀ(N, M_a, M_b) into f_int, the strain-rate and mass-proportional damping into f_d,
+    /// M(β)·q̈ into `ma`.
+    #[inline(always)]
+    fn add_forces(&self, d: &[usize; 6], fint: &mut [f64], fd: &mut [f64], ma: &mut [f64]) {
+        for m in 0..6 {
+            fint[d[m]] += self.n * self.r[m] + self.m_a * self.ba[m] + self.m_b * self.bb[m];
+            fd[d[m]] += self.nd * self.r[m] + self.mad * self.ba[m] + self.mbd * self.bb[m];
+        }
+        let fa = self.mass_apply(&self.ae);
+        for m in 0..6 {
+            ma[d[m]] += fa[m];
+        }
+        let ar = self.rayleigh.mass_coeff;
+        if ar != 0.0 {
+            let fr = self.mass_apply(&self.rel);
+            for m in 0..6 {
+                fd[d[m]] += ar * fr[m];
+            }
+        }
+    }
+
+    /// M_l on local (u, w, θ) of both nodes.
+    #[inline(always)]
+    fn m_local(&self, y: [f64; 6]) -> [f64; 6] {
+        let (mu, mw) = (&self.mu, &self.mw);
+        let w4 = [y[1], y[2], y[4], y[5]];
+        let mut fw = [0.0; 4];
+        for (p, row) in mw.iter().enumerate() {
+            fw[p] = row[0] * w4[0] + row[1] * w4[1] + row[2] * w4[2] + row[3] * w4[3];
+        }
+        [
+            mu[0] * y[0] + mu[1] * y[3],
+            fw[0],
+            fw[1],
+            mu[1] * y[0] + mu[0] * y[3],
+            fw[2],
+            fw[3],
+        ]
+    }
+
+    /// T x: global components to the element frame's.
+    #[inline(always)]
+    fn to_local(&self, x: &[f64; 6]) -> [f64; 6] {
+        let (c, s) = (self.c, self.s);
+        [
+            c * x[0] + s * x[1],
+            -s * x[0] + c * x[1],
+            x[2],
+            c * x[3] + s * x[4],
+            -s * x[3] + c * x[4],
+            x[5],
+        ]
+    }
+
+    /// Tᵀ f: back to global components.
+    #[inline(always)]
+    fn to_global(&self, f: [f64; 6]) -> [f64; 6] {
+        let (c, s) = (self.c, self.s);
+        [
+            c * f[0] - s * f[1],
+            s * f[0] + c * f[1],
+            f[2],
+            c * f[3] - s * f[4],
+            s * f[3] + c * f[4],
+            f[5],
+        ]
+    }
+
+    /// M(β)·x = Tᵀ M_l T x.
+    #[inline(always)]
+    fn mass_apply(&self, x: &[f64; 6]) -> [f64; 6] {
+        self.to_global(self.m_local(self.to_local(x)))
+    }
+
+    /// ∂(M(β)·x)/∂β = Tᵀ(M_l Ĵ + Ĵᵀ M_l)T x, Ĵ = ∂T/∂β·Tᵀ: (u, w, θ) ↦ (w, −u, 0) per node.
+    #[inline(always)]
+    fn mass_dbeta(&self, x: &[f64; 6]) -> [f64; 6] {
+        let y = self.to_local(x);
+        let p1 = self.m_local([y[1], -y[0], 0.0, y[4], -y[3], 0.0]);
+        let p2 = self.m_local(y);
+        self.to_global([
+            p1[0] - p2[1],
+            p1[1] + p2[0],
+            p1[2],
+            p1[3] - p2[4],
+            p1[4] + p2[3],
+            p1[5],
+        ])
+    }
+
+    /// The element's block of c_m·M + c_k·∂(f_int + f_d)/∂q + c_c·∂f_d/∂q̇ + c_mq·∂(M q̈)/∂q.
+    #[inline(always)]
+    fn jacobian(&self, el: &CorotElement, [cm, ck, cc, cmq]: [f64; 4]) -> [[f64; 6]; 6] {
+        let Rayleigh {
+            mass_coeff: ar,
+            stiffness_coeff: br,
+        } = self.rayleigh;
+        let (c, s, il, k, ka) = (self.c, self.s, self.il, self.k, self.ka);
+        let (r, ba, bb) = (&self.r, &self.ba, &self.bb);
+        let c_mass = cm + cc * ar;
+        let c_mat = ck + cc * br;
+        // geometric terms of f_int and of the strain-rate damping Bᵀ(N_d, M_ad, M_bd)
+        let g1 = ck * (self.n + self.nd) * il;
+        let g2 = ck * (self.m_a + self.m_b + self.mad + self.mbd) * il * il;
+        let z = [s, -c, 0.0, -s, c, 0.0];
+        let mg = CorotModel::element_mass_global(el, c, s);
+        // the frame turning under the mass: ∂(M(β)x)/∂q = (∂M/∂β·x) ⊗ z/l, for x = q̈
+        // (coefficient c_mq) and x = q̇ − q̇_rig (damping, c_k·a); and the strain rates
+        // B q̇ changing with q: ∂(r·q̇) = (z·q̇) z/l, ∂(θ̄̇) = ((r·q̇) z + (z·q̇) r)/l²
+        let (rv, zv) = (self.ud, (0..6).map(|m| z[m] * self.ve[m]).sum::<f64>());
+        let ga = self.mass_dbeta(&self.ae);
+        let gr = if ar != 0.0 {
+            self.mass_dbeta(&self.rel)
+        } else {
+            [0.0; 6]
+        };
+        let cd = ck * br;
+        let mut col_z = [0.0; 6];
+        let mut col_r = [0.0; 6];
+        for p in 0..6 {
+            let bsum = 6.0 * k * (ba[p] + bb[p]);
+            col_z[p] = cmq * ga[p] + ck * ar * gr[p] + cd * (ka * zv * r[p] + bsum * rv * il);
+            col_r[p] = cd * bsum * zv * il * il;
+        }
+        let cp = ck * ar * self.psi_dot;
+        let mut block = [[0.0; 6]; 6];
+        // every term is a sum of outer products: row p = c_mass·M_g[p] + cr·r + cba·b_a
+        // + cbb·b_b + cz·z (the material part ka r rᵀ + k(4b_a + 2b_b) b_aᵀ
+        // + k(2b_a + 4b_b) b_bᵀ)
+        for p in 0..6 {
+            let cr = c_mat * ka * r[p] + g2 * z[p] + col_r[p];
+            let cba = c_mat * k * (4.0 * ba[p] + 2.0 * bb[p]);
+            let cbb = c_mat * k * (2.0 * ba[p] + 4.0 * bb[p]);
+            let cz = g1 * z[p] + g2 * r[p] + col_z[p] * il;
+            let row = &mut block[p];
+            for qq in 0..6 {
+                row[qq] =
+                    c_mass * mg[p][qq] + cr * r[qq] + cba * ba[qq] + cbb * bb[qq] + cz * z[qq];
+            }
+            // q̇_rig = ψ̇ e₃ × x moves with the nodes
+            row[1] += cp * mg[p][0];
+            row[0] -= cp * mg[p][1];
+            row[4] += cp * mg[p][3];
+            row[3] -= cp * mg[p][4];
+        }
+        block
     }
 }

@@ -240,15 +240,16 @@ impl ExactMode {
     }
 }
 
-/// The lowest `count` exact modes.
+/// The lowest `count` exact modes (the null vector of each root's characteristic matrix by SVD,
+/// which computes V when asked: a root without one is left out).
 pub fn modes(p: &WingParams, case: WingCase, buckled: bool, count: usize) -> Vec<ExactMode> {
     let k = joint_stiffness(p, case, buckled);
     natural_omegas(p, case, buckled, count)
         .into_iter()
-        .map(|omega| {
+        .filter_map(|omega| {
             let a = char_matrix(p, k, omega);
             let svd = a.svd(false, true);
-            let v_t = svd.v_t.unwrap();
+            let v_t = svd.v_t?;
             let (imin, _) =
                 svd.singular_values
                     .iter()
@@ -288,7 +289,7 @@ pub fn modes(p: &WingParams, case: WingCase, buckled: bool, count: usize) -> Vec
             let tip = md.value(p.total_length_m());
             let scale = tip.signum() / mass.sqrt();
             md.coeffs.iter_mut().for_each(|c| *c *= scale);
-            md
+            Some(md)
         })
         .collect()
 }

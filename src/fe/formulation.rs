@@ -135,6 +135,8 @@ pub struct FormulationInfo {
     /// Material points move only across the span (no sliding off an obstacle, no follower
     /// loads); forces along the span go to the root.
     pub transverse_only: bool,
+    /// Each step solves its equations by Newton (iterations per step are reported).
+    pub iterative: bool,
     /// Loads are taken at the step's predictor (explicit), so a stiff contact bounds the step;
     /// otherwise they enter Newton with their tangents.
     pub explicit_loads: bool,

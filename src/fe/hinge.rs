@@ -1,4 +1,4 @@
-//! The costal-break hinge law (paper §2; state machine of SPEC §4).
+//! The costal-break hinge law (paper §2; state machine of docs §2.3).
 //!
 //! `intact` (stiffness k_T) switches to `buckled` (α·k_T) when |θ| > θc; `buckled` returns to
 //! `intact` when θ returns to zero (reaches 0 or changes sign). The spring moment is k·θ with

@@ -1,4 +1,4 @@
-//! Implicit time integration of the co-rotational wing (SPEC §10) with Newton iterations, the
+//! Implicit time integration of the co-rotational wing (docs §2.8) with Newton iterations, the
 //! hinge law and the energy ledger.
 //!
 //! HHT-α in acceleration form (α = 0 is Newmark average acceleration, the paper's scheme):
@@ -18,7 +18,7 @@ use super::corot::{
 use super::hinge::{locate_crossing, snap_scale, HingeState};
 use super::model::WingModel;
 use super::newmark::{HingeEvent, StepReport, SwitchMode};
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, Station};
 
 /// Root rotation ψ, ψ̇, ψ̈ at t [rad, rad/s, rad/s²].
 pub type RootMotion<'a> = &'a dyn Fn(f64) -> [f64; 3];
@@ -156,7 +156,7 @@ struct Scratch {
     #[serde(skip)]
     jac: Band5Full,
     #[serde(skip)]
-    fact: Option<Band5Lu>,
+    fact: Band5Lu,
     /// q and F at the start of the step (energy tracking).
     #[serde(skip)]
     q_start: Vec<f64>,
@@ -303,7 +303,7 @@ impl LargeIntegrator {
                 q_hist: (0.0, z.clone(), z.clone(), 0),
                 locals: vec![Local::default(); self.model.elements.len()],
                 jac: Band5Full::zeros(n),
-                fact: None,
+                fact: Band5Lu::empty(),
                 q_start: z.clone(),
                 f_start: z.clone(),
             },
@@ -401,7 +401,7 @@ impl LargeIntegrator {
         let t_start = st.t;
         match self.step_of(st, h, root, load, report) {
             Ok(()) => Ok(()),
-            Err(e) if depth < 6 && e.to_string().contains("did not converge") => {
+            Err(Error::NewtonFailed { .. }) if depth < 6 => {
                 if st.t == t_start {
                     self.advance_into(st, 0.5 * h, st.t + 0.5 * h, depth + 1, root, load, report)?;
                 }
@@ -627,7 +627,7 @@ impl LargeIntegrator {
         let k_h = m.law.stiffness(hs);
         let t1 = st.t + h;
         let r1 = root(t1);
-        let n = st.q.len();
+        let step = st.steps;
         let LargeState {
             q,
             v,
@@ -637,38 +637,7 @@ impl LargeIntegrator {
             s,
             ..
         } = st;
-        // predictors; prescribed root. The start q₁ is extrapolated quadratically from the last
-        // three positions (after two steps of this h): positions are free of the
-        // period-2 oscillation that the trapezoidal rule leaves in q̇ and q̈, which an
-        // extrapolation of q̈ or q̇ amplifies
-        // Without that history (at the start, after a hinge switch or a change of step) q₁ =
-        // q + h q̇ (constant velocity): a switch makes the hinge DOFs' q̈ jump (by up to 1e14
-        // rad/s² here) and the trapezoidal rule answers with q̈₁ ≈ −q̈, which a₁ = q̈ would start
-        // far from
-        let (hh, qm1, qm2, count) = &s.q_hist;
-        let from_positions = *count == 2 && (hh - h).abs() <= 1e-12 * h;
-        let constant_velocity = -(0.5 - beta) / beta;
-        for j in 0..n {
-            let qs = fma(qa, a[j], fma(h, v[j], q[j]));
-            let vs = fma(va, a[j], v[j]);
-            let a1 = if from_positions {
-                let q_pred = 3.0 * (q[j] - qm1[j]) + qm2[j];
-                (q_pred - qs) / bh2
-            } else {
-                constant_velocity * a[j]
-            };
-            s.a1[j] = a1;
-            s.q1[j] = fma(bh2, a1, qs);
-            s.v1[j] = fma(gh, a1, vs);
-        }
-        for k in 0..FIXED_LARGE {
-            s.q1[k] = 0.0;
-            s.v1[k] = 0.0;
-            s.a1[k] = 0.0;
-        }
-        s.q1[ROOT_ROTATION_LARGE] = r1[0];
-        s.v1[ROOT_ROTATION_LARGE] = r1[1];
-        s.a1[ROOT_ROTATION_LARGE] = r1[2];
+        s.predict(q, v, a, h, [beta, qa, va, bh2, gh], r1);
         let mut factored = false;
         let mut iterations = 0;
         let mut prev = f64::INFINITY;
@@ -685,30 +654,15 @@ impl LargeIntegrator {
                 load,
                 first.then_some([1.0, oma * bh2, oma * gh, bh2]),
             );
-            let mut worst = 0.0f64;
-            let mut finite = true;
-            for (((res, ma), g1), g0) in s
-                .res
-                .iter_mut()
-                .zip(&s.ma)
-                .zip(&s.g1)
-                .zip(g.iter())
-                .skip(FIXED_LARGE)
-            {
-                let r = ma + (1.0 - alpha) * g1 + alpha * g0;
-                *res = -r;
-                // f64::max would pass over a NaN: test finiteness on its own
-                finite &= r.is_finite();
-                let a = r.abs();
-                if a > worst {
-                    worst = a;
-                }
-            }
-            if !finite {
-                return Err(Error::Other(format!(
-                    "large-deflection step at t = {t1:.6e} s diverged (non-finite residual)"
-                )));
-            }
+            let Some(worst) = s.residual(g, alpha) else {
+                return Err(Error::Diverged {
+                    t_s: t1,
+                    step,
+                    what: "the large-deflection step's residual is not finite".into(),
+                    cause: "a load or root motion the wing cannot follow in one step".into(),
+                    field: None,
+                });
+            };
             if converged(worst, prev, scale, self.tolerance) {
                 break;
             }
@@ -717,10 +671,14 @@ impl LargeIntegrator {
             let stalled = !first && worst > 0.1 * prev;
             prev = worst;
             if iterations >= self.max_iterations {
-                return Err(Error::Other(format!(
-                    "large-deflection Newton did not converge at t = {t1:.6e} s: residual {:.3e} of {:.3e} after {iterations} iterations; reduce the time step",
-                    worst, scale
-                )));
+                return Err(Error::NewtonFailed {
+                    solver: "the large-deflection step's Newton iteration".into(),
+                    at: Station::Time(t1),
+                    iterations,
+                    residual: worst,
+                    scale,
+                    remedy: "reduce the time step".into(),
+                });
             }
             if stalled {
                 self.forces(
@@ -734,28 +692,15 @@ impl LargeIntegrator {
                 );
             }
             if first || stalled {
-                let f = s.fact.get_or_insert_with(Band5Lu::empty);
-                f.refactor(&s.jac, FIXED_LARGE).map_err(|p| {
-                    Error::Other(format!(
-                        "large-deflection Jacobian singular at free row {}",
-                        p.row
-                    ))
-                })?;
+                s.fact
+                    .refactor(&s.jac, FIXED_LARGE)
+                    .map_err(|p| Error::Singular {
+                        what: "the large-deflection Jacobian (free block)".into(),
+                        row: Some(p.row),
+                    })?;
                 factored = true;
             }
-            s.fact
-                .as_ref()
-                .unwrap()
-                .solve_in_place(&mut s.res[FIXED_LARGE..]);
-            let mut dq = 0.0f64;
-            for j in FIXED_LARGE..n {
-                let da = s.res[j];
-                s.a1[j] += da;
-                s.q1[j] = fma(bh2, da, s.q1[j]);
-                s.v1[j] = fma(gh, da, s.v1[j]);
-                // a NaN correction must never look converged
-                dq = max_abs(dq, bh2 * da);
-            }
+            let dq = s.correct(bh2, gh);
             iterations += 1;
             // a correction at the round-off level of the positions: converged (the residual
             // has a floor of about EA·ε·|q|/l₀ that a relative force tolerance cannot see under)
@@ -850,7 +795,7 @@ impl LargeIntegrator {
         }
     }
 
-    /// Clamp moment M_clamp: the θ₀ row of M q̈ + f_int + f_d − F (SPEC §6).
+    /// Clamp moment M_clamp: the θ₀ row of M q̈ + f_int + f_d − F (docs §2.6).
     pub fn clamp_moment(&self, st: &LargeState) -> f64 {
         st.clamp_reaction[ROOT_ROTATION_LARGE]
     }
@@ -930,6 +875,91 @@ impl LargeIntegrator {
     }
 }
 
+impl Scratch {
+    /// The Newton start of a step of h (prescribed root r1 = (ψ, ψ̇, ψ̈)): q₁ extrapolated
+    /// quadratically from the last three positions, else at constant velocity; `c` = [β, h²(½ −
+    /// β), h(1 − γ), βh², γh].
+    #[inline]
+    fn predict(&mut self, q: &[f64], v: &[f64], a: &[f64], h: f64, c: [f64; 5], r1: [f64; 3]) {
+        let [beta, qa, va, bh2, gh] = c;
+        // predictors; prescribed root. The start q₁ is extrapolated quadratically from the last
+        // three positions (after two steps of this h): positions are free of the
+        // period-2 oscillation that the trapezoidal rule leaves in q̇ and q̈, which an
+        // extrapolation of q̈ or q̇ amplifies
+        // Without that history (at the start, after a hinge switch or a change of step) q₁ =
+        // q + h q̇ (constant velocity): a switch makes the hinge DOFs' q̈ jump (by up to 1e14
+        // rad/s² here) and the trapezoidal rule answers with q̈₁ ≈ −q̈, which a₁ = q̈ would start
+        // far from
+        let (hh, qm1, qm2, count) = &self.q_hist;
+        let from_positions = *count == 2 && (hh - h).abs() <= 1e-12 * h;
+        let constant_velocity = -(0.5 - beta) / beta;
+        for j in 0..q.len() {
+            let qs = fma(qa, a[j], fma(h, v[j], q[j]));
+            let vs = fma(va, a[j], v[j]);
+            let a1 = if from_positions {
+                let q_pred = 3.0 * (q[j] - qm1[j]) + qm2[j];
+                (q_pred - qs) / bh2
+            } else {
+                constant_velocity * a[j]
+            };
+            self.a1[j] = a1;
+            self.q1[j] = fma(bh2, a1, qs);
+            self.v1[j] = fma(gh, a1, vs);
+        }
+        for k in 0..FIXED_LARGE {
+            self.q1[k] = 0.0;
+            self.v1[k] = 0.0;
+            self.a1[k] = 0.0;
+        }
+        self.q1[ROOT_ROTATION_LARGE] = r1[0];
+        self.v1[ROOT_ROTATION_LARGE] = r1[1];
+        self.a1[ROOT_ROTATION_LARGE] = r1[2];
+    }
+
+    /// The residual r = M a₁ + (1 − α) g₁ + α g₀ of the free DOFs, −r into `res`; its largest
+    /// magnitude, or None when it is not finite.
+    #[inline]
+    fn residual(&mut self, g0: &[f64], alpha: f64) -> Option<f64> {
+        let mut worst = 0.0f64;
+        let mut finite = true;
+        for (((res, ma), g1), g0) in self
+            .res
+            .iter_mut()
+            .zip(&self.ma)
+            .zip(&self.g1)
+            .zip(g0.iter())
+            .skip(FIXED_LARGE)
+        {
+            let r = ma + (1.0 - alpha) * g1 + alpha * g0;
+            *res = -r;
+            // f64::max would pass over a NaN: test finiteness on its own
+            finite &= r.is_finite();
+            let a = r.abs();
+            if a > worst {
+                worst = a;
+            }
+        }
+        finite.then_some(worst)
+    }
+
+    /// Solves J Δa = −r with the factored Jacobian and corrects a₁, q₁ (+βh²Δa), q̇₁ (+γhΔa);
+    /// returns the largest position correction (NaN-propagating).
+    #[inline]
+    fn correct(&mut self, bh2: f64, gh: f64) -> f64 {
+        self.fact.solve_in_place(&mut self.res[FIXED_LARGE..]);
+        let mut dq = 0.0f64;
+        for j in FIXED_LARGE..self.res.len() {
+            let da = self.res[j];
+            self.a1[j] += da;
+            self.q1[j] = fma(bh2, da, self.q1[j]);
+            self.v1[j] = fma(gh, da, self.v1[j]);
+            // a NaN correction must never look converged
+            dq = max_abs(dq, bh2 * da);
+        }
+        dq
+    }
+}
+
 /// A load of the static solver: `(λ, q, f)` adds the load at load fraction λ.
 pub type StaticLoad<'a> = &'a mut dyn FnMut(f64, &[f64], &mut [f64]);
 
@@ -970,18 +1000,29 @@ pub fn static_equilibrium(
                 worst = max_abs(worst, f[j]);
             }
             if !worst.is_finite() {
-                return Err(Error::Other(
-                    "static large-deflection solve diverged".into(),
-                ));
+                return Err(Error::Diverged {
+                    t_s: 0.0,
+                    step: inc,
+                    what: format!(
+                        "the static solve's residual at load fraction {lam} is not finite"
+                    ),
+                    cause: "a load beyond what the wing carries".into(),
+                    field: None,
+                });
             }
             if converged(worst, prev, scale, 1e-12) {
                 break;
             }
             prev = worst;
             if it >= 50 {
-                return Err(Error::Other(format!(
-                    "static large-deflection Newton did not converge at load fraction {lam}: residual {worst:.3e} of {scale:.3e}; use more increments"
-                )));
+                return Err(Error::NewtonFailed {
+                    solver: "the static large-deflection Newton iteration".into(),
+                    at: Station::LoadFraction(lam),
+                    iterations: it,
+                    residual: worst,
+                    scale,
+                    remedy: "use more load increments".into(),
+                });
             }
             let dq = static_newton_update(model, &kt, &mut f, &mut q, &mut frames, &mut fr1)?;
             if dq <= 1e-14 * model.params.total_length_m() {

@@ -16,7 +16,7 @@ use super::large::{
 use super::model::WingModel;
 use super::newmark::StepReport;
 use super::params::WingParams;
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, Station};
 
 /// The hinge angle beyond which the costal break's linear spring is an extrapolation [deg].
 pub const LARGE_HINGE_ANGLE_LIMIT_DEG: f64 = 60.0;
@@ -39,6 +39,7 @@ pub struct LargeWing {
 pub const INFO: FormulationInfo = FormulationInfo {
     deflection: super::formulation::Deflection::Large,
     transverse_only: false,
+    iterative: true,
     explicit_loads: false,
     tip_deflection_limit: None,
     hinge_angle_limit_deg: LARGE_HINGE_ANGLE_LIMIT_DEG,
@@ -264,6 +265,7 @@ fn support_newton(
     let mut fr1 = frames.clone();
     q[ROOT_ROTATION_LARGE] = psi;
     let mut prev = f64::INFINITY;
+    let mut last = (0.0, 0.0);
     for it in 0..60 {
         f.iter_mut().for_each(|x| *x = 0.0);
         kt.clear();
@@ -299,22 +301,36 @@ fn support_newton(
         }
         let worst = f[FIXED_LARGE..].iter().fold(0.0, |a, x| max_abs(a, *x));
         if !worst.is_finite() {
-            return Err(Error::Other("static load-cell solve diverged".into()));
+            return Err(Error::Diverged {
+                t_s: 0.0,
+                step: it,
+                what: format!(
+                    "the static load-cell solve's residual at a base angle of {:.4} deg is not finite",
+                    psi.to_degrees()
+                ),
+                cause: "a base angle beyond what the wing carries on the support".into(),
+                field: None,
+            });
         }
         let scale = force.max(1e-300);
         if worst <= 1e-10 * scale || (it > 0 && worst <= 1e-7 * scale && worst > 0.5 * prev) {
             return Ok((force, x_contact));
         }
         prev = worst;
+        last = (worst, scale);
         let dq = static_newton_update(m, &kt, &mut f, q, frames, &mut fr1)?;
         if dq <= 1e-15 * m.params.total_length_m() {
             return Ok((force, x_contact));
         }
     }
-    Err(Error::Other(format!(
-        "static load-cell Newton did not converge at a base angle of {:.4} deg",
-        psi.to_degrees()
-    )))
+    Err(Error::NewtonFailed {
+        solver: "the static load-cell Newton iteration".into(),
+        at: Station::BaseAngle(psi),
+        iterations: 60,
+        residual: last.0,
+        scale: last.1,
+        remedy: "use a smaller angle increment or a softer support".into(),
+    })
 }
 
 impl Formulation for LargeWing {

@@ -31,9 +31,10 @@ fn shifted<const W: usize>(k: &SymBandW<W>, m: &SymBandW<W>, sigma: f64) -> Resu
         }
         s *= 1.0 + 1e-13; // landed exactly on an eigenvalue: step off it
     }
-    Err(Error::Other(format!(
-        "eigen solver: K − σM singular at σ = {sigma}"
-    )))
+    Err(Error::Singular {
+        what: format!("the eigen solver's K − σM at σ = {sigma}"),
+        row: None,
+    })
 }
 
 fn count_below<const W: usize>(k: &SymBandW<W>, m: &SymBandW<W>, sigma: f64) -> Result<usize> {
@@ -64,9 +65,11 @@ pub fn lowest_modes<const W: usize>(
         return Ok(vec![]);
     }
     if count_below(k, m, 0.0)? != 0 {
-        return Err(Error::Other(
-            "eigen solver: stiffness is not positive definite".into(),
-        ));
+        return Err(Error::Singular {
+            what: "the eigen solver's stiffness (not positive definite: a wing free to move)"
+                .into(),
+            row: None,
+        });
     }
     // upper bracket
     let mut hi = 1.0;
@@ -76,7 +79,8 @@ pub fn lowest_modes<const W: usize>(
         c_hi = count_below(k, m, hi)?;
         if !hi.is_finite() {
             return Err(Error::Other(
-                "eigen solver: no upper bound for the spectrum".into(),
+                "the eigen solver found no upper bound for the spectrum (a non-finite matrix)"
+                    .into(),
             ));
         }
     }

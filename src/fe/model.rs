@@ -1,4 +1,4 @@
-//! The immutable FE model of the wing (paper Eq. 12; SPEC §3): mesh, DOF numbering, the
+//! The immutable FE model of the wing (paper Eq. 12; docs §2.2): mesh, DOF numbering, the
 //! assembled mass and stiffness, Rayleigh damping, and the output operators that read a
 //! displacement vector (base moment, element-end moments, hinge angle).
 //!
@@ -97,7 +97,7 @@ impl Element {
     }
 }
 
-/// Rayleigh damping C = a·M + b·K_C (SPEC §3).
+/// Rayleigh damping C = a·M + b·K_C (docs §2.2).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Rayleigh {
     pub mass_coeff: f64,
@@ -183,6 +183,38 @@ pub struct WingModel {
     pub tip_w: usize,
 }
 
+/// The nodes along the span (each beam meshed uniformly; one element over the whole wing only
+/// for a homogeneous wing of one section) and each element's beam.
+fn mesh_nodes(params: &WingParams, hinged: bool) -> Result<(Vec<f64>, Vec<usize>)> {
+    let (n1, n2) = params.element_split();
+    let same_section = params.is_uniform()
+        && params.beam1.diameter_m == params.beam2.diameter_m
+        && params.beam1.youngs_modulus_pa == params.beam2.youngs_modulus_pa
+        && params.beam1.density_kg_m3 == params.beam2.density_kg_m3;
+    // mesh: nodes of each beam uniform; one element over the whole wing only for a
+    // homogeneous wing of one section
+    let mut nodes_x = vec![0.0];
+    let mut beam_of = vec![];
+    if n2 == 0 {
+        if hinged || !same_section {
+            return Err(Error::invalid(&params.name, "elements", "a wing with a costal break or two sections needs at least 2 elements (one per beam)"));
+        }
+        nodes_x.push(params.total_length_m());
+        beam_of.push(0);
+    } else {
+        let (l1, l2) = (params.beam1.length_m, params.beam2.length_m);
+        for j in 1..=n1 {
+            nodes_x.push(l1 * j as f64 / n1 as f64);
+            beam_of.push(0);
+        }
+        for j in 1..=n2 {
+            nodes_x.push(l1 + l2 * j as f64 / n2 as f64);
+            beam_of.push(1);
+        }
+    }
+    Ok((nodes_x, beam_of))
+}
+
 impl WingModel {
     /// Builds the model with the wing's damping ratio (the paper's ζ = 10 %) on modes 1–2 of
     /// the unbuckled wing.
@@ -192,33 +224,9 @@ impl WingModel {
 
     pub fn with_damping(params: &WingParams, case: WingCase, damping: DampingSpec) -> Result<Self> {
         params.validate(&params.name)?;
-        let (n1, n2) = params.element_split();
+        let n1 = params.element_split().0;
         let hinged = case.has_hinge();
-        let same_section = params.is_uniform()
-            && params.beam1.diameter_m == params.beam2.diameter_m
-            && params.beam1.youngs_modulus_pa == params.beam2.youngs_modulus_pa
-            && params.beam1.density_kg_m3 == params.beam2.density_kg_m3;
-        // mesh: nodes of each beam uniform; one element over the whole wing only for a
-        // homogeneous wing of one section
-        let mut nodes_x = vec![0.0];
-        let mut beam_of = vec![];
-        if n2 == 0 {
-            if hinged || !same_section {
-                return Err(Error::invalid(&params.name, "elements", "a wing with a costal break or two sections needs at least 2 elements (one per beam)"));
-            }
-            nodes_x.push(params.total_length_m());
-            beam_of.push(0);
-        } else {
-            let (l1, l2) = (params.beam1.length_m, params.beam2.length_m);
-            for j in 1..=n1 {
-                nodes_x.push(l1 * j as f64 / n1 as f64);
-                beam_of.push(0);
-            }
-            for j in 1..=n2 {
-                nodes_x.push(l1 + l2 * j as f64 / n2 as f64);
-                beam_of.push(1);
-            }
-        }
+        let (nodes_x, beam_of) = mesh_nodes(params, hinged)?;
         let n_el = nodes_x.len() - 1;
         let hinge_node = if hinged { Some(n1) } else { None };
         // DOF numbering
@@ -284,6 +292,18 @@ impl WingModel {
             damping_stiffness: [SymBand::zeros(0), SymBand::zeros(0)],
             tip_w: w_dof(n_el),
         };
+        let (d_intact, d_buckled, kc_buckled, k_intact) = model.rayleigh(damping)?;
+        model.damping = [d_intact, d_buckled];
+        model.damping_stiffness = [k_intact, kc_buckled];
+        Ok(model)
+    }
+
+    /// The Rayleigh coefficients of the intact and buckled states and the stiffness in each
+    /// state's stiffness-proportional damping (the intact K unless the buckled one is asked
+    /// for); also K of the intact state.
+    fn rayleigh(&self, damping: DampingSpec) -> Result<(Rayleigh, Rayleigh, SymBand, SymBand)> {
+        let model = self;
+        let hinged = self.hinge.is_some();
         let k_intact = model.stiffness(HingeState::Intact);
         let k_buckled = model.stiffness(HingeState::Buckled { positive: true });
         let (d_intact, d_buckled, kc_buckled) = match damping {
@@ -308,9 +328,7 @@ impl WingModel {
                 }
             }
         };
-        model.damping = [d_intact, d_buckled];
-        model.damping_stiffness = [k_intact, kc_buckled];
-        Ok(model)
+        Ok((d_intact, d_buckled, kc_buckled, k_intact))
     }
 
     /// Number of DOFs including the two clamped ones.
@@ -349,7 +367,7 @@ impl WingModel {
         }
     }
 
-    /// Base reaction moment M_base = E1I1·w''(0⁺), from the first element (SPEC §6).
+    /// Base reaction moment M_base = E1I1·w''(0⁺), from the first element (docs §2.6).
     #[inline]
     pub fn base_moment(&self, q: &[f64]) -> f64 {
         let e = &self.elements[0];
@@ -412,10 +430,7 @@ impl WingModel {
         if !(x.is_finite() && (0.0..=l * (1.0 + 1e-12)).contains(&x)) {
             return None;
         }
-        let e = match self
-            .nodes_x
-            .binary_search_by(|p| p.partial_cmp(&x).unwrap())
-        {
+        let e = match self.nodes_x.binary_search_by(|p| p.total_cmp(&x)) {
             Ok(j) => j.saturating_sub(1).min(self.elements.len() - 1),
             Err(j) => (j - 1).min(self.elements.len() - 1),
         };
@@ -426,7 +441,11 @@ impl WingModel {
     /// Adds the consistent nodal load of a transverse point force `force_n` at `x_m` to f.
     pub fn add_point_force(&self, f: &mut [f64], x_m: f64, force_n: f64) -> Result<()> {
         let (e, xi) = self.locate(x_m).ok_or_else(|| {
-            Error::Other(format!("point load at x = {x_m} m lies outside the wing"))
+            Error::invalid(
+                "point load",
+                "x_m",
+                format!("x = {x_m} m lies outside the wing"),
+            )
         })?;
         let el = &self.elements[e];
         for (d, n) in el.dofs.iter().zip(el.shape(xi)) {
@@ -438,7 +457,11 @@ impl WingModel {
     /// Adds the consistent nodal load of a point moment at `x_m` (work-conjugate to w').
     pub fn add_point_moment(&self, f: &mut [f64], x_m: f64, moment_nm: f64) -> Result<()> {
         let (e, xi) = self.locate(x_m).ok_or_else(|| {
-            Error::Other(format!("point moment at x = {x_m} m lies outside the wing"))
+            Error::invalid(
+                "point moment",
+                "x_m",
+                format!("x = {x_m} m lies outside the wing"),
+            )
         })?;
         let el = &self.elements[e];
         for (d, n) in el.dofs.iter().zip(el.shape_slope(xi)) {
@@ -468,8 +491,13 @@ impl WingModel {
 
     /// Static equilibrium K(s) q = f (clamped DOFs zero).
     pub fn static_solve(&self, s: HingeState, f: &[f64]) -> Result<Vec<f64>> {
-        let fact = super::band::BandLdlt::factor(&self.stiffness(s).trailing(FIXED))
-            .map_err(|p| Error::Other(format!("stiffness singular at row {}", p.row)))?;
+        let fact =
+            super::band::BandLdlt::factor(&self.stiffness(s).trailing(FIXED)).map_err(|p| {
+                Error::Singular {
+                    what: "the stiffness (free block)".into(),
+                    row: Some(p.row),
+                }
+            })?;
         let mut q = vec![0.0; self.n_dofs()];
         q[FIXED..].copy_from_slice(&f[FIXED..]);
         fact.solve_in_place(&mut q[FIXED..]);

@@ -1,4 +1,4 @@
-//! Newmark time integration of M q̈ + C q̇ + K(s) q = F(t) with the hinge law (SPEC §4–5).
+//! Newmark time integration of M q̈ + C q̇ + K(s) q = F(t) with the hinge law (docs §2.3–2.4).
 //!
 //! [`Integrator`] is the immutable part (model, step size, Newmark constants, the factorised
 //! effective matrix of each hinge state); [`WingState`] is the evolving part (t, q, q̇, q̈,
@@ -219,13 +219,15 @@ impl Integrator {
         }
         let states = [HingeState::Intact, HingeState::Buckled { positive: true }];
         let coeffs = [Coeffs::new(scheme, h); 2];
-        let mut keff = Vec::with_capacity(2);
-        for s in states {
-            keff.push(Self::factor_keff(&model, scheme, s, h)?);
-        }
-        let keff: [BandLdlt; 2] = keff.try_into().unwrap();
-        let mass_free = BandLdlt::factor(&model.mass.trailing(FIXED))
-            .map_err(|_| Error::Other("mass matrix is singular".into()))?;
+        let keff = [
+            Self::factor_keff(&model, scheme, states[0], h)?,
+            Self::factor_keff(&model, scheme, states[1], h)?,
+        ];
+        let mass_free =
+            BandLdlt::factor(&model.mass.trailing(FIXED)).map_err(|p| Error::Singular {
+                what: "the mass matrix (free block)".into(),
+                row: Some(p.row),
+            })?;
         let row = |m: &SymBand| std::array::from_fn(|j| m.get(ROOT_ROTATION, j));
         let r = model.rigid_rotation();
         let mut m_r = vec![0.0; model.n_dofs()];
@@ -318,8 +320,10 @@ impl Integrator {
             keff.add(hd.theta_plus, hd.theta_plus, ch);
             keff.add(hd.theta_minus, hd.theta_plus, -ch);
         }
-        BandLdlt::factor(&keff.trailing(FIXED))
-            .map_err(|p| Error::Other(format!("effective stiffness singular at row {}", p.row)))
+        BandLdlt::factor(&keff.trailing(FIXED)).map_err(|p| Error::Singular {
+            what: "the effective stiffness (free block)".into(),
+            row: Some(p.row),
+        })
     }
 
     /// The state at rest at t = 0 with the load `load(0)`, q̈ from equilibrium.
@@ -407,7 +411,11 @@ impl Integrator {
     }
 
     /// One step t → t + h. `load(t, f)` adds the load at time t into the zeroed vector f.
-    pub fn step(&self, st: &mut WingState, load: &mut dyn FnMut(f64, &mut [f64])) -> StepReport {
+    pub fn step(
+        &self,
+        st: &mut WingState,
+        load: &mut dyn FnMut(f64, &mut [f64]),
+    ) -> Result<StepReport> {
         st.ensure_scratch();
         let mut report = StepReport::default();
         let s = st.hinge;
@@ -418,7 +426,7 @@ impl Integrator {
         let next = self.model.law.next_state(s, theta1);
         if next == s {
             self.commit(st, s, self.coeffs[i].h);
-            return report;
+            return Ok(report);
         }
         match self.switch {
             SwitchMode::EndOfStep => {
@@ -429,9 +437,9 @@ impl Integrator {
                 }
                 report.events.push(self.event_at(st, s, next));
             }
-            SwitchMode::EventLocation => self.step_with_events(st, t1, load, &mut report),
+            SwitchMode::EventLocation => self.step_with_events(st, t1, load, &mut report)?,
         }
-        report
+        Ok(report)
     }
 
     /// Event location: cut the step at each hinge transition and go on from there.
@@ -441,31 +449,41 @@ impl Integrator {
         t_end: f64,
         load: &mut dyn FnMut(f64, &mut [f64]),
         report: &mut StepReport,
-    ) {
+    ) -> Result<()> {
         // at most a few transitions in one step
         for _ in 0..8 {
             let remaining = t_end - st.t;
             if remaining <= 1e-15 * t_end.abs().max(1e-300) {
-                return;
+                return Ok(());
             }
             let s = st.hinge;
             let i = WingModel::state_index(s);
             let law = self.model.law;
+            // K_eff = K + c M of a shorter step is definite when the full step's is; a failed
+            // factorisation is kept and returned after the search
+            let failure = std::cell::Cell::new(None);
             let try_step = |st: &mut WingState, h: f64, load: &mut dyn FnMut(f64, &mut [f64])| {
                 let c = Coeffs::new(self.scheme, h);
-                let f = Self::factor_keff(&self.model, self.scheme, s, h)
-                    .expect("K_eff of a sub-step is definite");
-                self.trial(st, &c, &f, i, st.t + h, load);
+                match Self::factor_keff(&self.model, self.scheme, s, h) {
+                    Ok(f) => self.trial(st, &c, &f, i, st.t + h, load),
+                    Err(e) => failure.set(Some(e)),
+                }
                 law.crossing(s, self.model.hinge_angle(&st.q1))
             };
             let g1 = try_step(st, remaining, load);
+            if let Some(e) = failure.take() {
+                return Err(e);
+            }
             if law.next_state(s, self.model.hinge_angle(&st.q1)) == s {
                 self.commit(st, s, remaining);
-                return;
+                return Ok(());
             }
             let g0 = law.crossing(s, self.model.hinge_angle(&st.q));
             let tol = 1e-13 * law.theta_c.max(1e-12);
             let tau = locate_crossing(remaining, g0, g1, tol, |tau| try_step(st, tau, load));
+            if let Some(e) = failure.take() {
+                return Err(e);
+            }
             self.commit(st, s, tau);
             let next = match s {
                 HingeState::Intact => HingeState::Buckled {
@@ -481,6 +499,7 @@ impl Integrator {
             ev.clamp_moment_before = clamp_before;
             report.events.push(ev);
         }
+        Ok(())
     }
 
     /// The snap at buckling (`HingeLaw::snap_fraction`, see [`snap_scale`]); the small wing's q̇
@@ -643,7 +662,7 @@ impl Integrator {
         }
     }
 
-    /// Clamp moment M_clamp = θ0-row of (M q̈ + C q̇ + K q − F) (SPEC §6).
+    /// Clamp moment M_clamp = θ0-row of (M q̈ + C q̇ + K q − F) (docs §2.6).
     pub fn clamp_moment(&self, st: &WingState) -> f64 {
         let i = WingModel::state_index(st.equilibrium_state);
         let d = self.model.damping[i];

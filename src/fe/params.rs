@@ -191,7 +191,7 @@ pub struct WingParams {
     pub beam1: BeamSection,
     pub beam2: BeamSection,
     pub hinge: HingeParams,
-    /// Total element count, split between the beams in proportion to their lengths (SPEC §3).
+    /// Total element count, split between the beams in proportion to their lengths (docs §2.2).
     pub elements: usize,
     /// Rayleigh damping ratio on the first two modes of the unbuckled wing (paper: 0.10).
     pub damping_ratio: f64,
@@ -307,83 +307,7 @@ impl WingParams {
     /// Checks every field; `source` names the file or option the values came from.
     pub fn validate(&self, source: &str) -> Result<()> {
         for (b, sec) in [("beam1", &self.beam1), ("beam2", &self.beam2)] {
-            within(source, &format!("{b}.length_m"), sec.length_m, 1e-6, 100.0)?;
-            within(
-                source,
-                &format!("{b}.diameter_m"),
-                sec.diameter_m,
-                1e-8,
-                10.0,
-            )?;
-            within(
-                source,
-                &format!("{b}.youngs_modulus_pa"),
-                sec.youngs_modulus_pa,
-                1e3,
-                1e13,
-            )?;
-            within(
-                source,
-                &format!("{b}.density_kg_m3"),
-                sec.density_kg_m3,
-                1e-3,
-                1e5,
-            )?;
-            if let Some(a) = sec.area_override_m2 {
-                positive(source, &format!("{b}.area_m2"), a)?;
-            }
-            if let Some(i) = sec.second_moment_override_m4 {
-                positive(source, &format!("{b}.second_moment_m4"), i)?;
-            }
-            match sec.taper {
-                Taper::Uniform => {}
-                _ if sec.area_override_m2.is_some() => {
-                    return Err(Error::invalid(
-                        source,
-                        format!("{b}.area_m2"),
-                        "a tapered beam is a solid circle of the varying diameter: drop area_m2 and second_moment_m4",
-                    ))
-                }
-                Taper::Linear { end_diameter_m } => {
-                    within(source, &format!("{b}.end_diameter_m"), end_diameter_m, 1e-8, 10.0)?
-                }
-                Taper::Table { points, len } => {
-                    let field = format!("{b}.diameter_table");
-                    for (k, (x, d)) in points[..len].iter().enumerate() {
-                        within(source, &format!("{field}[{k}][1]"), *d, 1e-8, 10.0)?;
-                        let ok = if k == 0 {
-                            *x == 0.0
-                        } else {
-                            x.is_finite() && *x > points[k - 1].0
-                        };
-                        if !ok {
-                            return Err(Error::invalid(source, format!("{field}[{k}][0]"), format!("positions must start at 0 and increase strictly, got {x}")));
-                        }
-                    }
-                    let last = points[len - 1].0;
-                    if (last - sec.length_m).abs() > 1e-9 * sec.length_m {
-                        return Err(Error::invalid(source, format!("{field}[{}][0]", len - 1), format!("the last position must be the beam's length {:e} m, got {last:e}", sec.length_m)));
-                    }
-                }
-            }
-            if sec.area_override_m2.is_some() != sec.second_moment_override_m4.is_some() {
-                return Err(Error::invalid(
-                    source,
-                    format!("{b}.area_m2"),
-                    "give area_m2 and second_moment_m4 together (or neither: a solid circle of diameter_m)",
-                ));
-            }
-            // a section inside its outer diameter: A ≤ πd²/4, I ≤ πd⁴/64
-            let d = sec.diameter_m;
-            if sec.area_m2() > PI * d * d / 4.0 * (1.0 + 1e-12)
-                || sec.second_moment_m4() > PI * d.powi(4) / 64.0 * (1.0 + 1e-12)
-            {
-                return Err(Error::invalid(
-                    source,
-                    format!("{b}.second_moment_m4"),
-                    format!("the section (A = {:e} m², I = {:e} m⁴) does not fit inside the outer diameter {d:e} m", sec.area_m2(), sec.second_moment_m4()),
-                ));
-            }
+            sec.validate(source, b)?;
         }
         let z = self.damping_ratio;
         if !(z.is_finite() && (0.0..1.0).contains(&z)) {
@@ -463,15 +387,14 @@ impl WingParams {
     }
 
     pub fn from_toml_str(text: &str, source: &str) -> Result<Self> {
-        let file: WingFile = toml::from_str(text)
-            .map_err(|e| Error::Other(format!("{source}: {}", e.to_string().trim_end())))?;
+        let file: WingFile = toml::from_str(text).map_err(|e| Error::toml(source, text, &e))?;
         let wing = file.into_params(source)?;
         wing.validate(source)?;
         Ok(wing)
     }
 
     /// The wing file text for these parameters (round-trips through `from_toml_str`).
-    pub fn to_toml(&self) -> String {
+    pub fn to_toml(&self) -> Result<String> {
         let b = |s: &BeamSection| BeamFile {
             length_m: s.length_m,
             diameter_m: Some(s.diameter_m).filter(|_| !matches!(s.taper, Taper::Table { .. })),
@@ -509,7 +432,93 @@ impl WingParams {
                 snap_fraction: Some(self.hinge.snap_fraction).filter(|f| *f != 0.0),
             },
         };
-        toml::to_string(&f).expect("wing parameters serialise")
+        toml::to_string(&f).map_err(|e| Error::Other(format!("cannot write a wing file: {e}")))
+    }
+}
+
+impl BeamSection {
+    /// Checks one beam's fields (`b`: `beam1` or `beam2`): sizes, material, the section's
+    /// overrides inside its diameter, the taper.
+    fn validate(&self, source: &str, b: &str) -> Result<()> {
+        let sec = self;
+        within(source, &format!("{b}.length_m"), sec.length_m, 1e-6, 100.0)?;
+        within(
+            source,
+            &format!("{b}.diameter_m"),
+            sec.diameter_m,
+            1e-8,
+            10.0,
+        )?;
+        within(
+            source,
+            &format!("{b}.youngs_modulus_pa"),
+            sec.youngs_modulus_pa,
+            1e3,
+            1e13,
+        )?;
+        within(
+            source,
+            &format!("{b}.density_kg_m3"),
+            sec.density_kg_m3,
+            1e-3,
+            1e5,
+        )?;
+        if let Some(a) = sec.area_override_m2 {
+            positive(source, &format!("{b}.area_m2"), a)?;
+        }
+        if let Some(i) = sec.second_moment_override_m4 {
+            positive(source, &format!("{b}.second_moment_m4"), i)?;
+        }
+        match sec.taper {
+            Taper::Uniform => {}
+            _ if sec.area_override_m2.is_some() => {
+                return Err(Error::invalid(
+                    source,
+                    format!("{b}.area_m2"),
+                    "a tapered beam is a solid circle of the varying diameter: drop area_m2 and second_moment_m4",
+                ))
+            }
+            Taper::Linear { end_diameter_m } => {
+                within(source, &format!("{b}.end_diameter_m"), end_diameter_m, 1e-8, 10.0)?
+            }
+            Taper::Table { points, len } => {
+                let field = format!("{b}.diameter_table");
+                for (k, (x, d)) in points[..len].iter().enumerate() {
+                    within(source, &format!("{field}[{k}][1]"), *d, 1e-8, 10.0)?;
+                    let ok = if k == 0 {
+                        *x == 0.0
+                    } else {
+                        x.is_finite() && *x > points[k - 1].0
+                    };
+                    if !ok {
+                        return Err(Error::invalid(source, format!("{field}[{k}][0]"), format!("positions must start at 0 and increase strictly, got {x}")));
+                    }
+                }
+                let last = points[len - 1].0;
+                if (last - sec.length_m).abs() > 1e-9 * sec.length_m {
+                    return Err(Error::invalid(source, format!("{field}[{}][0]", len - 1), format!("the last position must be the beam's length {:e} m, got {last:e}", sec.length_m)));
+                }
+            }
+        }
+        if sec.area_override_m2.is_some() != sec.second_moment_override_m4.is_some() {
+            return Err(Error::invalid(
+                source,
+                format!("{b}.area_m2"),
+                "give area_m2 and second_moment_m4 together (or neither: a solid circle of diameter_m)",
+            ));
+        }
+        // a section inside its outer diameter: A ≤ πd²/4, I ≤ πd⁴/64
+        let d = sec.diameter_m;
+        if sec.area_m2() > PI * d * d / 4.0 * (1.0 + 1e-12)
+            || sec.second_moment_m4() > PI * d.powi(4) / 64.0 * (1.0 + 1e-12)
+        {
+            return Err(Error::invalid(
+                source,
+                format!("{b}.second_moment_m4"),
+                format!("the section (A = {:e} m², I = {:e} m⁴) does not fit inside the outer diameter {d:e} m", sec.area_m2(), sec.second_moment_m4()),
+            ));
+        }
+        Ok(())
     }
 }
 

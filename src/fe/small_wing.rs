@@ -54,6 +54,7 @@ pub const SMALL_ANGLE_LIMIT_DEG: f64 = 10.0;
 pub const INFO: FormulationInfo = FormulationInfo {
     deflection: super::formulation::Deflection::Small,
     transverse_only: true,
+    iterative: false,
     explicit_loads: true,
     tip_deflection_limit: Some(SMALL_DEFLECTION_LIMIT),
     hinge_angle_limit_deg: SMALL_HINGE_ANGLE_LIMIT_DEG,
@@ -289,7 +290,7 @@ impl Formulation for SmallWing {
         } = sd;
         let (qp, vp) = (&*q_pred, &*v_pred);
         let mut nodal = |t: f64, f: &mut [f64]| self.nodal_load(t, root.at(t), qp, vp, load, f);
-        let report = self.integ.step(state, &mut nodal);
+        let report = self.integ.step(state, &mut nodal)?;
         let t1 = sd.state.t;
         sd.last_step_load_work = if track {
             // the inertial load's work, to leave the loads' own

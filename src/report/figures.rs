@@ -295,8 +295,11 @@ fn draw_heatmaps<DB: DrawingBackend>(
     let (main, bar) = root.split_horizontally(root.dim_in_pixel().0.saturating_sub(110));
     let areas = main.split_evenly((1, maps.len().max(1)));
     for (m, area) in maps.iter().zip(&areas) {
-        let (x0, x1) = (m.x[0], *m.x.last().unwrap());
-        let (y0, y1) = (m.y[0], *m.y.last().unwrap());
+        let (Some((&x0, &x1)), Some((&y0, &y1))) =
+            (m.x.first().zip(m.x.last()), m.y.first().zip(m.y.last()))
+        else {
+            continue;
+        };
         let mut chart = ChartBuilder::on(area)
             .caption(&m.title, ("sans-serif", 15))
             .margin(8)

@@ -1,6 +1,6 @@
 //! Root kinematics beyond the closed forms: measured stroke angles from a table, interpolated
-//! C² by a natural cubic spline, and the smooth spin-up ramp
-//! φ̇ = (Ω/T)(t − (T/2π) sin(2πt/T)) for t ≤ T, then Ω (Simo & Vu-Quoc 1986).
+//! C² by a natural cubic spline. (The smooth spin-up ramp, φ̇ = (Ω/T)(t − (T/2π) sin(2πt/T))
+//! for t ≤ T, then Ω (Simo & Vu-Quoc 1986), is `util::ramp`.)
 
 use crate::error::{Error, Result};
 use std::path::Path;
@@ -115,7 +115,8 @@ impl CubicSpline {
         self.t[0]
     }
     pub fn end(&self) -> f64 {
-        *self.t.last().unwrap()
+        // a spline has at least two knots (`new` refuses fewer)
+        self.t[self.t.len() - 1]
     }
 
     /// (φ, φ̇, φ̈) at t, clamped to the table's range.
@@ -134,8 +135,6 @@ impl CubicSpline {
         (y, dy, ddy)
     }
 }
-
-pub use crate::util::ramp;
 
 #[cfg(test)]
 mod tests {
@@ -164,23 +163,6 @@ mod tests {
         let k = t[77];
         let (a, b) = (s.at(k - 1e-12), s.at(k + 1e-12));
         assert!((a.2 - b.2).abs() < 1e-6);
-    }
-
-    #[test]
-    fn ramp_is_smooth_and_reaches_its_rate() {
-        let (om, tr) = (4.0, 15.0);
-        for t in [0.0, 3.0, 7.5, 15.0, 20.0] {
-            let h = 1e-5;
-            let (p0, v0, _) = ramp(0.0, om, tr, t - h);
-            let (p1, v1, _) = ramp(0.0, om, tr, t + h);
-            let (_, v, a) = ramp(0.0, om, tr, t);
-            if t > 0.0 {
-                assert!(((p1 - p0) / (2.0 * h) - v).abs() < 1e-6, "{t}");
-                assert!(((v1 - v0) / (2.0 * h) - a).abs() < 1e-5, "{t}");
-            }
-        }
-        assert_eq!(ramp(0.0, om, tr, 20.0).1, om);
-        assert!((ramp(0.0, om, tr, tr).0 - om * tr / 2.0).abs() < 1e-12);
     }
 
     #[test]

@@ -1,4 +1,4 @@
-//! The collision sandbox (SPEC §9): the FE wing (same hinge law) driven by a flapping root into
+//! The collision sandbox (docs §5, §12.4): the FE wing (same hinge law) driven by a flapping root into
 //! a Rapier scene of stems, leaves and shapes; parry finds the contacts, whose forces load the FE
 //! wing and, equal and opposite, the obstacles.
 

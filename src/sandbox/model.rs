@@ -70,7 +70,7 @@ impl SandboxModel {
             scene.record.energy,
             scene.time.newton_tolerance,
         )
-        .map_err(|e| Error::Other(format!("{src}: {e}")))?;
+        .map_err(|e| e.within(&src, None))?;
         let contact = scene.contact_spec();
         // the contact acts on the vein locally: its mass is one element's, ρA·ℓ_e
         let k = contact.normal_stiffness_n_per_m;

@@ -170,7 +170,7 @@ impl Sandbox {
         let wing = m
             .form
             .rest_state(root0.fe(), &mut crate::fe::formulation::NoLoad)
-            .map_err(|e| Error::Other(format!("{}: {e}", m.scene.source)))?;
+            .map_err(|e| e.within(&m.scene.source, None))?;
         let world = ObstacleWorld::new(m.world.clone())?;
         let contact = m.scene.contact_spec();
         let mut obs = Observers::new(m.world.tracked, contact.strike_gap_s);
@@ -542,7 +542,7 @@ fn fe_substep(
         &mut d.results,
         &input,
     )
-    .map_err(|e| Error::Other(format!("{}: {e}", m.scene.source)))?;
+    .map_err(|e| e.within(&m.scene.source, Some("time.dt_s")))?;
     d.obs.energy.contact_work_on_wing += work;
     ws.clamp_moment_sum += m.form.clamp_moment(&d.wing);
     Ok(())
@@ -746,16 +746,20 @@ fn guard(m: &SandboxModel, d: &SandboxData, prescribed: bool) -> Result<()> {
         Some(w) => {
             let sc = &m.scene;
             let c = sc.contact_spec();
-            Err(Error::Other(format!(
-                "{}: the run diverged at t = {:.6e} s (coupled step {}): {w}; likely cause: the contact (contact.normal_stiffness_n_per_m = {}, contact.friction = {}) too stiff for time.dt_s = {:e} s with {} FE substeps: reduce dt_s, raise fe_substeps, or soften the contact",
-                sc.source,
-                d.t,
-                d.steps_done,
-                c.normal_stiffness_n_per_m,
-                c.friction,
-                sc.time.dt_s,
-                sc.time.fe_substeps
-            )))
+            Err(Error::Diverged {
+                t_s: d.t,
+                step: d.steps_done,
+                what: w,
+                cause: format!(
+                    "the contact (contact.normal_stiffness_n_per_m = {}, contact.friction = {}) too stiff for time.dt_s = {:e} s with {} FE substeps: reduce dt_s, raise fe_substeps, or soften the contact",
+                    c.normal_stiffness_n_per_m,
+                    c.friction,
+                    sc.time.dt_s,
+                    sc.time.fe_substeps
+                ),
+                field: Some("time.dt_s".into()),
+            }
+            .within(&sc.source, None))
         }
     }
 }

@@ -1,7 +1,7 @@
 //! Scene files (TOML): the wing, the insect body, root kinematics, obstacles (stems, leaves,
 //! fixed shapes), the contact law, time stepping and recording. Every field carries its SI
 //! unit in its name; unknown fields are refused; every value is checked on load and errors
-//! name the file and the field. Schema: docs/scenes.md.
+//! name the file and the field. Schema: docs §5.1.
 
 use crate::error::{within, Error, Result};
 use crate::fe::{WingCase, WingParams};
@@ -699,8 +699,7 @@ impl Scene {
 
     /// A scene from text whose files are read relative to `dir`.
     pub fn from_str_in(text: &str, source: &str, dir: PathBuf) -> Result<Self> {
-        let mut s: Scene = toml::from_str(text)
-            .map_err(|e| Error::Other(format!("{source}: {}", e.to_string().trim_end())))?;
+        let mut s: Scene = toml::from_str(text).map_err(|e| Error::toml(source, text, &e))?;
         s.source = source.to_string();
         s.text = text.to_string();
         s.dir = dir;
@@ -807,7 +806,7 @@ impl Scene {
         self.wing
             .deflection
             .or(wing.deflection)
-            .unwrap_or(crate::fe::Deflection::Large)
+            .unwrap_or(crate::fe::Deflection::SCENE_DEFAULT)
     }
 
     pub fn duration_s(&self) -> f64 {
@@ -829,9 +828,21 @@ impl Scene {
         }
     }
 
+    /// Every field's range and the fields' consistency, table by table (the first refused
+    /// field is named).
     fn validate(&self) -> Result<()> {
         let src = self.source.as_str();
         let big = self.time.allow_large;
+        self.validate_name_wing_body(src, big)?;
+        self.validate_kinematics(src)?;
+        self.validate_flight_activity(src, big)?;
+        self.validate_obstacles(src, big)?;
+        self.validate_contact(src)?;
+        self.validate_time_record(src, big)
+    }
+
+    /// `name`, `[wing]`, `[body]`.
+    fn validate_name_wing_body(&self, src: &str, big: bool) -> Result<()> {
         // the name becomes file names (`NAME-view.html`): one plain path component
         check(
             src,
@@ -891,7 +902,12 @@ impl Scene {
                 1e-2,
             )?;
         }
-        let k = &self.kinematics;
+        Ok(())
+    }
+
+    /// `[kinematics]` and its plane with `wing.span_direction_at_zero`.
+    fn validate_kinematics(&self, src: &str) -> Result<()> {
+        let (k, w) = (&self.kinematics, &self.wing);
         finite3(src, "kinematics.stroke_axis", &k.stroke_axis)?;
         check(
             src,
@@ -936,7 +952,13 @@ impl Scene {
             }
             KinematicsKind::Fixed => {}
             KinematicsKind::Table => {
-                let t = self.stroke_table.as_ref().expect("read on load");
+                let Some(t) = self.stroke_table.as_ref() else {
+                    return Err(Error::invalid(
+                        src,
+                        "kinematics.file",
+                        "kind = \"table\" needs the table's file (read when the scene loads)",
+                    ));
+                };
                 check(
                     src,
                     "kinematics.file",
@@ -973,6 +995,11 @@ impl Scene {
                 "only kind = \"ramp\" has a ramp time",
             ));
         }
+        Ok(())
+    }
+
+    /// The stem count, `[flight]`, `[activity]`.
+    fn validate_flight_activity(&self, src: &str, big: bool) -> Result<()> {
         count_within(src, "stem", self.stems.len(), 0, MAX_STEMS, big)?;
         if let Some(fl) = &self.flight {
             fl.check(src, self.body.mass_kg)?;
@@ -993,6 +1020,11 @@ impl Scene {
             1e-5,
             10.0,
         )?;
+        Ok(())
+    }
+
+    /// Every stem, leaf and shape.
+    fn validate_obstacles(&self, src: &str, big: bool) -> Result<()> {
         for (i, st) in self.stems.iter().enumerate() {
             let f = |n: &str| format!("stem[{i}].{n}");
             point_within(src, &f("base_m"), &st.base_m, MAX_COORD_M)?;
@@ -1108,6 +1140,11 @@ impl Scene {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// `[contact]` (needed when the scene has obstacles).
+    fn validate_contact(&self, src: &str) -> Result<()> {
         let c = match &self.contact {
             Some(c) => c,
             None if self.has_obstacles() => {
@@ -1144,6 +1181,11 @@ impl Scene {
         }
         within(src, "contact.friction", c.friction, 0.0, 10.0)?;
         within(src, "contact.strike_gap_s", c.strike_gap_s, 0.0, 1.0)?;
+        Ok(())
+    }
+
+    /// `[time]` and `[record]`.
+    fn validate_time_record(&self, src: &str, big: bool) -> Result<()> {
         let t = &self.time;
         within(src, "time.dt_s", t.dt_s, 1e-10, 1e-3)?;
         within(

@@ -161,15 +161,18 @@ pub fn run_sandbox_with(
     {
         let sc = sb.scene();
         let c = sc.contact_spec();
-        failure = Some(Error::Other(format!(
-            "{}: the run ended with its coupling energy balance off by {:.1} % of its largest term (more than {:.0} %): the contact (contact.normal_stiffness_n_per_m = {}, contact.friction = {}) is not resolved by time.dt_s = {:e} s; reduce dt_s or soften the contact",
-            sc.source,
-            100.0 * summary.energy_error,
-            100.0 * FAILED_ENERGY_BALANCE,
-            c.normal_stiffness_n_per_m,
-            c.friction,
-            sc.time.dt_s
-        )));
+        failure = Some(
+            Error::EnergyBalance {
+                error: summary.energy_error,
+                limit: FAILED_ENERGY_BALANCE,
+                cause: format!(
+                    "the contact (contact.normal_stiffness_n_per_m = {}, contact.friction = {}) is not resolved by time.dt_s = {:e} s; reduce dt_s or soften the contact",
+                    c.normal_stiffness_n_per_m, c.friction, sc.time.dt_s
+                ),
+                field: Some("time.dt_s".into()),
+            }
+            .within(&sc.source, None),
+        );
     }
     if let Some(e) = &failure {
         summary.status = RunStatus::Failed;

@@ -1,5 +1,5 @@
 //! The one adapter between the FE core's SI and the Rapier world's millimetres, milliseconds
-//! and milligrams (RAPIER-NOTES §2, §8: parry's capsule queries and f32/f64 round-off fail in SI
+//! and milligrams (docs §12.6: parry's capsule queries and f32/f64 round-off fail in SI
 //! metres at insect scale). Derived units: force mN, torque mN·mm, velocity mm/ms = m/s,
 //! density mg/mm³ = 1000 kg/m³, rotational stiffness mN·mm/rad, inertia mg·mm².
 

@@ -235,11 +235,14 @@ pub fn substep(
 ) -> Result<f64> {
     load.prepare(form, input);
     let root_fe = |t: f64| (input.root)(t).fe();
-    form.step(data, &root_fe, load).map_err(|e| {
-        Error::Other(format!(
-            "{e} (in contact with {} obstacles)",
-            input.contacts.len()
-        ))
+    form.step(data, &root_fe, load).map_err(|mut e| {
+        if let Error::NewtonFailed { remedy, .. } = &mut e {
+            remedy.push_str(&format!(
+                " (in contact with {} obstacles)",
+                input.contacts.len()
+            ));
+        }
+        e
     })?;
     // the forces of the last evaluation: at the accepted state
     std::mem::swap(results, &mut load.results);

@@ -250,7 +250,13 @@ impl PhysicsHooks for ObstaclePairs {
 
 /// First natural frequency [rad/s] of a cantilever chain of rigid links with base-joint
 /// stiffnesses `k` (small angles): K φ = ω² M φ, φ the absolute link angles.
-pub fn chain_first_omega(link_mass: f64, link_len: f64, link_inertia: f64, k: &[f64]) -> f64 {
+/// (None: M not definite)
+pub fn chain_first_omega(
+    link_mass: f64,
+    link_len: f64,
+    link_inertia: f64,
+    k: &[f64],
+) -> Option<f64> {
     let n = k.len();
     let mut m = DMatrix::<f64>::zeros(n, n);
     let mut kk = DMatrix::<f64>::zeros(n, n);
@@ -279,11 +285,10 @@ pub fn chain_first_omega(link_mass: f64, link_len: f64, link_inertia: f64, k: &[
             kk[(i - 1, i)] -= k[i];
         }
     }
-    let l = m.cholesky().expect("chain mass is definite").l();
-    let li = l.clone().try_inverse().unwrap();
+    let li = m.cholesky()?.l().try_inverse()?;
     let a = &li * kk * li.transpose();
     let ev = SymmetricEigen::new(a).eigenvalues;
-    ev.iter().cloned().fold(f64::INFINITY, f64::min).sqrt()
+    Some(ev.iter().cloned().fold(f64::INFINITY, f64::min).sqrt())
 }
 
 /// Centre [mm] of link i of a stem standing straight up from `base` [mm], links `link_len` long.
@@ -916,7 +921,7 @@ impl ObstacleWorld {
         let mut k: Vec<f64> = (0..n)
             .map(|i| if i == 0 { 2.0 * ei / l } else { ei / l })
             .collect();
-        let w_chain = chain_first_omega(link_mass, l, inertia, &k); // rad/ms
+        let w_chain = chain_first_omega(link_mass, l, inertia, &k).unwrap(); // rad/ms
         let w_target = cantilever_first_omega(
             st.youngs_modulus_pa,
             st.radius_m,

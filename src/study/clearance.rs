@@ -390,7 +390,11 @@ pub fn run_case(
         }
     }
     let (t0, psi0) = watch.first.ok_or_else(|| {
-        Error::Other("the wing never reached the post (check post_angle and max_base_angle)".into())
+        Error::invalid(
+            "clearance",
+            "post_angle_deg",
+            "the wing never reached the post: lower post_angle_deg or raise max_base_angle_deg",
+        )
     })?;
     let (t1, psi1) = watch.released.unwrap_or((f.t(&d), omega * f.t(&d)));
     let e = f.energies(&d);

@@ -150,7 +150,7 @@ pub fn dynamic_convergence(
         };
         s
     };
-    let finest = *DYNAMIC_STEPS.last().unwrap();
+    let finest = DYNAMIC_STEPS[DYNAMIC_STEPS.len() - 1];
     let mut grid: Vec<(usize, usize, bool)> = vec![];
     for ev in [false, true] {
         for &n in &DYNAMIC_STEPS {
@@ -174,12 +174,14 @@ pub fn dynamic_convergence(
     let order = |ev: bool| -> [f64; 3] {
         let pick: Vec<&DynamicRow> = DYNAMIC_STEPS[DYNAMIC_STEPS.len() - 3..]
             .iter()
-            .map(|&n| {
+            .filter_map(|&n| {
                 rows.iter()
                     .find(|r| r.steps == n && r.elements == wing.elements && r.event_location == ev)
-                    .unwrap()
             })
             .collect();
+        if pick.len() < 3 {
+            return [f64::NAN; 3];
+        }
         let p = |f: fn(&DynamicRow) -> f64| {
             ((f(pick[0]) - f(pick[1])).abs() / (f(pick[1]) - f(pick[2])).abs()).log2()
         };
@@ -189,7 +191,7 @@ pub fn dynamic_convergence(
             p(|r| r.peak_stress),
         ]
     };
-    let max_el = *DYNAMIC_ELEMENTS.last().unwrap();
+    let max_el = DYNAMIC_ELEMENTS[DYNAMIC_ELEMENTS.len() - 1];
     let converged = [WingCase::Homog, WingCase::Cb, WingCase::Buckle]
         .par_iter()
         .map(|&c| run_pulse(wing, &spec(finest, max_el, true, c)).map(|r| r.peak_stress))

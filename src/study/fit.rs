@@ -27,7 +27,7 @@ pub fn read_measurements(path: &Path) -> Result<Vec<Measurement>> {
 }
 
 pub fn parse_measurements(text: &str, source: &str) -> Result<Vec<Measurement>> {
-    let err = |line: usize, msg: String| Error::Other(format!("{source}:{line}: {msg}"));
+    let err = |line: usize, msg: String| Error::input(format!("{source}:{line}"), msg);
     let mut rdr = csv::ReaderBuilder::new()
         .has_headers(true)
         .trim(csv::Trim::All)
@@ -132,6 +132,72 @@ pub fn fit(
         "fit",
         "the fit of Table 1 (F = 3EIψ/X² and the beam compliances)",
     )?;
+    check_load_cells(wing, trimmed_x, intact_x)?;
+    let l1 = wing.beam1.length_m;
+    let i1 = wing.beam1.second_moment_m4();
+    let (e, se_e, rms_t) = youngs_modulus(trimmed, trimmed_x, i1, trimmed_src)?;
+
+    let (loading, split, intact_pts, buckled_pts) = split_at_buckling(intact, intact_src)?;
+    let x = intact_x;
+    let a = (x - l1).powi(2);
+    let b = x.powi(3) / (3.0 * e * i1); // beam compliance at X
+    let se_b = b * se_e / e;
+    let spring = |pts: &[(f64, f64)]| -> Result<(f64, f64, f64)> {
+        let (s, se_s, rms) = slope_through_origin(pts);
+        let c = x / s;
+        if c <= b {
+            return Err(Error::input(intact_src, format!("the intact wing is stiffer than its beams alone (compliance {c:e} <= {b:e} m/N): inconsistent with the trimmed test")));
+        }
+        let k = a / (c - b);
+        let dk_ds = a * x / (s * s * (c - b).powi(2));
+        let dk_db = a / (c - b).powi(2);
+        Ok((
+            k,
+            ((dk_ds * se_s).powi(2) + (dk_db * se_b).powi(2)).sqrt(),
+            rms,
+        ))
+    };
+    let (k1, se_k1, rms1) = spring(&intact_pts)?;
+    let (k2, se_k2, rms2) = spring(&buckled_pts)?;
+    let alpha = k2 / k1;
+    let se_alpha = alpha * ((se_k1 / k1).powi(2) + (se_k2 / k2).powi(2)).sqrt();
+    if !(k1.is_finite() && (1e-8..=1e3).contains(&k1) && (1e-4..=1.0).contains(&alpha)) {
+        return Err(Error::input(intact_src, format!("the intact test gives k_T = {k1:e} N·m/rad and alpha = {alpha:e}, outside k_T in [1e-8, 1e3], alpha in [1e-4, 1]: not a costal break that softens when it buckles"
+        )));
+    }
+    // θ = F (X − L1)/k on the intact branch: last intact step, and the first buckled step before it buckles
+    let s1 = x / (a / k1 + b);
+    let last = intact_pts[intact_pts.len() - 1];
+    let first_buckled = loading[split].base_angle_deg.to_radians();
+    let th_lo = (s1 * last.0 * (x - l1) / k1).to_degrees();
+    let th_hi = (s1 * first_buckled * (x - l1) / k1).to_degrees();
+    let n_int = intact_pts.len() as f64;
+    let n_b = buckled_pts.len() as f64;
+    let tc = 0.5 * (th_lo + th_hi);
+    if !(tc.is_finite() && tc > 0.0 && tc <= 90.0) {
+        return Err(Error::input(intact_src, format!("the intact test gives theta_c = {tc:e} deg, outside (0, 90] deg: the force drop is not a buckling of the costal break"
+        )));
+    }
+    Ok(FitResult {
+        youngs_modulus: e,
+        youngs_modulus_stderr: se_e,
+        k_t: k1,
+        k_t_stderr: se_k1,
+        alpha,
+        alpha_stderr: se_alpha,
+        theta_c_deg: 0.5 * (th_lo + th_hi),
+        theta_c_deg_stderr: (th_hi - th_lo) / 12f64.sqrt(),
+        theta_c_bracket_deg: [th_lo, th_hi],
+        trimmed_residual_rms: rms_t,
+        intact_residual_rms: ((rms1 * rms1 * n_int + rms2 * rms2 * n_b) / (n_int + n_b)).sqrt(),
+        intact_points: intact_pts.len(),
+        buckled_points: buckled_pts.len(),
+    })
+}
+
+/// The trimmed cell on the inner beam, the intact cell distal of the break, each at least 1 %
+/// of a beam from the root or the break (closer, k_T is not observable).
+fn check_load_cells(wing: &WingParams, trimmed_x: f64, intact_x: f64) -> Result<()> {
     let l1 = wing.beam1.length_m;
     if !(trimmed_x > 0.0 && trimmed_x <= l1) {
         return Err(Error::invalid(
@@ -160,6 +226,17 @@ pub fn fit(
             ),
         ));
     }
+    Ok(())
+}
+
+/// E from the trimmed wing, F = 3EIψ/X² (slope through the origin): E, its standard error
+/// and the rms residual.
+fn youngs_modulus(
+    trimmed: &[Measurement],
+    trimmed_x: f64,
+    i1: f64,
+    trimmed_src: &str,
+) -> Result<(f64, f64, f64)> {
     let pts = |m: &[Measurement]| -> Vec<(f64, f64)> {
         m.iter()
             .filter(|p| p.base_angle_deg != 0.0)
@@ -169,21 +246,33 @@ pub fn fit(
     // E from the trimmed wing: F = 3EIψ/X²
     let tp = pts(trimmed);
     if tp.len() < 2 {
-        return Err(Error::Other(format!(
-            "{trimmed_src}: {} points with a non-zero base angle; the fit of E needs at least 2",
-            tp.len()
-        )));
+        return Err(Error::input(
+            trimmed_src,
+            format!(
+                "{} points with a non-zero base angle; the fit of E needs at least 2",
+                tp.len()
+            ),
+        ));
     }
-    let i1 = wing.beam1.second_moment_m4();
     let (s, se_s, rms_t) = slope_through_origin(&tp);
     let e = s * trimmed_x * trimmed_x / (3.0 * i1);
     let se_e = se_s * trimmed_x * trimmed_x / (3.0 * i1);
     if !(e.is_finite() && (1e3..=1e13).contains(&e)) {
-        return Err(Error::Other(format!(
-            "{trimmed_src}: the trimmed test gives E = {e:e} Pa (slope {s:e} N/rad), outside [1e3, 1e13] Pa: are the forces in N and the angles in degrees?"
+        return Err(Error::input(trimmed_src, format!("the trimmed test gives E = {e:e} Pa (slope {s:e} N/rad), outside [1e3, 1e13] Pa: are the forces in N and the angles in degrees?"
         )));
     }
 
+    Ok((e, se_e, rms_t))
+}
+
+type Points = Vec<(f64, f64)>;
+
+/// The intact test's loading branch split at the force drop of buckling: the loading steps,
+/// the index of the first buckled one, the intact points and the buckled ones (ψ [rad], F [N]).
+fn split_at_buckling<'a>(
+    intact: &'a [Measurement],
+    intact_src: &str,
+) -> Result<(Vec<&'a Measurement>, usize, Points, Points)> {
     // intact: split the loading branch at the force drop of buckling
     let loading: Vec<&Measurement> = intact
         .iter()
@@ -204,7 +293,7 @@ pub fn fit(
         }
     }
     let Some(split) = split else {
-        return Err(Error::Other(format!("{intact_src}: no buckling in the intact test (no drop of F/angle while loading): alpha and theta_c cannot be identified")));
+        return Err(Error::input(intact_src, "no buckling in the intact test (no drop of F/angle while loading): alpha and theta_c cannot be identified"));
     };
     let intact_pts: Vec<(f64, f64)> = loading[..split]
         .iter()
@@ -216,69 +305,16 @@ pub fn fit(
         .map(|m| (m.base_angle_deg.to_radians(), m.force_n))
         .collect();
     if intact_pts.len() < 2 || buckled_pts.len() < 2 {
-        return Err(Error::Other(format!(
-            "{intact_src}: {} intact and {} buckled points; k_T and alpha need at least 2 of each",
-            intact_pts.len(),
-            buckled_pts.len()
-        )));
+        return Err(Error::input(
+            intact_src,
+            format!(
+                "{} intact and {} buckled points; k_T and alpha need at least 2 of each",
+                intact_pts.len(),
+                buckled_pts.len()
+            ),
+        ));
     }
-    let x = intact_x;
-    let a = (x - l1).powi(2);
-    let b = x.powi(3) / (3.0 * e * i1); // beam compliance at X
-    let se_b = b * se_e / e;
-    let spring = |pts: &[(f64, f64)]| -> Result<(f64, f64, f64)> {
-        let (s, se_s, rms) = slope_through_origin(pts);
-        let c = x / s;
-        if c <= b {
-            return Err(Error::Other(format!("{intact_src}: the intact wing is stiffer than its beams alone (compliance {c:e} <= {b:e} m/N): inconsistent with the trimmed test")));
-        }
-        let k = a / (c - b);
-        let dk_ds = a * x / (s * s * (c - b).powi(2));
-        let dk_db = a / (c - b).powi(2);
-        Ok((
-            k,
-            ((dk_ds * se_s).powi(2) + (dk_db * se_b).powi(2)).sqrt(),
-            rms,
-        ))
-    };
-    let (k1, se_k1, rms1) = spring(&intact_pts)?;
-    let (k2, se_k2, rms2) = spring(&buckled_pts)?;
-    let alpha = k2 / k1;
-    let se_alpha = alpha * ((se_k1 / k1).powi(2) + (se_k2 / k2).powi(2)).sqrt();
-    if !(k1.is_finite() && (1e-8..=1e3).contains(&k1) && (1e-4..=1.0).contains(&alpha)) {
-        return Err(Error::Other(format!(
-            "{intact_src}: the intact test gives k_T = {k1:e} N·m/rad and alpha = {alpha:e}, outside k_T in [1e-8, 1e3], alpha in [1e-4, 1]: not a costal break that softens when it buckles"
-        )));
-    }
-    // θ = F (X − L1)/k on the intact branch: last intact step, and the first buckled step before it buckles
-    let s1 = x / (a / k1 + b);
-    let last = intact_pts.last().unwrap();
-    let first_buckled = loading[split].base_angle_deg.to_radians();
-    let th_lo = (s1 * last.0 * (x - l1) / k1).to_degrees();
-    let th_hi = (s1 * first_buckled * (x - l1) / k1).to_degrees();
-    let n_int = intact_pts.len() as f64;
-    let n_b = buckled_pts.len() as f64;
-    let tc = 0.5 * (th_lo + th_hi);
-    if !(tc.is_finite() && tc > 0.0 && tc <= 90.0) {
-        return Err(Error::Other(format!(
-            "{intact_src}: the intact test gives theta_c = {tc:e} deg, outside (0, 90] deg: the force drop is not a buckling of the costal break"
-        )));
-    }
-    Ok(FitResult {
-        youngs_modulus: e,
-        youngs_modulus_stderr: se_e,
-        k_t: k1,
-        k_t_stderr: se_k1,
-        alpha,
-        alpha_stderr: se_alpha,
-        theta_c_deg: 0.5 * (th_lo + th_hi),
-        theta_c_deg_stderr: (th_hi - th_lo) / 12f64.sqrt(),
-        theta_c_bracket_deg: [th_lo, th_hi],
-        trimmed_residual_rms: rms_t,
-        intact_residual_rms: ((rms1 * rms1 * n_int + rms2 * rms2 * n_b) / (n_int + n_b)).sqrt(),
-        intact_points: intact_pts.len(),
-        buckled_points: buckled_pts.len(),
-    })
+    Ok((loading, split, intact_pts, buckled_pts))
 }
 
 impl FitResult {

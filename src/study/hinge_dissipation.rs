@@ -36,7 +36,7 @@ impl Default for HingeDissipationSpec {
             damping_ratios: vec![0.0, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0],
             snap_fractions: vec![0.0, 0.5, 1.0],
             steps: 500,
-            deflection: Deflection::Small,
+            deflection: Deflection::STUDY_DEFAULT,
             clearance: Some((ClearanceSpec::default(), 6.0)),
         }
     }

@@ -267,12 +267,13 @@ pub fn pulse_table(r: &PulseResult) -> String {
         r.steps,
         r.elements,
         r.deflection.name(),
-        match r.deflection {
-            crate::fe::Deflection::Small => String::new(),
-            crate::fe::Deflection::Large => format!(
+        if crate::fe::formulation::info(r.deflection).iterative {
+            format!(
                 " ({:.2} Newton iterations/step; tip shortening {:.4e} m)",
                 r.newton_iterations_per_step, r.tip_shortening_end
-            ),
+            )
+        } else {
+            String::new()
         },
         t.render()
     )

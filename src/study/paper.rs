@@ -14,7 +14,7 @@ use super::static_test::{
     SMALL_ANGLE_LIMIT_DEG,
 };
 use super::sweep::{run_sweep, run_sweep_with, Sweep, SweepSeries};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::fe::{exact, Deflection, HalfSinePulse, WingCase, WingParams};
 use crate::report::{OutDir, Table};
 use rayon::prelude::*;
@@ -93,10 +93,10 @@ pub const FIG9_THETA_C_DEG: f64 = 5.0;
 pub fn run_paper(wing: &WingParams) -> Result<PaperReport> {
     wing.require_uniform("paper", "the paper's report (its exact pulse responses)")?;
     let (modal, (fc, (dc, (hist, (lin, sweep))))) = rayon::join(
-        || run_modal(wing, 4, Deflection::Small),
+        || run_modal(wing, 4, Deflection::STUDY_DEFAULT),
         || {
             rayon::join(
-                || frequency_convergence(wing, 4, Deflection::Small),
+                || frequency_convergence(wing, 4, Deflection::STUDY_DEFAULT),
                 || {
                     rayon::join(
                         || {
@@ -104,7 +104,7 @@ pub fn run_paper(wing: &WingParams) -> Result<PaperReport> {
                                 wing,
                                 FIG9_TD_FRAC,
                                 FIG9_THETA_C_DEG.to_radians(),
-                                Deflection::Small,
+                                Deflection::STUDY_DEFAULT,
                             )
                         },
                         || {
@@ -120,7 +120,7 @@ pub fn run_paper(wing: &WingParams) -> Result<PaperReport> {
                                                     run_sweep_with(
                                                         wing,
                                                         500,
-                                                        Deflection::Large,
+                                                        Deflection::LARGE_ROTATION,
                                                         &|| {},
                                                     )
                                                 },
@@ -139,7 +139,7 @@ pub fn run_paper(wing: &WingParams) -> Result<PaperReport> {
     let (modal, fc, dc, hist, lin, sweep, sweep_large) =
         (modal?, fc?, dc?, hist?, lin?, sweep?, sweep_large?);
     let (static_trimmed, static_intact) = static_tests(wing)?;
-    let mut reproduction = reproduction_table(wing, &modal, &hist, &sweep, &dc);
+    let mut reproduction = reproduction_table(wing, &modal, &hist, &sweep, &dc)?;
     let xi = static_intact.load_cell_x_m;
     let psi = buckling_base_angle_deg(wing, xi);
     reproduction.push(ReproductionRow {
@@ -236,16 +236,47 @@ fn ratio_row(
     }
 }
 
+/// The paper's numbers beside wingstrike's (and the exact value where there is one), each with
+/// whether they agree and why not.
 pub fn reproduction_table(
     wing: &WingParams,
     modal: &ModalStudy,
     hist: &[PulseResult],
     sweep: &Sweep,
     dc: &DynamicConvergence,
-) -> Vec<ReproductionRow> {
+) -> Result<Vec<ReproductionRow>> {
+    let missing = |what: &str| Error::Other(format!("the paper's studies have no {what}"));
+    let cfg = |n: &str| {
+        modal
+            .configurations
+            .iter()
+            .find(|c| c.name == n)
+            .ok_or_else(|| missing(&format!("`{n}` configuration")))
+    };
+    let series = |td: f64| {
+        sweep
+            .series
+            .iter()
+            .find(|s| (s.td_frac - td).abs() < 1e-12)
+            .ok_or_else(|| missing(&format!("sweep at T_d = {td}")))
+    };
+    let buck = hist
+        .iter()
+        .find(|r| r.case == WingCase::Buckle)
+        .ok_or_else(|| missing("buckling time history"))?;
+    let (s1, s2, s10) = (series(0.01)?, series(0.02)?, series(0.10)?);
+    let mut rows = frequency_rows([cfg("homog")?, cfg("intact")?, cfg("buckled")?]);
+    rows.extend(load_rows(wing));
+    rows.extend(sweep_ratio_rows(s1, s10));
+    rows.extend(theta_c_rows([s1, s2, s10]));
+    rows.extend(reduction_rows(s2, s10, dc));
+    rows.extend(history_rows(hist, buck));
+    Ok(rows)
+}
+
+/// f1 of the homogeneous, intact and buckled wings (§4.1).
+fn frequency_rows([h, i, b]: [&super::modal::ConfigurationModes; 3]) -> Vec<ReproductionRow> {
     let mut rows = vec![];
-    let cfg = |n: &str| modal.configurations.iter().find(|c| c.name == n).unwrap();
-    let (h, i, b) = (cfg("homog"), cfg("intact"), cfg("buckled"));
     let freq_row = |q: &str,
                     paper: f64,
                     c: &super::modal::ConfigurationModes,
@@ -286,6 +317,12 @@ pub fn reproduction_table(
         "",
         "with alpha k_T = 0.77 mN mm/rad the exact f1 is 391 Hz; the paper's 494 Hz is within 1 % of the intact wing's 498 Hz, so its labels or parameters differ from Table 1",
     ));
+    rows
+}
+
+/// Eq. 14's F_max and the rigid wing's angular impulse.
+fn load_rows(wing: &WingParams) -> Vec<ReproductionRow> {
+    let mut rows = vec![];
     let p1 = HalfSinePulse::paper(wing, 0.01, 150.0);
     let p10 = HalfSinePulse::paper(wing, 0.10, 150.0);
     rows.push(ReproductionRow {
@@ -305,14 +342,12 @@ pub fn reproduction_table(
         agrees: (rigid * 1e12 / 460.0 - 1.0).abs() < 0.01,
         note: "lower by 2.7 %: I0 = rho A L^3/3 with A = pi d^2/4 gives 447; 460 would need L = 5.71 mm or A = 0.00808 mm^2".into(),
     });
-    let series = |td: f64| {
-        sweep
-            .series
-            .iter()
-            .find(|s| (s.td_frac - td).abs() < 1e-12)
-            .unwrap()
-    };
-    let (s1, s2, s10) = (series(0.01), series(0.02), series(0.10));
+    rows
+}
+
+/// The 1 % → 10 % ratios of ΔL, M_peak and σ_peak (§4.2).
+fn sweep_ratio_rows(s1: &SweepSeries, s10: &SweepSeries) -> Vec<ReproductionRow> {
+    let mut rows = vec![];
     let r = |a: &PulseResult, b: &PulseResult, f: fn(&PulseResult) -> f64| f(b).abs() / f(a).abs();
     let why_ratio = "differs: the paper's runs evidently used other wing parameters (its 798 Hz intact f1 is unreachable with Table 1); wingstrike's value is converged (see dynamic convergence)";
     rows.push(ratio_row(
@@ -363,7 +398,13 @@ pub fn reproduction_table(
         "matches within 10 %",
         why_ratio,
     ));
-    for (s, paper) in [(s1, 7.25), (s2, 11.5), (s10, 2.5)] {
+    rows
+}
+
+/// The largest θc that buckles at T_d = 1, 2 and 10 %.
+fn theta_c_rows(series: [&SweepSeries; 3]) -> Vec<ReproductionRow> {
+    let mut rows = vec![];
+    for (s, paper) in series.into_iter().zip([7.25, 11.5, 2.5]) {
         let ours = s.largest_buckling_theta_c_deg.unwrap_or(0.0);
         rows.push(ReproductionRow {
             quantity: format!("largest theta_c that buckles, T_d = {} %", s.td_frac * 100.0),
@@ -382,6 +423,16 @@ pub fn reproduction_table(
             },
         });
     }
+    rows
+}
+
+/// The ranges of the reductions (and σ's increase) with buckling at T_d = 2 and 10 %.
+fn reduction_rows(
+    s2: &SweepSeries,
+    s10: &SweepSeries,
+    dc: &DynamicConvergence,
+) -> Vec<ReproductionRow> {
+    let mut rows = vec![];
     let range = |f: fn(&super::sweep::SweepPoint) -> f64| {
         let v: Vec<f64> = [s2, s10]
             .iter()
@@ -437,7 +488,12 @@ pub fn reproduction_table(
             },
         });
     }
-    let buck = hist.iter().find(|r| r.case == WingCase::Buckle).unwrap();
+    rows
+}
+
+/// Fig. 9: the buckling time and the sign of M_base at T_d.
+fn history_rows(hist: &[PulseResult], buck: &PulseResult) -> Vec<ReproductionRow> {
+    let mut rows = vec![];
     let frac = buck.buckled_at_frac.unwrap_or(f64::NAN);
     rows.push(ReproductionRow {
         quantity: "Fig. 9: buckling time, T_d = 2 %, theta_c = 5 deg".into(),
@@ -494,7 +550,7 @@ pub fn reproduction_text(rows: &[ReproductionRow]) -> String {
         ]);
     }
     format!(
-        "Reproduction of Jankauski et al. 2022 (SPEC section 8) with Table 1's wing\n{}",
+        "Reproduction of Jankauski et al. 2022 (docs section 10) with Table 1's wing\n{}",
         t.render()
     )
 }

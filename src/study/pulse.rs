@@ -1,5 +1,5 @@
 //! One half-sine pulse run (paper §4.2): the wing at rest, the tip pulse over [0, T_d] on a
-//! grid of `steps` intervals, and the quantities of SPEC §6.
+//! grid of `steps` intervals, and the quantities of docs §2.6.
 
 use crate::error::{count_within, within, Result};
 use crate::fe::params::MAX_ELEMENTS;
@@ -53,7 +53,7 @@ impl PulseSpec {
             scheme: NewmarkScheme::default(),
             damping: None,
             wingbeat_hz: crate::fe::loads::PAPER_WINGBEAT_HZ,
-            deflection: Deflection::Small,
+            deflection: Deflection::STUDY_DEFAULT,
             hht_alpha: 0.0,
             direction: LoadDirection::Dead,
             record: false,
@@ -123,7 +123,7 @@ impl Serialize for RowMajor {
     }
 }
 
-/// The results of SPEC §6 for one pulse (SI; signed values keep their sign).
+/// The results of docs §2.6 for one pulse (SI; signed values keep their sign).
 #[derive(Debug, Clone, Serialize)]
 pub struct PulseResult {
     pub case: WingCase,
@@ -184,14 +184,13 @@ pub fn run_pulse(base: &WingParams, spec: &PulseSpec) -> Result<PulseResult> {
     run_half_sine(&wing, spec, pulse)
 }
 
-/// Runs a given half-sine pulse (any amplitude, duration and position) on `wing` as it is;
-/// `spec` gives the case, steps, switch mode, damping and formulation (its overrides are not
-/// applied).
-pub fn run_half_sine(
+/// The formulation of a pulse run (time step T_d/steps); refuses a follower load on a wing
+/// whose sections do not turn and a load point off the wing.
+fn pulse_formulation(
     wing: &WingParams,
     spec: &PulseSpec,
-    pulse: HalfSinePulse,
-) -> Result<PulseResult> {
+    pulse: &HalfSinePulse,
+) -> Result<Box<dyn formulation::Formulation>> {
     let h = pulse.duration_s / spec.steps as f64;
     let form = formulation::build(
         spec.deflection,
@@ -225,6 +224,18 @@ pub fn run_half_sine(
             format!("{} m lies outside the wing [0, {l}] m", pulse.x_m),
         ));
     }
+    Ok(form)
+}
+
+/// Runs a given half-sine pulse (any amplitude, duration and position) on `wing` as it is;
+/// `spec` gives the case, steps, switch mode, damping and formulation (its overrides are not
+/// applied).
+pub fn run_half_sine(
+    wing: &WingParams,
+    spec: &PulseSpec,
+    pulse: HalfSinePulse,
+) -> Result<PulseResult> {
+    let form = pulse_formulation(wing, spec, &pulse)?;
     let force = |t: f64| pulse.force(t);
     let mut load = PointForce {
         point: form.mesh().point_at(pulse.x_m),

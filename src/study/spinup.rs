@@ -9,7 +9,7 @@ use crate::error::Result;
 use crate::fe::formulation::{self, NoLoad};
 use crate::fe::small_wing::SpinSofteningLinear;
 use crate::fe::{Deflection, FormulationSpec, RootPose, WingCase, WingParams};
-use crate::sandbox::kinematics::ramp;
+use crate::util::ramp;
 use serde::Serialize;
 
 pub const RAMP_S: f64 = 15.0;

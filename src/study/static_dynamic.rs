@@ -57,112 +57,26 @@ pub fn run_dynamic_static(
     wing: &WingParams,
     spec: &DynamicStaticSpec,
 ) -> Result<DynamicStaticResult> {
-    let src = "static";
-    within(src, "rate_deg_per_s", spec.rate_deg_per_s, 1e-6, 1e7)?;
-    within(src, "max_angle_deg", spec.max_angle_deg, 1e-3, 90.0)?;
+    check_spec(wing, spec)?;
     let x = spec.load_cell_x_m;
-    let l1 = wing.beam1.length_m;
-    if !(x > l1 * 1.01 && x <= wing.total_length_m()) {
-        return Err(Error::invalid(
-            src,
-            "load_cell_x",
-            format!(
-                "the dynamic intact test needs the cell distal of the costal break: {} < X <= {} m, got {x}",
-                1.01 * l1,
-                wing.total_length_m()
-            ),
-        ));
-    }
-    if wing.hinge.snap_fraction > 0.0 {
-        return Err(Error::invalid(
-            src,
-            "hinge.snap_fraction",
-            "the snap scales the wing's motion relative to its root, which the load cell imposes in this test (it would strike the cell): run the dynamic test with the dashpot only",
-        ));
-    }
-    let (w, case) = test_wing(wing, StaticTest::Intact);
-    let base = formulation::build(
-        spec.deflection,
-        &w,
-        &FormulationSpec {
-            switch: SwitchMode::EventLocation,
-            ..FormulationSpec::new(&w, case, 1.0)
-        },
-    )?;
-    if !base.info().point_springs {
-        return Err(Error::invalid(
-            src,
-            "rate_deg_per_s",
-            format!(
-                "the dynamic test holds the wing on a spring load cell, which the {} wing does not take: run it with deflection small",
-                spec.deflection.name()
-            ),
-        ));
-    }
-    let (c_intact, _) = base.point_compliance(HingeState::Intact, x)?;
-    let (c_buckled, _) = base.point_compliance(HingeState::Buckled { positive: true }, x)?;
-    // the cell's spring K += k N Nᵀ (and in the damping's K, so that its mode is damped)
-    let k_cell = 1e4 / c_intact;
-    let cell = [PointSpring {
-        x_m: x,
-        stiffness_n_per_m: k_cell,
-    }];
-    // the step: the wing's first mode with the cell is its stiffest slow mode; resolve it
-    let f1 = base
-        .with_point_springs(&cell, 1.0)?
-        .natural_frequencies_hz(HingeState::Intact, 1)?[0];
-    let h = 1.0 / (f1 * spec.steps_per_period as f64);
+    let TestRig {
+        form,
+        c_intact,
+        c_buckled,
+        f1,
+        h,
+    } = rig(wing, spec)?;
     let rate = spec.rate_deg_per_s.to_radians();
     let t_up = spec.max_angle_deg.to_radians() / rate;
     let est_steps = 2.0 * t_up / h;
-    if est_steps > MAX_DYNAMIC_STEPS {
-        return Err(Error::invalid(
-            src,
-            "rate_deg_per_s",
-            format!("{} deg/s needs about {est_steps:.2e} steps of {h:.3e} s (more than {MAX_DYNAMIC_STEPS:e}): a faster rate or a smaller max_angle_deg", spec.rate_deg_per_s),
-        ));
-    }
-    let form = base.with_point_springs(&cell, h)?;
     // ψ(t), ψ̈(t): a cosine ramp to +R over t_r, then +R; from the buckling at t_b a cosine
     // ramp over 2t_r to −R, then −R
-    let t_r = 5.0 / f1;
-    let motion = |t: f64, t_b: f64| -> RootPose {
-        use std::f64::consts::PI;
-        let up = |t: f64| {
-            if t < t_r {
-                RootPose {
-                    angle: 0.5 * rate * (t - t_r / PI * (PI * t / t_r).sin()),
-                    rate: 0.5 * rate * (1.0 - (PI * t / t_r).cos()),
-                    acc: 0.5 * rate * PI / t_r * (PI * t / t_r).sin(),
-                }
-            } else {
-                RootPose {
-                    angle: 0.5 * rate * t_r + rate * (t - t_r),
-                    rate,
-                    acc: 0.0,
-                }
-            }
-        };
-        if t <= t_b {
-            return up(t);
-        }
-        let psi_b = up(t_b).angle;
-        let tau = t - t_b;
-        if tau < 2.0 * t_r {
-            let a = PI / (2.0 * t_r);
-            RootPose {
-                angle: psi_b + rate / a * (a * tau).sin(),
-                rate: rate * (a * tau).cos(),
-                acc: -rate * a * (a * tau).sin(),
-            }
-        } else {
-            RootPose {
-                angle: psi_b - rate * (tau - 2.0 * t_r),
-                rate: -rate,
-                acc: 0.0,
-            }
-        }
+    let base_motion = BaseMotion {
+        rate,
+        ramp_s: 5.0 / f1,
     };
+    let t_r = base_motion.ramp_s;
+    let motion = |t: f64, t_b: f64| base_motion.at(t, t_b);
     let mut t_b = f64::INFINITY;
     // the cell's spring and damper act on the wing relative to the cell, fixed in the lab (the
     // formulation's grounded spring)
@@ -209,9 +123,11 @@ pub fn run_dynamic_static(
             break;
         }
         if steps as f64 > 1.5 * est_steps + 1e4 {
-            return Err(Error::Other(format!(
-                "static: the dynamic test did not come back to 0 deg in {steps} steps"
-            )));
+            return Err(Error::invalid(
+                "static",
+                "max_angle_deg",
+                format!("the dynamic test did not come back to 0 deg in {steps} steps"),
+            ));
         }
     }
     let energies = form.energies(&d);
@@ -230,6 +146,149 @@ pub fn run_dynamic_static(
         samples,
         steps,
     })
+}
+
+/// The wing held on the load cell, and its time step.
+struct TestRig {
+    form: Box<dyn formulation::Formulation>,
+    /// The wing's compliance at the cell, intact and buckled [m/N].
+    c_intact: f64,
+    c_buckled: f64,
+    /// The first frequency with the cell [Hz] and the step resolving it [s].
+    f1: f64,
+    h: f64,
+}
+
+/// The formulation with the cell's spring (10⁴ times the wing's stiffness at X), the step
+/// resolving its first mode in `steps_per_period`; refuses a run beyond `MAX_DYNAMIC_STEPS`.
+fn rig(wing: &WingParams, spec: &DynamicStaticSpec) -> Result<TestRig> {
+    let src = "static";
+    let x = spec.load_cell_x_m;
+    let (w, case) = test_wing(wing, StaticTest::Intact);
+    let base = formulation::build(
+        spec.deflection,
+        &w,
+        &FormulationSpec {
+            switch: SwitchMode::EventLocation,
+            ..FormulationSpec::new(&w, case, 1.0)
+        },
+    )?;
+    if !base.info().point_springs {
+        return Err(Error::invalid(
+            src,
+            "rate_deg_per_s",
+            format!(
+                "the dynamic test holds the wing on a spring load cell, which the {} wing does not take: run it with deflection small",
+                spec.deflection.name()
+            ),
+        ));
+    }
+    let (c_intact, _) = base.point_compliance(HingeState::Intact, x)?;
+    let (c_buckled, _) = base.point_compliance(HingeState::Buckled { positive: true }, x)?;
+    // the cell's spring K += k N Nᵀ (and in the damping's K, so that its mode is damped)
+    let k_cell = 1e4 / c_intact;
+    let cell = [PointSpring {
+        x_m: x,
+        stiffness_n_per_m: k_cell,
+    }];
+    // the step: the wing's first mode with the cell is its stiffest slow mode; resolve it
+    let f1 = base
+        .with_point_springs(&cell, 1.0)?
+        .natural_frequencies_hz(HingeState::Intact, 1)?[0];
+    let h = 1.0 / (f1 * spec.steps_per_period as f64);
+    let rate = spec.rate_deg_per_s.to_radians();
+    let t_up = spec.max_angle_deg.to_radians() / rate;
+    let est_steps = 2.0 * t_up / h;
+    if est_steps > MAX_DYNAMIC_STEPS {
+        return Err(Error::invalid(
+            src,
+            "rate_deg_per_s",
+            format!("{} deg/s needs about {est_steps:.2e} steps of {h:.3e} s (more than {MAX_DYNAMIC_STEPS:e}): a faster rate or a smaller max_angle_deg", spec.rate_deg_per_s),
+        ));
+    }
+    Ok(TestRig {
+        form: base.with_point_springs(&cell, h)?,
+        c_intact,
+        c_buckled,
+        f1,
+        h,
+    })
+}
+
+/// The base's motion ψ(t): a cosine ramp to +R over `ramp_s`, then +R; from the buckling at
+/// t_b a cosine ramp over 2·`ramp_s` to −R, then −R.
+struct BaseMotion {
+    rate: f64,
+    ramp_s: f64,
+}
+
+impl BaseMotion {
+    fn at(&self, t: f64, t_b: f64) -> RootPose {
+        use std::f64::consts::PI;
+        let (rate, t_r) = (self.rate, self.ramp_s);
+        let up = |t: f64| {
+            if t < t_r {
+                RootPose {
+                    angle: 0.5 * rate * (t - t_r / PI * (PI * t / t_r).sin()),
+                    rate: 0.5 * rate * (1.0 - (PI * t / t_r).cos()),
+                    acc: 0.5 * rate * PI / t_r * (PI * t / t_r).sin(),
+                }
+            } else {
+                RootPose {
+                    angle: 0.5 * rate * t_r + rate * (t - t_r),
+                    rate,
+                    acc: 0.0,
+                }
+            }
+        };
+        if t <= t_b {
+            return up(t);
+        }
+        let psi_b = up(t_b).angle;
+        let tau = t - t_b;
+        if tau < 2.0 * t_r {
+            let a = PI / (2.0 * t_r);
+            RootPose {
+                angle: psi_b + rate / a * (a * tau).sin(),
+                rate: rate * (a * tau).cos(),
+                acc: -rate * a * (a * tau).sin(),
+            }
+        } else {
+            RootPose {
+                angle: psi_b - rate * (tau - 2.0 * t_r),
+                rate: -rate,
+                acc: 0.0,
+            }
+        }
+    }
+}
+
+/// The rate, the largest angle, the cell distal of the break, no snap.
+fn check_spec(wing: &WingParams, spec: &DynamicStaticSpec) -> Result<()> {
+    let src = "static";
+    within(src, "rate_deg_per_s", spec.rate_deg_per_s, 1e-6, 1e7)?;
+    within(src, "max_angle_deg", spec.max_angle_deg, 1e-3, 90.0)?;
+    let x = spec.load_cell_x_m;
+    let l1 = wing.beam1.length_m;
+    if !(x > l1 * 1.01 && x <= wing.total_length_m()) {
+        return Err(Error::invalid(
+            src,
+            "load_cell_x",
+            format!(
+                "the dynamic intact test needs the cell distal of the costal break: {} < X <= {} m, got {x}",
+                1.01 * l1,
+                wing.total_length_m()
+            ),
+        ));
+    }
+    if wing.hinge.snap_fraction > 0.0 {
+        return Err(Error::invalid(
+            src,
+            "hinge.snap_fraction",
+            "the snap scales the wing's motion relative to its root, which the load cell imposes in this test (it would strike the cell): run the dynamic test with the dashpot only",
+        ));
+    }
+    Ok(())
 }
 
 impl DynamicStaticResult {

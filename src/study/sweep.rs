@@ -57,7 +57,7 @@ pub fn change_against_homog(r: &PulseResult, homog: &PulseResult) -> [f64; 3] {
 
 /// Runs the sweep; `progress` is called once per finished run.
 pub fn run_sweep(wing: &WingParams, steps: usize, progress: &(dyn Fn() + Sync)) -> Result<Sweep> {
-    run_sweep_with(wing, steps, crate::fe::Deflection::Small, progress)
+    run_sweep_with(wing, steps, crate::fe::Deflection::STUDY_DEFAULT, progress)
 }
 
 /// The sweep with a chosen beam theory.

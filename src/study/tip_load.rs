@@ -1,4 +1,4 @@
-//! Static dead tip load (SPEC §10): the wing clamped at rest, a force P at the tip across the
+//! Static dead tip load (docs §4.1): the wing clamped at rest, a force P at the tip across the
 //! undeformed span, in the homogeneous, intact or buckled configuration, by either beam theory,
 //! beside the exact solution (the linear closed form for `small`, the extensible elastica for
 //! `large`).
