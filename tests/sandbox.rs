@@ -236,6 +236,8 @@ fn half_sine_through_the_contact_path_reproduces_the_pulse_run() {
         let mut sc = Scene::from_str_named(&text, "pulse.toml").unwrap();
         sc.record.every = 1;
         sc.wing.deflection = Some(deflection);
+        // the pulse run's scheme: average acceleration
+        sc.time.hht_alpha = 0.0;
         let mut sb = Sandbox::new(sc).unwrap();
         sb.prescribed_force = Some(Box::new(move |t| (pulse.x_m, pulse.force(t))));
         let mut mb = vec![];
@@ -1232,4 +1234,34 @@ fn a_struck_stem_pushes_the_stalk_behind_it() {
         with[0] < without[0],
         "the stalk did not hold the struck stem back: {with:?} {without:?}"
     );
+}
+
+/// The run-time guard stops a run on a state no vein reaches, at once, naming time and step: a
+/// tip force a thousand times a strike's, switched on in one step, turns the tip section by more
+/// than the guard's 0.5 rad per step (or strains the vein past 20 %) within a few steps.
+#[test]
+fn the_guard_stops_a_state_no_vein_reaches_at_once() {
+    let mut sc = Scene::from_str_named(BASE, "guard.toml").unwrap();
+    sc.wing.deflection = Some(Deflection::Large);
+    let l = WingParams::yellowjacket_dried().total_length_m();
+    let mut sb = Sandbox::new(sc).unwrap();
+    sb.prescribed_force = Some(Box::new(move |t| (l, if t > 2e-6 { 5.0 } else { 0.0 })));
+    let mut err = None;
+    for _ in 0..50 {
+        if let Err(e) = sb.step() {
+            err = Some(e);
+            break;
+        }
+    }
+    let e = err.expect("the guard must stop the run");
+    let text = e.to_string();
+    assert!(
+        matches!(e.root(), wingstrike::Error::Diverged { step, .. } if *step < 20),
+        "{text}"
+    );
+    assert!(
+        text.contains("in one step") || text.contains("bending strain"),
+        "{text}"
+    );
+    assert!(text.contains("guard.toml"), "{text}");
 }

@@ -94,3 +94,87 @@ fn ten_wingbeats_run_in_constant_memory_without_energy_drift() {
 fn ten_thousand_wingbeats_run_in_constant_memory_without_energy_drift() {
     check(10_000.0);
 }
+
+/// The long-run regression of the trapezoidal rule: single-stem ran 244 wingbeats and then, in
+/// free flight, the tip's section rotation jumped by 2π and the run broke (the period-2
+/// oscillation of q̇ and q̈ that contacts start in the stiffly damped section rotations grew
+/// until it dominated Newton's residual scale). 300 wingbeats end `ok`, the coupling balance
+/// within 0.5 %, on a limit cycle: the last strikes repeat those of three wingbeats before
+/// (the stem's motion has period three wingbeats) to 1 % in peak moment and impulse.
+#[test]
+fn three_hundred_wingbeats_of_single_stem_end_ok_on_a_limit_cycle() {
+    let text = std::fs::read_to_string("scenes/single-stem.toml")
+        .unwrap()
+        .replace(
+            "duration_wingbeats = 1.0",
+            "duration_wingbeats = 300.0\nallow_large = true",
+        )
+        .replace(
+            "every = 5",
+            "every = 500\nmax_samples = 100\nmax_strike_histories = 2",
+        );
+    let sc = Scene::from_str_named(&text, "long.toml").unwrap();
+    let (_, s) = wingstrike::sandbox::run::run_scene(sc, &mut |_, _| {}).unwrap();
+    assert!(
+        s.energy_error.abs() < 0.005,
+        "balance {:.3e}",
+        s.energy_error
+    );
+    assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+    let c = &s.collisions;
+    assert!(c.len() >= 590, "{} strikes", c.len());
+    for k in 1..=2 {
+        let (a, b) = (&c[c.len() - k], &c[c.len() - k - 6]);
+        let period = a.start - b.start;
+        assert!((period - 3.0 / 150.0).abs() < 1e-4, "period {period}");
+        for (name, x, y) in [
+            ("peak moment", a.peak_moment, b.peak_moment),
+            ("impulse", a.impulse, b.impulse),
+        ] {
+            assert!((x - y).abs() < 0.01 * y.abs(), "{name}: {x:e} vs {y:e}");
+        }
+    }
+}
+
+/// Every shipped scene runs 300 wingbeats `ok`, its coupling balance within 0.5 % (about 30 min
+/// on one core: `cargo test --release --test soak -- --ignored every_shipped_scene`).
+#[test]
+#[ignore = "about 30 min: 300 wingbeats of every shipped scene"]
+fn every_shipped_scene_runs_three_hundred_wingbeats_ok() {
+    let mut failures = vec![];
+    let mut paths: Vec<_> = std::fs::read_dir("scenes")
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    paths.sort();
+    for p in paths {
+        let mut sc = Scene::from_file(&p).unwrap();
+        sc.time.duration_s = None;
+        sc.time.duration_wingbeats = Some(300.0);
+        sc.time.allow_large = true;
+        sc.record.every = 500;
+        sc.record.max_samples = 100;
+        sc.record.max_strike_histories = 2;
+        let t0 = std::time::Instant::now();
+        match wingstrike::sandbox::run::run_scene(sc, &mut |_, _| {}) {
+            Ok((_, s)) => {
+                eprintln!(
+                    "{}: ok, {} strikes, balance {:.3e}, {:.0} s",
+                    p.display(),
+                    s.collisions.len(),
+                    s.energy_error,
+                    t0.elapsed().as_secs_f64()
+                );
+                if s.energy_error.abs() > 0.005 {
+                    failures.push(format!("{}: balance {:.3e}", p.display(), s.energy_error));
+                }
+            }
+            Err(e) => {
+                eprintln!("{}: {e}", p.display());
+                failures.push(format!("{}: {e}", p.display()));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}

@@ -17,7 +17,7 @@ use std::sync::Arc;
 
 const MAGIC: &[u8; 6] = b"WSCKPT";
 /// The checkpoint format; a checkpoint of another format is refused.
-pub const FORMAT: u16 = 1;
+pub const FORMAT: u16 = 2;
 
 /// A file a run read, and its content hash.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -68,7 +68,7 @@ impl SandboxModel {
             deflection,
             h_fe,
             scene.record.energy,
-            scene.time.newton_tolerance,
+            &scene.time,
         )
         .map_err(|e| e.within(&src, None))?;
         let contact = scene.contact_spec();

@@ -55,6 +55,9 @@ pub struct SandboxData {
     pub most_awake: usize,
     /// Path length of the root so far [m].
     pub distance_flown_m: f64,
+    /// The hinge angle and the tip's section rotation at the end of the last coupled step
+    /// [rad] (for the guard's jump test).
+    pub guard_angles: [f64; 2],
 }
 
 /// What the coupling carries from one substep (or coupled step) to the next.
@@ -190,6 +193,7 @@ impl Sandbox {
             last_obstacle_force: Vector::ZERO,
             most_awake: 0,
             distance_flown_m: 0.0,
+            guard_angles: [0.0; 2],
         })
     }
 
@@ -285,7 +289,7 @@ impl Sandbox {
         if self.data.steps_done.is_multiple_of(every) {
             self.record()?;
         }
-        guard(&self.model, &self.data, self.prescribed_force.is_some())
+        guard(&self.model, &mut self.data, self.prescribed_force.is_some())
     }
 
     /// Streams the time series: every `record.every` steps a row of
@@ -705,42 +709,14 @@ fn free_flight_force(m: &SandboxModel, body: &BodyRotation, wing_force: Vector) 
 /// the body's rate finite, and the coupling's energy balance within 5× its largest term (a
 /// smaller miss is a warning at the end). Else an error naming the time, the step, what
 /// diverged and the likely cause.
-fn guard(m: &SandboxModel, d: &SandboxData, prescribed: bool) -> Result<()> {
-    let l = m.wing.total_length_m();
-    let root = m.root_pose(&d.body, d.t, d.t);
+fn guard(m: &SandboxModel, d: &mut SandboxData, prescribed: bool) -> Result<()> {
+    let what = unreachable_state(m, d, prescribed);
     let fe = WingView {
         form: m.form.as_ref(),
         data: &d.wing,
     };
-    let tip = fe.tip_deflection(&root);
-    let m_base = fe.base_moment();
-    // the balance once the contacts have done measurable work (its first substeps are ratios of
-    // round-off)
-    let e = &d.obs.energy;
-    let balance =
-        if !prescribed && (e.largest_term > GUARD_ENERGY_FLOOR_J || !e.largest_term.is_finite()) {
-            e.error()
-        } else {
-            0.0
-        };
-    let what = if !(tip.is_finite() && m_base.is_finite() && fe.hinge_angle().is_finite()) {
-        Some("the wing's state is not finite".to_string())
-    } else if tip.abs() > m.form.info().diverged_tip_spans * l {
-        Some(format!(
-            "the tip is {:.3e} m across the root's span direction, {:.1} spans",
-            tip,
-            tip.abs() / l
-        ))
-    } else if !d.body.omega.is_finite() {
-        Some("the body's rate is not finite".to_string())
-    } else if !balance.is_finite() || balance.abs() > DIVERGED_ENERGY_BALANCE {
-        Some(format!(
-            "the coupling energy balance is off by {:.3e} of its largest term",
-            balance
-        ))
-    } else {
-        None
-    };
+    let root = m.root_pose(&d.body, d.t, d.t);
+    d.guard_angles = [fe.hinge_angle(), m.form.tip_rotation(&d.wing, &root.fe())];
     match what {
         None => Ok(()),
         Some(w) => {
@@ -751,11 +727,12 @@ fn guard(m: &SandboxModel, d: &SandboxData, prescribed: bool) -> Result<()> {
                 step: d.steps_done,
                 what: w,
                 cause: format!(
-                    "the contact (contact.normal_stiffness_n_per_m = {}, contact.friction = {}) too stiff for time.dt_s = {:e} s with {} FE substeps: reduce dt_s, raise fe_substeps, or soften the contact",
+                    "the contact (contact.normal_stiffness_n_per_m = {}, contact.friction = {}) too stiff for time.dt_s = {:e} s with {} FE substeps, or an implicit wing without numerical damping (time.hht_alpha = {}): reduce dt_s, raise fe_substeps, soften the contact or raise hht_alpha",
                     c.normal_stiffness_n_per_m,
                     c.friction,
                     sc.time.dt_s,
-                    sc.time.fe_substeps
+                    sc.time.fe_substeps,
+                    sc.time.hht_alpha
                 ),
                 field: Some("time.dt_s".into()),
             }
@@ -763,6 +740,92 @@ fn guard(m: &SandboxModel, d: &SandboxData, prescribed: bool) -> Result<()> {
         }
     }
 }
+
+/// What about the state after a coupled step no vein reaches, if anything (docs §8.1): a state
+/// that is not finite, a tip beyond the formulation's reach, a hinge angle or tip section
+/// rotation that changed by more than [`GUARD_ANGLE_JUMP_RAD`] in one step, a bending strain
+/// beyond [`GUARD_STRAIN`], a contact force beyond [`GUARD_FORCE_FACTOR`]·k·r_vein, or a
+/// coupling balance off by more than [`DIVERGED_ENERGY_BALANCE`].
+fn unreachable_state(m: &SandboxModel, d: &SandboxData, prescribed: bool) -> Option<String> {
+    let w = &m.wing;
+    let l = w.total_length_m();
+    let root = m.root_pose(&d.body, d.t, d.t);
+    let fe = WingView {
+        form: m.form.as_ref(),
+        data: &d.wing,
+    };
+    let tip = fe.tip_deflection(&root);
+    let m_base = fe.base_moment();
+    let theta = fe.hinge_angle();
+    let tip_rotation = m.form.tip_rotation(&d.wing, &root.fe());
+    // the balance once the contacts have done measurable work (its first substeps are ratios of
+    // round-off)
+    let e = &d.obs.energy;
+    let balance =
+        if !prescribed && (e.largest_term > GUARD_ENERGY_FLOOR_J || !e.largest_term.is_finite()) {
+            e.error()
+        } else {
+            0.0
+        };
+    let (sigma, x_sigma) = d.obs.peak_stress;
+    let youngs = if x_sigma <= w.beam1.length_m {
+        w.beam1.youngs_modulus_pa
+    } else {
+        w.beam2.youngs_modulus_pa
+    };
+    let force_limit = GUARD_FORCE_FACTOR * m.law.stiffness_n_per_m * mm_to_m(m.radius_mm);
+    let jumps = [theta - d.guard_angles[0], tip_rotation - d.guard_angles[1]];
+    if !(tip.is_finite() && m_base.is_finite() && theta.is_finite() && tip_rotation.is_finite()) {
+        Some("the wing's state is not finite".to_string())
+    } else if tip.abs() > m.form.info().diverged_tip_spans * l {
+        Some(format!(
+            "the tip is {:.3e} m across the root's span direction, {:.1} spans",
+            tip,
+            tip.abs() / l
+        ))
+    } else if d.steps_done > 1 && jumps[0].abs() > GUARD_ANGLE_JUMP_RAD {
+        Some(format!(
+            "the hinge angle changed by {:.3} rad in one step (from {:.4} to {:.4} rad; limit {GUARD_ANGLE_JUMP_RAD} rad)",
+            jumps[0], d.guard_angles[0], theta
+        ))
+    } else if d.steps_done > 1 && jumps[1].abs() > GUARD_ANGLE_JUMP_RAD {
+        Some(format!(
+            "the tip's section rotation changed by {:.3} rad in one step (limit {GUARD_ANGLE_JUMP_RAD} rad)",
+            jumps[1]
+        ))
+    } else if sigma / youngs > GUARD_STRAIN {
+        Some(format!(
+            "the bending strain reached {:.1} % at x = {:.3e} m (limit {:.0} %)",
+            100.0 * sigma / youngs,
+            x_sigma,
+            100.0 * GUARD_STRAIN
+        ))
+    } else if d.last_wing_force.length() > force_limit {
+        Some(format!(
+            "the contact force on the wing is {:.3e} N, more than {GUARD_FORCE_FACTOR}·k·r_vein = {:.3e} N (a penetration of {GUARD_FORCE_FACTOR} vein radii)",
+            d.last_wing_force.length(),
+            force_limit
+        ))
+    } else if !d.body.omega.is_finite() {
+        Some("the body's rate is not finite".to_string())
+    } else if !balance.is_finite() || balance.abs() > DIVERGED_ENERGY_BALANCE {
+        Some(format!(
+            "the coupling energy balance is off by {:.3e} of its largest term",
+            balance
+        ))
+    } else {
+        None
+    }
+}
+
+/// The guard's limits (docs §8.1): no resolved motion of a vein turns a section or the hinge by
+/// more than this in one coupled step [rad].
+pub const GUARD_ANGLE_JUMP_RAD: f64 = 0.5;
+/// Bending strain no vein survives (ten times the linear elastic range that only warns).
+pub const GUARD_STRAIN: f64 = 0.2;
+/// A contact force beyond this many k·r_vein (a penetration of that many vein radii) is a
+/// contact the step could not resolve.
+pub const GUARD_FORCE_FACTOR: f64 = 20.0;
 
 fn arr(v: Vector) -> [f64; 3] {
     [v.x, v.y, v.z]

@@ -532,6 +532,10 @@ pub struct TimeSpec {
     /// term.
     #[serde(default = "default_newton_tolerance")]
     pub newton_tolerance: f64,
+    /// HHT-α of an implicit wing (0: the trapezoidal rule; numerical damping of the period-2
+    /// oscillations that contacts start), in [0, 1/3].
+    #[serde(default = "default_hht_alpha")]
+    pub hht_alpha: f64,
     /// Lifts the size limits (FE substeps, stem links, stems, wing elements) for runs that
     /// really need them.
     #[serde(default)]
@@ -546,6 +550,9 @@ fn default_iterations() -> usize {
 }
 fn default_newton_tolerance() -> f64 {
     super::wing::SANDBOX_NEWTON_TOLERANCE
+}
+fn default_hht_alpha() -> f64 {
+    super::wing::SANDBOX_HHT_ALPHA
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -1195,6 +1202,7 @@ impl Scene {
             1e-13,
             1e-3,
         )?;
+        within(src, "time.hht_alpha", t.hht_alpha, 0.0, 1.0 / 3.0)?;
         count_within(src, "time.fe_substeps", t.fe_substeps, 1, MAX_SUBSTEPS, big)?;
         count_within(
             src,

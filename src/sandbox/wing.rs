@@ -135,7 +135,15 @@ pub struct ContactResult {
 /// step.
 pub const SANDBOX_NEWTON_TOLERANCE: f64 = 1e-6;
 
-/// The formulation of a scene's wing (the model's part of the sandbox's FE wing).
+/// HHT-α of an implicit wing in scenes (`time.hht_alpha`): the trapezoidal rule (α = 0) keeps
+/// forever the period-2 oscillation of q̇ and q̈ that each contact onset or release starts in the
+/// stiffly damped section rotations (its amplification tends to −1 as λh → −∞); over hundreds of
+/// wingbeats it grows until its inertia dominates Newton's residual scale and the run breaks
+/// (docs §5.3). α = 0.01 takes it to −α/(1−α) per step and changes strikes by about 1e-5.
+pub const SANDBOX_HHT_ALPHA: f64 = 0.01;
+
+/// The formulation of a scene's wing (the model's part of the sandbox's FE wing), with the
+/// scene's `[time]` Newton tolerance and HHT-α.
 pub fn formulation_of(
     wing: &WingParams,
     case: WingCase,
@@ -143,7 +151,7 @@ pub fn formulation_of(
     deflection: Deflection,
     h_fe: f64,
     track_energy: bool,
-    newton_tolerance: f64,
+    time: &super::scene::TimeSpec,
 ) -> Result<Box<dyn Formulation>> {
     let spec = FormulationSpec {
         damping: crate::fe::DampingSpec::ModalRatio {
@@ -151,7 +159,8 @@ pub fn formulation_of(
             recompute_on_buckle: false,
         },
         track_energy,
-        newton_tolerance: Some(newton_tolerance),
+        newton_tolerance: Some(time.newton_tolerance),
+        hht_alpha: time.hht_alpha,
         ..FormulationSpec::new(wing, case, h_fe)
     };
     formulation::build(deflection, wing, &spec)
