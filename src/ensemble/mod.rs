@@ -428,8 +428,12 @@ impl Ensemble {
         Ok(e)
     }
 
+    /// Grid points: the product of the axes' lengths (saturating: a product past usize is
+    /// over every limit, never a wrapped small count).
     pub fn grid_len(&self) -> usize {
-        self.axes.iter().map(|a| a.values.len()).product()
+        self.axes
+            .iter()
+            .fold(1usize, |n, a| n.saturating_mul(a.values.len()))
     }
 
     pub fn total_runs(&self) -> usize {

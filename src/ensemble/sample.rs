@@ -20,6 +20,11 @@ pub fn range_values(start: f64, stop: f64, step: f64) -> Option<Vec<f64>> {
     if !(start.is_finite() && stop.is_finite() && step.is_finite() && step > 0.0 && stop >= start) {
         return None;
     }
-    let n = ((stop - start) / step + 1e-9).floor() as usize + 1;
-    (n <= 100_000).then(|| (0..n).map(|k| start + k as f64 * step).collect())
+    // the count as a float first: a tiny step would saturate the cast and wrap the + 1
+    let intervals = ((stop - start) / step + 1e-9).floor();
+    if !(intervals < 100_000.0) {
+        return None;
+    }
+    let n = intervals as usize + 1;
+    Some((0..n).map(|k| start + k as f64 * step).collect())
 }

@@ -20,6 +20,9 @@ pub struct Shard {
     pub n: usize,
 }
 
+/// Most shards an ensemble is split into (a Slurm array is far smaller).
+pub const MAX_SHARDS: usize = 100_000;
+
 impl Shard {
     pub const WHOLE: Shard = Shard { k: 1, n: 1 };
 
@@ -48,6 +51,13 @@ impl Shard {
         );
         if k == 0 || k > n {
             return Err(bad());
+        }
+        if n > MAX_SHARDS {
+            return Err(Error::invalid(
+                "--shard",
+                "shard",
+                format!("{n} shards is over the limit {MAX_SHARDS}"),
+            ));
         }
         Ok(Shard { k, n })
     }
@@ -287,6 +297,37 @@ pub fn collect(dir: &Path) -> Result<(Layout, Vec<RunRecord>)> {
         return Err(Error::file(dir, "holds no shard (no */shard.json): run `wingstrike ensemble FILE --out DIR [--shard K/N]` first"));
     };
     let n = first.shards;
+    let m0 = first_dir.join(SHARD_FILE);
+    if n == 0 || n > MAX_SHARDS {
+        return Err(Error::file(
+            &m0,
+            format!("is damaged: it says {n} shards (1 to {MAX_SHARDS})"),
+        ));
+    }
+    if first.layout.total_runs > super::MAX_RUNS {
+        return Err(Error::file(
+            &m0,
+            format!(
+                "is damaged: it says {} runs (at most {})",
+                first.layout.total_runs,
+                super::MAX_RUNS
+            ),
+        ));
+    }
+    let l0 = &first.layout;
+    let grid = l0
+        .axes
+        .iter()
+        .fold(1usize, |g, a| g.saturating_mul(a.values.len()));
+    if grid == 0 || l0.draws.saturating_mul(grid) != l0.total_runs {
+        return Err(Error::file(
+            &m0,
+            format!(
+                "is damaged: {} runs is not its {} draws × {grid} grid points",
+                l0.total_runs, l0.draws
+            ),
+        ));
+    }
     let mut seen: Vec<Option<PathBuf>> = vec![None; n];
     for (p, m) in &shards {
         if m.layout.hash != first.layout.hash || m.layout.wingstrike != first.layout.wingstrike {
