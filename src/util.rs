@@ -168,6 +168,43 @@ pub fn ramp(start: f64, omega: f64, ramp_s: f64, t: f64) -> (f64, f64, f64) {
     }
 }
 
+/// Largest input file read (scenes, wing files, ensembles, tables, measurements) [bytes]: a
+/// larger one (or a device that never ends) is refused before it fills memory.
+pub const MAX_INPUT_BYTES: u64 = 64 << 20;
+
+/// The text of input file `path` (`what` it is, for the message), refused past
+/// [`MAX_INPUT_BYTES`] or when it is not UTF-8.
+pub fn read_input(path: &std::path::Path, what: &str) -> crate::Result<String> {
+    use std::io::Read;
+    let err = |m: String| crate::Error::file(path, m);
+    let f = std::fs::File::open(path).map_err(|e| err(format!("cannot read {what}: {e}")))?;
+    let mut bytes = vec![];
+    f.take(MAX_INPUT_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| err(format!("cannot read {what}: {e}")))?;
+    if bytes.len() as u64 > MAX_INPUT_BYTES {
+        return Err(err(format!(
+            "{what} is larger than {} MiB: not an input file",
+            MAX_INPUT_BYTES >> 20
+        )));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        err(format!(
+            "{what} is not UTF-8 text (byte {})",
+            e.utf8_error().valid_up_to()
+        ))
+    })
+}
+
+/// At most `n` characters of `s` for a message (control characters shown escaped), "…" when cut.
+pub fn excerpt(s: &str, n: usize) -> String {
+    let mut out: String = s.chars().take(n).flat_map(char::escape_default).collect();
+    if s.chars().nth(n).is_some() {
+        out.push('…');
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -176,6 +176,40 @@ fn option_defaults(py: Python<'_>, command: &str) -> PyResult<String> {
 }
 
 /// Runs `f` without the GIL, finishing the manifests of the output directories it opened.
+/// Polls Python's signal handlers (Ctrl-C) from inside a run that released the GIL: at most
+/// every 20 ms of wall time, the GIL taken for the check only. The first exception a handler
+/// raised (KeyboardInterrupt) is kept; the run stops after its step.
+struct SignalPoll {
+    last: std::time::Instant,
+    calls: u32,
+    raised: Option<PyErr>,
+}
+
+impl SignalPoll {
+    fn new() -> Self {
+        SignalPoll {
+            last: std::time::Instant::now(),
+            calls: 0,
+            raised: None,
+        }
+    }
+
+    /// Whether a signal handler has raised (checked now when it is time).
+    fn raised(&mut self) -> bool {
+        self.calls = self.calls.wrapping_add(1);
+        if self.raised.is_none()
+            && self.calls.is_multiple_of(16)
+            && self.last.elapsed() >= std::time::Duration::from_millis(20)
+        {
+            self.last = std::time::Instant::now();
+            if let Err(e) = Python::attach(|py| py.check_signals()) {
+                self.raised = Some(e);
+            }
+        }
+        self.raised.is_some()
+    }
+}
+
 fn detached<T: Send>(
     py: Python<'_>,
     f: impl FnOnce() -> wingstrike::Result<T> + Send,
@@ -475,14 +509,25 @@ fn run_scene<'py>(
     let sc = scene(py, scene_file, scene_json)?;
     let o: api::SceneRunOptions = options(py, "run", opts)?;
     o.validate().or_raise(py)?;
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let control = api::RunControl {
         checkpoint_every_s: o.checkpoint_every_s,
-        stop: None,
+        stop: Some(stop.clone()),
     };
+    let mut poll = SignalPoll::new();
     let r = detached(py, || {
         let sb = wingstrike::sandbox::run::Sandbox::new(sc)?;
-        api::run_controlled(sb, out.as_deref(), o.view, &control, None, &mut |_, _| {})
-    })?;
+        api::run_controlled(sb, out.as_deref(), o.view, &control, None, &mut |_, _| {
+            if poll.raised() {
+                stop.store(true, std::sync::atomic::Ordering::Relaxed);
+            }
+        })
+    });
+    // Ctrl-C: the KeyboardInterrupt (with `out`, a checkpoint to resume from was written)
+    if let Some(e) = poll.raised {
+        return Err(e);
+    }
+    let r = r?;
     let summary = to_json(py, &r.summary)?;
     let (header, rows) = kept_timeseries(py, &r.sandbox)?;
     let histories = r
@@ -597,6 +642,7 @@ impl NativeSandbox {
         if *self.finished.lock().unwrap_or_else(|p| p.into_inner()) {
             return Err(py_err(py, Error::Other("the sandbox is finished".into())));
         }
+        let mut poll = SignalPoll::new();
         let r = py.detach(|| {
             let mut sb = self.lock();
             let left = sb.total_steps().saturating_sub(sb.data.steps_done);
@@ -605,9 +651,16 @@ impl NativeSandbox {
                 if let Err(e) = sb.step() {
                     return Err((i, e));
                 }
+                if poll.raised() {
+                    // Ctrl-C: the steps so far stand; the sandbox goes on at the next call
+                    return Ok(i + 1);
+                }
             }
             Ok(n)
         });
+        if let Some(e) = poll.raised {
+            return Err(e);
+        }
         match r {
             Ok(n) => Ok(n),
             Err((_, e)) => {

@@ -315,3 +315,39 @@ def test_the_clearance_example_runs(tmp_path):
     png = tmp_path / "clearance.png"
     assert png.exists() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "cleared" in o.stdout
+
+
+# ----- Ctrl-C -----------------------------------------------------------------------------------
+
+
+def _interrupt_after(seconds):
+    """SIGINT to this process after `seconds`; returns the list its send time goes into."""
+    import signal
+
+    sent = []
+
+    def fire():
+        sent.append(time.monotonic())
+        os.kill(os.getpid(), signal.SIGINT)
+
+    threading.Timer(seconds, fire).start()
+    return sent
+
+
+@pytest.mark.parametrize("how", ["run_scene", "sandbox_step"])
+def test_ctrl_c_raises_keyboard_interrupt_promptly(tmp_path, how):
+    """Ctrl-C during a long call raises KeyboardInterrupt within 0.1 s (signals are checked
+    between steps every 20 ms), not when the call returns, and never as a PanicException."""
+    text = SCENE.read_text().replace("duration_wingbeats = 1.0", "duration_wingbeats = 50.0")
+    scene = tmp_path / "long.toml"
+    scene.write_text(text)
+    sent = _interrupt_after(1.0)
+    with pytest.raises(KeyboardInterrupt):
+        if how == "run_scene":
+            ws.run_scene(scene)
+        else:
+            sb = ws.Sandbox(scene)
+            sb.step(10_000_000)
+    late = time.monotonic() - sent[0]
+    # 0.1 s is the target; the slack is for a loaded machine
+    assert late < 0.5, f"KeyboardInterrupt {late:.3f} s after the signal"

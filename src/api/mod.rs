@@ -534,7 +534,16 @@ pub fn run_controlled(
                 .checkpoint_every_s
                 .is_some_and(|t| last.elapsed().as_secs_f64() >= t);
             let Some(dir) = &dir else {
-                return Ok(());
+                // nothing to resume from: stopped is stopped
+                return match stop {
+                    true => Err(Error::Interrupted {
+                        checkpoint: PathBuf::new(),
+                        out: PathBuf::new(),
+                        t_s: sb.data.t,
+                        step: sb.data.steps_done,
+                    }),
+                    false => Ok(()),
+                };
             };
             if stop || due {
                 let bytes = sb.timeseries_sink().map(|s| s.sync()).transpose()?;

@@ -272,8 +272,12 @@ fn read_base(
             hashed.push(t.as_bytes().to_vec());
             let name = p.display().to_string();
             let doc: toml::Table = toml::from_str(&t).map_err(|e| Error::toml(&name, &t, &e))?;
-            // the scene's own checks, once, before any run
-            Scene::from_str_in(&t, &name, parent(&p))?;
+            // the scene's own checks, once, before any run; the files it names (wing file,
+            // kinematics table) are part of the ensemble's identity
+            let scene = Scene::from_str_in(&t, &name, parent(&p))?;
+            for f in scene.input_files() {
+                hashed.push(read(&f, "file the base scene names")?.into_bytes());
+            }
             return Ok((BaseKind::Scene, doc, parent(&p)));
         }
         (None, Some(p), None) => (BaseKind::Pulse, "pulse", p.clone()),
@@ -315,7 +319,7 @@ fn read_base(
 }
 
 fn read(path: &Path, what: &str) -> Result<String> {
-    std::fs::read_to_string(path).map_err(|e| Error::file(path, format!("cannot read {what}: {e}")))
+    crate::util::read_input(path, what)
 }
 
 impl Ensemble {
@@ -400,6 +404,16 @@ impl Ensemble {
                 ));
             }
             seen.push(&p.text);
+        }
+        // files an axis names (wing.file, kinematics.file = [...]): their contents, too
+        for a in axes.iter().filter(|a| a.path.text.ends_with(".file")) {
+            for v in &a.values {
+                if let Some(f) = v.as_str() {
+                    if let Ok(t) = read(&base_dir.join(f), "file an axis names") {
+                        hashed.push(t.into_bytes());
+                    }
+                }
+            }
         }
         hashed.push(env!("CARGO_PKG_VERSION").as_bytes().to_vec());
         let parts: Vec<&[u8]> = hashed.iter().map(Vec::as_slice).collect();

@@ -22,7 +22,7 @@ pub fn range_values(start: f64, stop: f64, step: f64) -> Option<Vec<f64>> {
     }
     // the count as a float first: a tiny step would saturate the cast and wrap the + 1
     let intervals = ((stop - start) / step + 1e-9).floor();
-    if !(intervals < 100_000.0) {
+    if intervals.is_nan() || intervals >= 100_000.0 {
         return None;
     }
     let n = intervals as usize + 1;

@@ -390,6 +390,7 @@ pub fn collect(dir: &Path) -> Result<(Layout, Vec<RunRecord>)> {
             let r = read_json::<RecordFile>(&rp)
                 .filter(|r| r.hash == layout.hash && r.record.run_id == id)
                 .ok_or_else(|| Error::file(&rp, "missing or unreadable run record (the shard says it is complete): run the shard again"))?;
+            check_record(&rp, &r.record, &layout, grid)?;
             records[id] = Some(r.record);
         }
     }
@@ -399,6 +400,50 @@ pub fn collect(dir: &Path) -> Result<(Layout, Vec<RunRecord>)> {
         .collect::<Option<Vec<_>>>()
         .ok_or_else(|| Error::file(dir, "a run without a record: run its shard again"))?;
     Ok((layout, records))
+}
+
+/// A record read back must be one this layout could have written: its draw, status and the
+/// counts of its values and metrics (a hand-edited record is refused, naming the field).
+fn check_record(p: &Path, r: &RunRecord, l: &Layout, grid: usize) -> Result<()> {
+    let bad = |field: &str, why: String| Error::invalid(p.display().to_string(), field, why);
+    if r.draw != r.run_id / grid {
+        return Err(bad(
+            "draw",
+            format!(
+                "{} is not run {}'s draw ({})",
+                r.draw,
+                r.run_id,
+                r.run_id / grid
+            ),
+        ));
+    }
+    if !matches!(r.status.as_str(), "ok" | "refused" | "failed") {
+        return Err(bad(
+            "status",
+            format!(
+                "`{}` is not ok, refused or failed",
+                crate::util::excerpt(&r.status, 40)
+            ),
+        ));
+    }
+    let values = l.axes.len() + l.vary.len();
+    if r.values.len() != values {
+        return Err(bad(
+            "values",
+            format!("{} values, the layout has {values}", r.values.len()),
+        ));
+    }
+    if r.metrics.len() != super::run::METRICS.len() {
+        return Err(bad(
+            "metrics",
+            format!(
+                "{} metrics, this wingstrike records {}",
+                r.metrics.len(),
+                super::run::METRICS.len()
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// What a cluster needs of the job array.

@@ -381,8 +381,7 @@ impl WingParams {
 
     /// Reads and validates a TOML wing file (see `WingFile`).
     pub fn from_toml_file(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| Error::file(path, format!("cannot read wing file: {e}")))?;
+        let text = crate::util::read_input(path, "wing file")?;
         Self::from_toml_str(&text, &path.display().to_string())
     }
 

@@ -16,6 +16,8 @@ pub struct CubicSpline {
 
 /// Most rows a kinematics table may have.
 pub const MAX_TABLE_ROWS: usize = 1_000_000;
+/// Largest stroke angle a table may give [rad] (a thousand turns: a spinning root).
+pub const MAX_TABLE_ANGLE_RAD: f64 = 1.0e4;
 
 impl CubicSpline {
     /// Knots strictly increasing in t, at least 2, all finite.
@@ -66,13 +68,14 @@ impl CubicSpline {
         Ok(CubicSpline { t, y, m })
     }
 
-    /// Reads a CSV with the header `t_s,angle_rad`.
+    /// Reads a CSV with the header `t_s,angle_rad` (at most [`MAX_TABLE_ROWS`] rows, angles
+    /// within ±[`MAX_TABLE_ANGLE_RAD`]).
     pub fn from_csv(path: &Path) -> Result<Self> {
         let src = path.display().to_string();
+        let text = crate::util::read_input(path, "kinematics table")?;
         let mut rd = csv::ReaderBuilder::new()
             .trim(csv::Trim::All)
-            .from_path(path)
-            .map_err(|e| Error::file(path, format!("cannot read kinematics table: {e}")))?;
+            .from_reader(text.as_bytes());
         let h = rd
             .headers()
             .map_err(|e| Error::file(path, format!("bad header: {e}")))?
@@ -83,7 +86,7 @@ impl CubicSpline {
                 "header",
                 format!(
                     "must be `t_s,angle_rad`, got `{}`",
-                    h.iter().collect::<Vec<_>>().join(",")
+                    crate::util::excerpt(&h.iter().collect::<Vec<_>>().join(","), 60)
                 ),
             ));
         }
@@ -106,7 +109,17 @@ impl CubicSpline {
                     })
             };
             t.push(num(0, "t_s")?);
-            y.push(num(1, "angle_rad")?);
+            let angle = num(1, "angle_rad")?;
+            if angle.is_nan() || angle.abs() > MAX_TABLE_ANGLE_RAD {
+                return Err(Error::invalid(
+                    &src,
+                    format!("row {} angle_rad", i + 2),
+                    format!(
+                        "{angle:e} is not a stroke angle (|angle| <= {MAX_TABLE_ANGLE_RAD} rad)"
+                    ),
+                ));
+            }
+            y.push(angle);
         }
         Self::new(t, y, &src)
     }

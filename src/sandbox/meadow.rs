@@ -162,6 +162,8 @@ pub struct MeadowSpec {
 
 /// Most meadow stems of an ordinary run (about 1 kB each while dormant).
 pub const MAX_MEADOW_STEMS: usize = 100_000;
+/// Most stems (and clusters) of a meadow even with `time.allow_large` (before any allocation).
+pub const MAX_MEADOW_STEMS_LARGE: usize = 10_000_000;
 
 impl MeadowSpec {
     /// Checks the fields (`big`: `time.allow_large`) and the ranges of what can be drawn: stem
@@ -174,13 +176,33 @@ impl MeadowSpec {
         }
         within(src, &f("base_y_m"), self.base_y_m, -100.0, 100.0)?;
         within(src, &f("density_per_m2"), self.density_per_m2, 0.0, 1e8)?;
-        let n = self.count();
-        let limit = if big { usize::MAX } else { MAX_MEADOW_STEMS };
-        if n as f64 > limit as f64 {
+        let n = (self.density_per_m2 * self.area()).round();
+        let limit = if big {
+            MAX_MEADOW_STEMS_LARGE
+        } else {
+            MAX_MEADOW_STEMS
+        };
+        if n > limit as f64 {
+            let hint = if big {
+                ""
+            } else {
+                " (set time.allow_large = true)"
+            };
             return Err(Error::invalid(
                 src,
                 "meadow.density_per_m2",
-                format!("{n:.3e} stems on the patch: more than {MAX_MEADOW_STEMS} (set time.allow_large = true)"),
+                format!("{n:.3e} stems on the patch: more than {limit}{hint}"),
+            ));
+        }
+        if n < 1.0 {
+            return Err(Error::invalid(
+                src,
+                "meadow.density_per_m2",
+                format!(
+                    "{:e} stems per m² on a patch of {:e} m² is no stem: raise the density or widen x_range_m and z_range_m",
+                    self.density_per_m2,
+                    self.area()
+                ),
             ));
         }
         if self.layout == Layout::Clustered {
@@ -195,10 +217,15 @@ impl MeadowSpec {
             within(src, &f("cluster_radius_m"), r, 1e-6, 100.0)?;
             let k = (c * self.area()).round();
             if k > limit as f64 {
+                let hint = if big {
+                    ""
+                } else {
+                    " (set time.allow_large = true)"
+                };
                 return Err(Error::invalid(
                     src,
                     "meadow.clusters_per_m2",
-                    format!("{k:.3e} clusters on the patch: more than {MAX_MEADOW_STEMS} (set time.allow_large = true)"),
+                    format!("{k:.3e} clusters on the patch: more than {limit}{hint}"),
                 ));
             }
         }
@@ -210,7 +237,7 @@ impl MeadowSpec {
         self.density_kg_m3
             .check(src, &f("density_kg_m3"), 1.0, 1e5)?;
         let lim = if big {
-            usize::MAX
+            super::scene::MAX_LINKS_LARGE
         } else {
             super::scene::MAX_LINKS
         };

@@ -604,6 +604,10 @@ impl Default for RecordSpec {
 /// Size limits of an ordinary run (lifted by `time.allow_large`).
 pub use crate::fe::params::MAX_ELEMENTS;
 pub const MAX_LINKS: usize = 200;
+/// `time.allow_large` lifts each size limit by this factor.
+pub const LARGE_FACTOR: usize = 1000;
+/// Most links of a meadow's stems even with `time.allow_large`.
+pub const MAX_LINKS_LARGE: usize = MAX_LINKS * LARGE_FACTOR;
 pub const MAX_STEMS: usize = 2000;
 pub const MAX_SUBSTEPS: usize = 1000;
 /// FE steps of a run (coupled steps × substeps): about an hour of the large wing.
@@ -635,7 +639,12 @@ fn count_within(
     hi: usize,
     allow_large: bool,
 ) -> Result<()> {
-    let hi = if allow_large { usize::MAX } else { hi };
+    // lifted a thousandfold, never to unbounded (a count past it would not fit in memory)
+    let hi = if allow_large {
+        hi.saturating_mul(LARGE_FACTOR)
+    } else {
+        hi
+    };
     crate::error::count_within(
         source,
         field,
@@ -678,8 +687,7 @@ pub fn norm(v: [f64; 3]) -> f64 {
 
 impl Scene {
     pub fn from_file(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| Error::file(path, format!("cannot read scene: {e}")))?;
+        let text = crate::util::read_input(path, "scene")?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         let mut s = Self::from_str_in(&text, &path.display().to_string(), dir)?;
         s.file = Some(path.to_path_buf());

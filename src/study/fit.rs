@@ -21,8 +21,7 @@ pub struct Measurement {
 
 /// Reads `base_angle_deg,force_n,phase` (one header line, rows in test order).
 pub fn read_measurements(path: &Path) -> Result<Vec<Measurement>> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| Error::file(path, format!("cannot read: {e}")))?;
+    let text = crate::util::read_input(path, "measurements")?;
     parse_measurements(&text, &path.display().to_string())
 }
 
