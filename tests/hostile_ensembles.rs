@@ -70,6 +70,18 @@ fn ranges_and_grids_that_would_wrap_their_counts_are_refused() {
         &wingstrike(d.path(), &["ensemble", "big.toml", "--out", "o"]),
         &["big.toml", "draws", "over the limit"],
     );
+    for (i, name) in ["\"x\\n$(touch pwned)\"", "\"\"", "\"a\\u0000b\""]
+        .iter()
+        .enumerate()
+    {
+        let f = format!("n{i}.toml");
+        std::fs::write(d.path().join(&f), PULSE.replacen("\"h\"", name, 1)).unwrap();
+        refused(
+            &wingstrike(d.path(), &["ensemble", &f, "--out", "o"]),
+            &[&f, "name"],
+        );
+    }
+    assert!(!d.path().join("pwned").exists());
     std::fs::write(d.path().join("ok.toml"), PULSE).unwrap();
     refused(
         &wingstrike(

@@ -336,6 +336,15 @@ impl Ensemble {
         if f.draws == 0 {
             return Err(inv("draws", "must be at least 1".into()));
         }
+        if f.name.trim().is_empty() || f.name.chars().any(char::is_control) || f.name.len() > 200 {
+            return Err(inv(
+                "name",
+                format!(
+                    "`{}` is not a name: 1 to 200 characters, none of them control characters",
+                    crate::util::excerpt(&f.name, 60)
+                ),
+            ));
+        }
         let mut hashed: Vec<Vec<u8>> = vec![text.as_bytes().to_vec()];
         let (kind, base, base_dir) = read_base(&f.base, source, dir, &mut hashed)?;
         let mut axes = vec![];
