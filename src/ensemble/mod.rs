@@ -235,6 +235,12 @@ impl FieldPath {
 }
 
 /// FNV-1a, 64 bits, as 16 hex digits.
+/// The product of axis lengths, saturating: a product past usize is over every limit, never a
+/// wrapped small count.
+pub fn grid_points(lens: impl IntoIterator<Item = usize>) -> usize {
+    lens.into_iter().fold(1usize, |n, k| n.saturating_mul(k))
+}
+
 pub fn fnv1a(parts: &[&[u8]]) -> String {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for p in parts {
@@ -451,12 +457,9 @@ impl Ensemble {
         Ok(e)
     }
 
-    /// Grid points: the product of the axes' lengths (saturating: a product past usize is
-    /// over every limit, never a wrapped small count).
+    /// Grid points: the product of the axes' lengths (see [`grid_points`]).
     pub fn grid_len(&self) -> usize {
-        self.axes
-            .iter()
-            .fold(1usize, |n, a| n.saturating_mul(a.values.len()))
+        grid_points(self.axes.iter().map(|a| a.values.len()))
     }
 
     pub fn total_runs(&self) -> usize {

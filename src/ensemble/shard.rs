@@ -276,6 +276,32 @@ pub fn run_shard(
     Ok(records)
 }
 
+/// The counts a shard.json states, checked before anything is allocated from them: 1 to
+/// [`MAX_SHARDS`] shards, at most `MAX_RUNS` runs, and runs = draws × grid points. Returns the
+/// grid points.
+fn check_counts(path: &Path, m: &ShardManifest) -> Result<usize> {
+    let l = &m.layout;
+    let damaged = |why: String| Err(Error::file(path, format!("is damaged: {why}")));
+    if m.shards == 0 || m.shards > MAX_SHARDS {
+        return damaged(format!("it says {} shards (1 to {MAX_SHARDS})", m.shards));
+    }
+    if l.total_runs > super::MAX_RUNS {
+        return damaged(format!(
+            "it says {} runs (at most {})",
+            l.total_runs,
+            super::MAX_RUNS
+        ));
+    }
+    let grid = super::grid_points(l.axes.iter().map(|a| a.values.len()));
+    if grid == 0 || l.draws.saturating_mul(grid) != l.total_runs {
+        return damaged(format!(
+            "{} runs is not its {} draws × {grid} grid points",
+            l.total_runs, l.draws
+        ));
+    }
+    Ok(grid)
+}
+
 /// Every shard under `dir`, checked: one ensemble and version, N shards each once, each
 /// complete. Returns the layout and all records in run order.
 pub fn collect(dir: &Path) -> Result<(Layout, Vec<RunRecord>)> {
@@ -297,37 +323,7 @@ pub fn collect(dir: &Path) -> Result<(Layout, Vec<RunRecord>)> {
         return Err(Error::file(dir, "holds no shard (no */shard.json): run `wingstrike ensemble FILE --out DIR [--shard K/N]` first"));
     };
     let n = first.shards;
-    let m0 = first_dir.join(SHARD_FILE);
-    if n == 0 || n > MAX_SHARDS {
-        return Err(Error::file(
-            &m0,
-            format!("is damaged: it says {n} shards (1 to {MAX_SHARDS})"),
-        ));
-    }
-    if first.layout.total_runs > super::MAX_RUNS {
-        return Err(Error::file(
-            &m0,
-            format!(
-                "is damaged: it says {} runs (at most {})",
-                first.layout.total_runs,
-                super::MAX_RUNS
-            ),
-        ));
-    }
-    let l0 = &first.layout;
-    let grid = l0
-        .axes
-        .iter()
-        .fold(1usize, |g, a| g.saturating_mul(a.values.len()));
-    if grid == 0 || l0.draws.saturating_mul(grid) != l0.total_runs {
-        return Err(Error::file(
-            &m0,
-            format!(
-                "is damaged: {} runs is not its {} draws × {grid} grid points",
-                l0.total_runs, l0.draws
-            ),
-        ));
-    }
+    let grid = check_counts(&first_dir.join(SHARD_FILE), &first)?;
     let mut seen: Vec<Option<PathBuf>> = vec![None; n];
     for (p, m) in &shards {
         if m.layout.hash != first.layout.hash || m.layout.wingstrike != first.layout.wingstrike {

@@ -110,7 +110,7 @@ fn lens(l: &Layout) -> Vec<usize> {
 
 pub fn summarise(l: &Layout, records: &[RunRecord]) -> Summary {
     let lens = lens(l);
-    let g: usize = lens.iter().product();
+    let g = super::grid_points(lens.iter().copied());
     let count = |s: &str| records.iter().filter(|r| r.status == s).count();
     let cases = (0..g)
         .map(|gi| {
@@ -383,7 +383,7 @@ fn case_label(l: &Layout, digits: &[usize]) -> String {
 
 fn figures(out: &OutDir, l: &Layout, records: &[RunRecord]) -> Result<()> {
     let lens = lens(l);
-    let g: usize = lens.iter().product();
+    let g = super::grid_points(lens.iter().copied());
     let idx = |name: &str| METRICS.iter().position(|(n, _)| *n == name);
     let present: Vec<(usize, &str, f64)> = FIGURE_METRICS
         .iter()

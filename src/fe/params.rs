@@ -235,6 +235,15 @@ impl WingParams {
         self.beam1.length_m + self.beam2.length_m
     }
 
+    /// The beam at distance x [m] from the root (the proximal one up to and at the hinge).
+    pub fn beam_at(&self, x: f64) -> &BeamSection {
+        if x <= self.beam1.length_m {
+            &self.beam1
+        } else {
+            &self.beam2
+        }
+    }
+
     pub fn beam(&self, i: usize) -> &BeamSection {
         if i == 0 {
             &self.beam1

@@ -176,25 +176,30 @@ impl MeadowSpec {
         }
         within(src, &f("base_y_m"), self.base_y_m, -100.0, 100.0)?;
         within(src, &f("density_per_m2"), self.density_per_m2, 0.0, 1e8)?;
-        let n = (self.density_per_m2 * self.area()).round();
+        let n = self.count();
         let limit = if big {
             MAX_MEADOW_STEMS_LARGE
         } else {
             MAX_MEADOW_STEMS
         };
-        if n > limit as f64 {
+        // a count of stems or clusters past the limit, refused before anything is allocated
+        let over = |field: &str, what: &str, k: f64| -> Result<()> {
+            if k <= limit as f64 {
+                return Ok(());
+            }
             let hint = if big {
                 ""
             } else {
                 " (set time.allow_large = true)"
             };
-            return Err(Error::invalid(
+            Err(Error::invalid(
                 src,
-                "meadow.density_per_m2",
-                format!("{n:.3e} stems on the patch: more than {limit}{hint}"),
-            ));
-        }
-        if n < 1.0 {
+                format!("meadow.{field}"),
+                format!("{k:.3e} {what} on the patch: more than {limit}{hint}"),
+            ))
+        };
+        over("density_per_m2", "stems", n as f64)?;
+        if n == 0 {
             return Err(Error::invalid(
                 src,
                 "meadow.density_per_m2",
@@ -215,19 +220,7 @@ impl MeadowSpec {
             };
             within(src, &f("clusters_per_m2"), c, 1e-6, 1e8)?;
             within(src, &f("cluster_radius_m"), r, 1e-6, 100.0)?;
-            let k = (c * self.area()).round();
-            if k > limit as f64 {
-                let hint = if big {
-                    ""
-                } else {
-                    " (set time.allow_large = true)"
-                };
-                return Err(Error::invalid(
-                    src,
-                    "meadow.clusters_per_m2",
-                    format!("{k:.3e} clusters on the patch: more than {limit}{hint}"),
-                ));
-            }
+            over("clusters_per_m2", "clusters", (c * self.area()).round())?;
         }
         within(src, &f("clear_radius_m"), self.clear_radius_m, 0.0, 100.0)?;
         self.height_m.check(src, &f("height_m"), 1e-5, 10.0)?;

@@ -710,13 +710,8 @@ fn free_flight_force(m: &SandboxModel, body: &BodyRotation, wing_force: Vector) 
 /// smaller miss is a warning at the end). Else an error naming the time, the step, what
 /// diverged and the likely cause.
 fn guard(m: &SandboxModel, d: &mut SandboxData, prescribed: bool) -> Result<()> {
-    let what = unreachable_state(m, d, prescribed);
-    let fe = WingView {
-        form: m.form.as_ref(),
-        data: &d.wing,
-    };
-    let root = m.root_pose(&d.body, d.t, d.t);
-    d.guard_angles = [fe.hinge_angle(), m.form.tip_rotation(&d.wing, &root.fe())];
+    let (what, angles) = unreachable_state(m, d, prescribed);
+    d.guard_angles = angles;
     match what {
         None => Ok(()),
         Some(w) => {
@@ -745,8 +740,13 @@ fn guard(m: &SandboxModel, d: &mut SandboxData, prescribed: bool) -> Result<()> 
 /// that is not finite, a tip beyond the formulation's reach, a hinge angle or tip section
 /// rotation that changed by more than [`GUARD_ANGLE_JUMP_RAD`] in one step, a bending strain
 /// beyond [`GUARD_STRAIN`], a contact force beyond [`GUARD_FORCE_FACTOR`]·k·r_vein, or a
-/// coupling balance off by more than [`DIVERGED_ENERGY_BALANCE`].
-fn unreachable_state(m: &SandboxModel, d: &SandboxData, prescribed: bool) -> Option<String> {
+/// coupling balance off by more than [`DIVERGED_ENERGY_BALANCE`]. Also returns the hinge angle
+/// and tip rotation of this state, the next step's reference for the jump test.
+fn unreachable_state(
+    m: &SandboxModel,
+    d: &SandboxData,
+    prescribed: bool,
+) -> (Option<String>, [f64; 2]) {
     let w = &m.wing;
     let l = w.total_length_m();
     let root = m.root_pose(&d.body, d.t, d.t);
@@ -768,14 +768,14 @@ fn unreachable_state(m: &SandboxModel, d: &SandboxData, prescribed: bool) -> Opt
             0.0
         };
     let (sigma, x_sigma) = d.obs.peak_stress;
-    let youngs = if x_sigma <= w.beam1.length_m {
-        w.beam1.youngs_modulus_pa
-    } else {
-        w.beam2.youngs_modulus_pa
-    };
+    let youngs = w.beam_at(x_sigma).youngs_modulus_pa;
     let force_limit = GUARD_FORCE_FACTOR * m.law.stiffness_n_per_m * mm_to_m(m.radius_mm);
     let jumps = [theta - d.guard_angles[0], tip_rotation - d.guard_angles[1]];
-    if !(tip.is_finite() && m_base.is_finite() && theta.is_finite() && tip_rotation.is_finite()) {
+    let what = if !(tip.is_finite()
+        && m_base.is_finite()
+        && theta.is_finite()
+        && tip_rotation.is_finite())
+    {
         Some("the wing's state is not finite".to_string())
     } else if tip.abs() > m.form.info().diverged_tip_spans * l {
         Some(format!(
@@ -815,7 +815,8 @@ fn unreachable_state(m: &SandboxModel, d: &SandboxData, prescribed: bool) -> Opt
         ))
     } else {
         None
-    }
+    };
+    (what, [theta, tip_rotation])
 }
 
 /// The guard's limits (docs §8.1): no resolved motion of a vein turns a section or the hinge by

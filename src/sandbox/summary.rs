@@ -225,11 +225,7 @@ impl Sandbox {
         let w = &self.model.wing;
         let d = &self.data;
         let (sigma, x) = d.obs.peak_stress;
-        let e = if x <= w.beam1.length_m {
-            w.beam1.youngs_modulus_pa
-        } else {
-            w.beam2.youngs_modulus_pa
-        };
+        let e = w.beam_at(x).youngs_modulus_pa;
         let mut summary = RunSummary {
             scene: self.model.scene.name.clone(),
             deflection: self.model.deflection,
