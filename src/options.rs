@@ -427,24 +427,26 @@ pub struct ClearanceOptions {
     #[serde(default = "ClearanceOptions::d_friction")]
     #[cfg_attr(feature = "cli", arg(long, allow_negative_numbers = true, default_value_t = ClearanceOptions::d_friction()))]
     pub friction: f64,
-    /// Adhesive pull-off force per node [N] (0: none).
+    /// Adhesive tension per unit length of vein [N/m] the contact carries before it lets go
+    /// (0: none).
     #[serde(default)]
     #[cfg_attr(
         feature = "cli",
         arg(long, allow_negative_numbers = true, default_value_t = 0.0)
     )]
-    pub pull_off_n: f64,
-    /// Contact stiffness [N/m].
-    #[serde(default = "ClearanceOptions::d_stiffness")]
-    #[cfg_attr(feature = "cli", arg(long, allow_negative_numbers = true, default_value_t = ClearanceOptions::d_stiffness()))]
-    pub stiffness_n_per_m: f64,
-    /// Contact normal damping [N s/m] (0: none).
+    pub pull_off_n_per_m: f64,
+    /// Line contact stiffness [N/m², force per length per metre of penetration] (default: the
+    /// rigid design 0.1·EI/r⁴ of the vein, penetration under 1 % of its radius).
+    #[serde(default)]
+    #[cfg_attr(feature = "cli", arg(long, allow_negative_numbers = true))]
+    pub stiffness_n_per_m2: Option<f64>,
+    /// Contact normal damping per unit length [N s/m²] (0: none).
     #[serde(default)]
     #[cfg_attr(
         feature = "cli",
         arg(long, allow_negative_numbers = true, default_value_t = 0.0)
     )]
-    pub damping_ns_per_m: f64,
+    pub damping_ns_per_m2: f64,
     /// Slip velocity of the regularised friction [m/s].
     #[serde(default = "ClearanceOptions::d_slip")]
     #[cfg_attr(feature = "cli", arg(long, allow_negative_numbers = true, default_value_t = ClearanceOptions::d_slip()))]
@@ -486,9 +488,6 @@ impl ClearanceOptions {
     fn d_friction() -> f64 {
         Self::d().friction
     }
-    fn d_stiffness() -> f64 {
-        Self::d().stiffness_n_per_m
-    }
     fn d_slip() -> f64 {
         Self::d().slip_velocity_m_s
     }
@@ -514,9 +513,9 @@ impl ClearanceOptions {
                 self.post_angle_deg.to_radians()
             },
             friction: self.friction,
-            pull_off_n: self.pull_off_n,
-            stiffness_n_per_m: self.stiffness_n_per_m,
-            damping_ns_per_m: self.damping_ns_per_m,
+            pull_off_n_per_m: self.pull_off_n_per_m,
+            stiffness_n_per_m2: self.stiffness_n_per_m2,
+            damping_ns_per_m2: self.damping_ns_per_m2,
             slip_velocity_m_s: self.slip_velocity_m_s,
             rate_rad_per_s: self.rate_rad_per_s.unwrap_or(d.rate_rad_per_s),
             time_step_s: self.time_step_s,
@@ -561,9 +560,9 @@ impl Default for ClearanceOptions {
             post_radius_m: Self::d_post_radius_m(),
             post_angle_deg: Self::d_post_angle_deg(),
             friction: Self::d_friction(),
-            pull_off_n: 0.0,
-            stiffness_n_per_m: Self::d_stiffness(),
-            damping_ns_per_m: 0.0,
+            pull_off_n_per_m: 0.0,
+            stiffness_n_per_m2: None,
+            damping_ns_per_m2: 0.0,
             slip_velocity_m_s: Self::d_slip(),
             rate_rad_per_s: None,
             theta_c_deg: Self::d_theta_c(),

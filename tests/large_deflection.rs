@@ -430,8 +430,9 @@ mod clearance {
             c.cleared && c.clear_base_angle_deg > 5.0 && c.clear_base_angle_deg < 90.0,
             "{c:?}"
         );
-        // without friction every contact node slides, and the base's work goes into the wing
-        assert!(c.sliding_fraction > 0.95, "{c:?}");
+        // without friction the vein slides over the post most of the contact, and the base's
+        // work goes into the wing
+        assert!(c.sliding_fraction > 0.7, "{c:?}");
         assert!(c.base_work > 0.0 && c.energy_error.abs() < 1e-3, "{c:?}");
         // the small-deflection wing cannot slide off: refused, saying why
         let mut s = spec(0.0);
@@ -723,4 +724,40 @@ fn clearance_with_a_locked_hinge_dashpot_is_the_homogeneous_wing_and_refuses_the
         .unwrap_err()
         .to_string();
     assert!(e.contains("hinge.snap_fraction"), "{e}");
+}
+
+/// The line contact law converges with the mesh and reaches the rigid post by design
+/// (frictionless, default post): the peak root moments on 100 and 200 elements agree within
+/// 2 %, and with the rigid-post limit of two outside simulators of the same experiment (a MuJoCo
+/// chain with its own hard contact and a separate co-rotational FE run with a stiff penalty):
+/// 1.57 mN·mm at θc = 5°, 1.08 at θc = 2°; the vein sinks less than 1 % of its radius.
+#[test]
+fn clearance_converges_with_the_mesh_to_the_rigid_post_limit() {
+    use wingstrike::fe::{WingCase, WingParams};
+    use wingstrike::study::clearance::{run_case, ClearanceSpec};
+    let spec = ClearanceSpec {
+        friction: 0.0,
+        ..Default::default()
+    };
+    for (tc_deg, rigid) in [(5.0f64, 1.57e-6), (2.0, 1.08e-6)] {
+        let run = |elements: usize| {
+            let mut w = WingParams::yellowjacket_dried();
+            w.elements = elements;
+            run_case(&w, WingCase::Buckle, Some(tc_deg.to_radians()), &spec).unwrap()
+        };
+        let (coarse, fine) = (run(100), run(200));
+        let mesh = (fine.peak_moment - coarse.peak_moment).abs() / fine.peak_moment;
+        let limit = (fine.peak_moment - rigid).abs() / rigid;
+        println!(
+            "θc = {tc_deg}°: M_pk {:.4e} / {:.4e} N m (mesh {mesh:.1e}, rigid limit {limit:.1e}), clearing {:.3}° / {:.3}°, depth {:.2e} m",
+            coarse.peak_moment, fine.peak_moment, coarse.clear_base_angle_deg, fine.clear_base_angle_deg, fine.max_penetration_m
+        );
+        assert!(mesh < 0.02, "θc = {tc_deg}°: {mesh}");
+        assert!(limit < 0.03, "θc = {tc_deg}°: {limit}");
+        let angles = (fine.clear_base_angle_deg - coarse.clear_base_angle_deg).abs()
+            / fine.clear_base_angle_deg;
+        assert!(angles < 0.02, "θc = {tc_deg}°: {angles}");
+        assert!(fine.max_penetration_m < 0.01 * 50e-6, "{fine:?}");
+        assert!(fine.cleared && fine.buckled, "{fine:?}");
+    }
 }

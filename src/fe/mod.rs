@@ -8,6 +8,7 @@ pub mod formulation;
 pub mod hinge;
 pub mod large;
 pub mod large_wing;
+pub mod line_contact;
 pub mod loads;
 pub mod modal;
 pub mod model;

@@ -14,7 +14,8 @@
 //! between nodes, l²/8R, is below 3 % of the vein radius for the defaults.
 
 use crate::error::{Error, Result};
-use crate::fe::formulation::{self, Formulation, Load, LoadContext, VeinPoint};
+use crate::fe::formulation::{self, Formulation, Load, LoadContext};
+use crate::fe::line_contact::{add_element_contact, LineLaw, Post};
 use crate::fe::{Deflection, FormulationSpec, RootPose, WingCase, WingData, WingParams};
 use serde::Serialize;
 
@@ -27,11 +28,13 @@ pub struct ClearanceSpec {
     /// Initial angular gap between the wing's line and the post's centre [rad].
     pub post_angle_rad: f64,
     pub friction: f64,
-    pub stiffness_n_per_m: f64,
-    /// Normal damping [N s/m] (0: none).
-    pub damping_ns_per_m: f64,
-    /// Adhesive pull-off force [N] per node (0: none): the contact holds until pulled this hard.
-    pub pull_off_n: f64,
+    /// Line contact stiffness k_l [N/m²] (None: the rigid design from the vein's EI and
+    /// radius, `LineLaw::rigid_stiffness`).
+    pub stiffness_n_per_m2: Option<f64>,
+    /// Normal damping per unit length [N s/m²] (0: none).
+    pub damping_ns_per_m2: f64,
+    /// Adhesive tension per unit length [N/m] the contact carries before it lets go (0: none).
+    pub pull_off_n_per_m: f64,
     /// Slip velocity of the regularised friction [m/s].
     pub slip_velocity_m_s: f64,
     /// Base rotation rate [rad/s] (the wing starts turning rigidly at this rate).
@@ -50,9 +53,9 @@ impl Default for ClearanceSpec {
             post_radius_m: 100e-6,
             post_angle_rad: 0.05,
             friction: 0.3,
-            stiffness_n_per_m: 200.0,
-            damping_ns_per_m: 0.0,
-            pull_off_n: 0.0,
+            stiffness_n_per_m2: None,
+            damping_ns_per_m2: 0.0,
+            pull_off_n_per_m: 0.0,
             slip_velocity_m_s: 1e-2,
             rate_rad_per_s: 2.0 * std::f64::consts::PI * 150.0,
             max_base_angle_rad: 1.2,
@@ -99,14 +102,16 @@ impl ClearanceSpec {
         }
         pos("post_radius_m", self.post_radius_m)?;
         pos("post_angle_deg", self.post_angle_rad)?;
-        pos("stiffness_n_per_m", self.stiffness_n_per_m)?;
+        if let Some(k) = self.stiffness_n_per_m2 {
+            pos("stiffness_n_per_m2", k)?;
+        }
         pos("slip_velocity_m_s", self.slip_velocity_m_s)?;
         pos("rate_rad_per_s", self.rate_rad_per_s)?;
         pos("max_base_angle_deg", self.max_base_angle_rad)?;
         pos("time_step_s", self.time_step_s)?;
         nonneg("friction", self.friction)?;
-        nonneg("damping_ns_per_m", self.damping_ns_per_m)?;
-        nonneg("pull_off_n", self.pull_off_n)?;
+        nonneg("damping_ns_per_m2", self.damping_ns_per_m2)?;
+        nonneg("pull_off_n_per_m", self.pull_off_n_per_m)?;
         if self.friction > 10.0 {
             return Err(Error::invalid(
                 "clearance",
@@ -140,6 +145,30 @@ impl ClearanceSpec {
         }
         Ok(())
     }
+
+    /// The contact law on wing `w` (k_l from its thinnest section where not given).
+    pub fn law(&self, w: &WingParams) -> LineLaw {
+        LineLaw {
+            stiffness_n_per_m2: self
+                .stiffness_n_per_m2
+                .unwrap_or_else(|| rigid_stiffness_of(w)),
+            damping_ns_per_m2: self.damping_ns_per_m2,
+            friction: self.friction,
+            slip_velocity_m_s: self.slip_velocity_m_s,
+            pull_off_n_per_m: self.pull_off_n_per_m,
+        }
+    }
+}
+
+/// The rigid design k_l = κ·EI/r⁴ of the wing's stiffest-to-penetrate section: the least EI
+/// over its beams with the thinnest radius (the softest contact of the vein is then rigid).
+pub fn rigid_stiffness_of(w: &WingParams) -> f64 {
+    let r = 0.5 * w.min_diameter_m();
+    let ei = [&w.beam1, &w.beam2]
+        .iter()
+        .map(|b| b.youngs_modulus_pa * std::f64::consts::PI * r.powi(4) / 4.0)
+        .fold(f64::INFINITY, f64::min);
+    LineLaw::rigid_stiffness(ei, r)
 }
 
 /// One case's outcome (SI).
@@ -164,29 +193,26 @@ pub struct ClearanceCase {
     pub buckled: bool,
     /// Work the base does on the wing while in contact [J].
     pub base_work: f64,
-    /// Largest normal force on the post [N] and the contact's position along the span then [m].
+    /// Largest normal force on the post [N].
     pub peak_contact_force: f64,
-    /// Fraction of the contact time the contact nodes slid (|v_t| > 10 v_s) rather than stuck.
+    /// Deepest penetration of the vein into the post [m] (the rigid design keeps it under 1 %
+    /// of the vein radius).
+    pub max_penetration_m: f64,
+    /// Fraction of the contact time the contact slid (|v_t| > 10 v_s) rather than stuck.
     pub sliding_fraction: f64,
     pub newton_iterations_per_step: f64,
     pub energy_error: f64,
 }
 
-/// The node-to-post contact as a load of the implicit step; it records what it did.
+/// The post as a load: the line contact law on every element (the elements far from the
+/// post cost one distance test each).
 struct PostContact {
-    centre: (f64, f64),
-    reach: f64,
-    k: f64,
-    c: f64,
-    mu: f64,
-    v_s: f64,
-    pull_off: f64,
-    /// Every node but the root's, as the end of its element.
-    nodes: Vec<VeinPoint>,
-    /// Per node: in contact (adhesion keeps a contact until pulled off).
-    touching: Vec<bool>,
+    post: Post,
+    law: LineLaw,
+    element_length_m: Vec<f64>,
     // of the last evaluation
     normal_force: f64,
+    depth_m: f64,
     any: bool,
     sliding: bool,
 }
@@ -194,53 +220,16 @@ struct PostContact {
 impl Load for PostContact {
     fn add(&mut self, ctx: &mut dyn LoadContext) {
         self.normal_force = 0.0;
+        self.depth_m = 0.0;
         self.any = false;
         self.sliding = false;
-        for (j, p) in self.nodes.iter().enumerate() {
-            let pk = ctx.point(*p);
-            let (x, y) = (pk.position[0], pk.position[1]);
-            let (dx, dy) = (x - self.centre.0, y - self.centre.1);
-            let dist = (dx * dx + dy * dy).sqrt();
-            let g = self.reach - dist;
-            // in contact when penetrating; with adhesion, until the pull-off force is exceeded
-            let adhesive = self.pull_off > 0.0 && self.touching[j] && g > -self.pull_off / self.k;
-            if !(g > 0.0 || adhesive) || dist == 0.0 {
-                self.touching[j] = false;
-                continue;
+        for (e, &len) in self.element_length_m.iter().enumerate() {
+            if let Some(c) = add_element_contact(ctx, &self.law, &self.post, e, len) {
+                self.normal_force += c.normal_force_n.max(0.0);
+                self.depth_m = self.depth_m.max(c.depth_m);
+                self.any = true;
+                self.sliding |= c.slip_m_s > 10.0 * self.law.slip_velocity_m_s;
             }
-            let n = (dx / dist, dy / dist);
-            let t = (-n.1, n.0);
-            let (vx, vy) = (pk.velocity[0], pk.velocity[1]);
-            let gdot = -(vx * n.0 + vy * n.1);
-            let fn_ =
-                (self.k * g + self.c * gdot.max(0.0) * (g > 0.0) as u8 as f64).max(-self.pull_off);
-            let vt = vx * t.0 + vy * t.1;
-            let root = (vt * vt + self.v_s * self.v_s).sqrt();
-            let fric = -self.mu * fn_.max(0.0) * vt / root;
-            ctx.add_force(*p, [fn_ * n.0 + fric * t.0, fn_ * n.1 + fric * t.1, 0.0]);
-            self.normal_force += fn_.max(0.0);
-            self.any = true;
-            self.sliding |= vt.abs() > 10.0 * self.v_s;
-            if ctx.wants_tangent() {
-                // ∂F/∂X = −k n nᵀ + (k g/|D|)(I − n nᵀ); ∂F/∂v = −c n nᵀ − μF_n v_s²/root³ t tᵀ
-                let a = self.k * g / dist;
-                let cn = if g > 0.0 && gdot > 0.0 { self.c } else { 0.0 };
-                let kt = self.mu * fn_.max(0.0) * self.v_s * self.v_s / (root * root * root);
-                let nv = [n.0, n.1];
-                let tv = [t.0, t.1];
-                let mut dfdx = [[0.0; 3]; 3];
-                let mut dfdv = [[0.0; 3]; 3];
-                for al in 0..2 {
-                    for be in 0..2 {
-                        let (nn, tt) = (nv[al] * nv[be], tv[al] * tv[be]);
-                        let id = if al == be { 1.0 } else { 0.0 };
-                        dfdx[al][be] = -(self.k * nn - a * (id - nn));
-                        dfdv[al][be] = -(cn * nn + kt * tt);
-                    }
-                }
-                ctx.add_tangent(*p, &dfdx, &dfdv);
-            }
-            self.touching[j] = true;
         }
     }
 }
@@ -258,6 +247,7 @@ struct Watch {
     max_theta: f64,
     buckled: bool,
     peak_force: f64,
+    max_depth: f64,
     base_work0: f64,
     slide_steps: usize,
     contact_steps: usize,
@@ -294,6 +284,7 @@ impl Watch {
             self.max_theta = self.max_theta.max(f.hinge_angle(d).abs());
             self.buckled |= f.hinge_state(d).is_buckled();
             self.peak_force = self.peak_force.max(contact.normal_force);
+            self.max_depth = self.max_depth.max(contact.depth_m);
             if contact.any {
                 self.contact_steps += 1;
                 self.slide_steps += contact.sliding as usize;
@@ -350,23 +341,15 @@ pub fn run_case(
     let l = w.total_length_m();
     let r = spec.radius_frac * l;
     let phi = spec.post_angle_rad;
-    let n_el = f.mesh().elements();
     let mut contact = PostContact {
-        centre: (r * phi.cos(), r * phi.sin()),
-        reach: spec.post_radius_m + 0.5 * w.min_diameter_m(),
-        k: spec.stiffness_n_per_m,
-        c: spec.damping_ns_per_m,
-        mu: spec.friction,
-        v_s: spec.slip_velocity_m_s,
-        pull_off: spec.pull_off_n,
-        nodes: (0..n_el)
-            .map(|e| VeinPoint {
-                segment: e,
-                xi: 1.0,
-            })
-            .collect(),
-        touching: vec![false; n_el],
+        post: Post {
+            centre: [r * phi.cos(), r * phi.sin()],
+            reach_m: spec.post_radius_m + 0.5 * w.min_diameter_m(),
+        },
+        law: spec.law(&w),
+        element_length_m: f.mesh().element_length.clone(),
         normal_force: 0.0,
+        depth_m: 0.0,
         any: false,
         sliding: false,
     };
@@ -414,6 +397,7 @@ pub fn run_case(
         buckled: watch.buckled,
         base_work: e.work_of_root - watch.base_work0,
         peak_contact_force: watch.peak_force,
+        max_penetration_m: watch.max_depth,
         sliding_fraction: watch.slide_steps as f64 / watch.contact_steps.max(1) as f64,
         newton_iterations_per_step: f.newton_iterations_per_step(&d),
         energy_error: e.residual() / e.work_of_root.abs().max(1e-300),
