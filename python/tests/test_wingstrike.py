@@ -172,11 +172,11 @@ def test_errors_name_the_file_and_the_field(tmp_path):
     # a scene file with a negative stiffness: the file and the field
     bad = tmp_path / "bad.toml"
     bad.write_text(
-        FAST_SCENE.read_text().replace("normal_stiffness_n_per_m =", "normal_stiffness_n_per_m = -1 #")
+        FAST_SCENE.read_text().replace("normal_stiffness_n_per_m2 =", "normal_stiffness_n_per_m2 = -1 #")
     )
     with pytest.raises(ws.WingstrikeError) as e:
         ws.run_scene(bad)
-    assert str(bad) in str(e.value) and "normal_stiffness_n_per_m" in str(e.value)
+    assert str(bad) in str(e.value) and "normal_stiffness_n_per_m2" in str(e.value)
     # an unknown field in a dict: named, with the dict as its source
     import tomllib
 

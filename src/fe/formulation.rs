@@ -430,6 +430,18 @@ pub trait Formulation: Send + Sync + std::fmt::Debug {
         root: &dyn RootMotion,
         load: &mut dyn Load,
     ) -> Result<StepReport>;
+    /// One step t → t + h taken as `pieces` equal steps where the formulation can (an
+    /// implicit one: a stiff contact resolved in time); others take one step.
+    fn step_in_pieces(
+        &self,
+        d: &mut WingData,
+        root: &dyn RootMotion,
+        load: &mut dyn Load,
+        pieces: u32,
+    ) -> Result<StepReport> {
+        let _ = pieces;
+        self.step(d, root, load)
+    }
     /// The work the loads did on the wing over the last step [J] (0 without energy tracking).
     fn last_step_load_work(&self, d: &WingData) -> f64;
 

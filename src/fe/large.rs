@@ -364,22 +364,43 @@ impl LargeIntegrator {
         root: RootMotion,
         load: &mut dyn LargeLoad,
     ) -> Result<StepReport> {
-        let t_end = st.t + self.h;
+        self.step_in_pieces(st, root, load, 1)
+    }
+
+    /// One step t → t + h taken as `pieces` equal steps (a stiff contact resolved in time);
+    /// the loads' work is summed over the pieces, each by the trapezoid of its end forces.
+    pub fn step_in_pieces(
+        &self,
+        st: &mut LargeState,
+        root: RootMotion,
+        load: &mut dyn LargeLoad,
+        pieces: u32,
+    ) -> Result<StepReport> {
+        let pieces = pieces.max(1);
+        let t0 = st.t;
         let mut report = StepReport::default();
         st.s.ensure(st.q.len(), &st.frames);
-        if self.track_energy {
-            st.s.q_start.copy_from_slice(&st.q);
-            st.s.f_start.copy_from_slice(&st.f);
-        }
-        self.advance_into(st, self.h, t_end, 0, root, load, &mut report)?;
-        if self.track_energy {
-            // the loads' work over the whole step by one trapezoid of its end forces, as the
-            // reactions on a coupled body are taken
-            let s = &st.s;
-            let mut work = 0.0;
-            for j in 0..st.q.len() {
-                work += 0.5 * (s.f_start[j] + st.f[j]) * (st.q[j] - s.q_start[j]);
+        let mut work = 0.0;
+        for k in 1..=pieces {
+            let t_end = if k == pieces {
+                t0 + self.h
+            } else {
+                t0 + self.h * k as f64 / pieces as f64
+            };
+            if self.track_energy {
+                st.s.q_start.copy_from_slice(&st.q);
+                st.s.f_start.copy_from_slice(&st.f);
             }
+            let h = if pieces == 1 { self.h } else { t_end - st.t };
+            self.advance_into(st, h, t_end, 0, root, load, &mut report)?;
+            if self.track_energy {
+                let s = &st.s;
+                for j in 0..st.q.len() {
+                    work += 0.5 * (s.f_start[j] + st.f[j]) * (st.q[j] - s.q_start[j]);
+                }
+            }
+        }
+        if self.track_energy {
             st.energy.last_step_work_of_loads = work;
         }
         Ok(report)

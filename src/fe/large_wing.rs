@@ -374,12 +374,23 @@ impl Formulation for LargeWing {
         root: &dyn RootMotion,
         load: &mut dyn Load,
     ) -> Result<StepReport> {
+        self.step_in_pieces(d, root, load, 1)
+    }
+
+    fn step_in_pieces(
+        &self,
+        d: &mut WingData,
+        root: &dyn RootMotion,
+        load: &mut dyn Load,
+        pieces: u32,
+    ) -> Result<StepReport> {
         let st = self.data_mut(d)?;
         let r = |t: f64| {
             let p = root.at(t);
             [p.angle, p.rate, p.acc]
         };
-        self.integ.step(st, &r, &mut Adapter { load })
+        self.integ
+            .step_in_pieces(st, &r, &mut Adapter { load }, pieces)
     }
 
     fn last_step_load_work(&self, d: &WingData) -> f64 {

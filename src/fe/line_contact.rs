@@ -17,6 +17,7 @@
 //! on its post (4.7 m/s, 0.2 N), where the peak moments no longer change with k_l (docs §2.6).
 
 use super::formulation::{LoadContext, VeinPoint};
+use super::params::WingParams;
 
 /// κ of the rigid design k_l = κ·EI/r⁴ (see the module's text).
 pub const RIGID_KAPPA: f64 = 30.0;
@@ -51,6 +52,16 @@ impl LineLaw {
     /// r [m].
     pub fn rigid_stiffness(ei_nm2: f64, radius_m: f64) -> f64 {
         RIGID_KAPPA * ei_nm2 / radius_m.powi(4)
+    }
+    /// The rigid design of `wing`: κ·EI/r⁴ of its thinnest section, with the least modulus of
+    /// its beams (= κπE/4 for a solid vein).
+    pub fn rigid_stiffness_of(wing: &WingParams) -> f64 {
+        let r = 0.5 * wing.min_diameter_m();
+        let e = wing
+            .beam1
+            .youngs_modulus_pa
+            .min(wing.beam2.youngs_modulus_pa);
+        Self::rigid_stiffness(e * std::f64::consts::PI * r.powi(4) / 4.0, r)
     }
     /// The penetration below which the adhesive law still pulls (a negative δ) [m].
     fn adhesive_reach(&self) -> f64 {
@@ -103,6 +114,9 @@ pub struct ElementContact {
     pub depth_m: f64,
     pub depth_rate_m_s: f64,
     pub friction_power_w: f64,
+    /// The normal damper's dissipation rate [W] and the penalty's elastic energy ∫½k_lδ²ds [J].
+    pub damping_power_w: f64,
+    pub penalty_energy_j: f64,
     pub part: usize,
     /// The largest slip speed over the interval [m/s].
     pub slip_m_s: f64,
@@ -228,12 +242,7 @@ fn traction_tangent(
 
 /// The penetration interval of element `segment` against `surface` at the context's
 /// configuration: (ξ₀, ξ₁), or None where the chord does not reach the obstacle.
-fn interval(
-    surface: &dyn Surface,
-    a: [f64; 3],
-    b: [f64; 3],
-    reach: f64,
-) -> Option<(f64, f64)> {
+fn interval(surface: &dyn Surface, a: [f64; 3], b: [f64; 3], reach: f64) -> Option<(f64, f64)> {
     let xi = surface.deepest_on(a, b)?;
     let inside = |x: f64| {
         surface
@@ -313,6 +322,12 @@ pub fn add_element_contact(
         let share = t.normal.abs() * wl;
         out.normal_force_n += t.normal * wl;
         out.friction_power_w += t.power * wl;
+        if pr.depth_m > 0.0 {
+            out.penalty_energy_j += 0.5 * law.stiffness_n_per_m2 * pr.depth_m * pr.depth_m * wl;
+            if t.normal > 0.0 {
+                out.damping_power_w += law.damping_ns_per_m2 * t.rate * t.rate * wl;
+            }
+        }
         out.slip_m_s = out.slip_m_s.max(t.slip);
         weight_sum += share;
         out.xi += share * xi;
@@ -481,7 +496,10 @@ mod tests {
             let f = press(&mut c, &post);
             // pushed away from the post (+y), the whole force on the nodes
             let rel = (f - exact) / exact;
-            assert!(rel.abs() < 1e-4, "{n} elements: {f:e} vs {exact:e} ({rel:e})");
+            assert!(
+                rel.abs() < 1e-4,
+                "{n} elements: {f:e} vs {exact:e} ({rel:e})"
+            );
             let on_nodes: f64 = c.f.iter().map(|f| f[1]).sum();
             assert!((on_nodes - f).abs() < 1e-12 * f.abs());
         }

@@ -1,49 +1,44 @@
 //! Wing–obstacle contacts: the wing's collision proxies (capsules of the vein radius along the
-//! vein, optional membrane plates behind it) posed from the root pose and the FE deflection,
-//! queried with parry against the obstacle colliders that Rapier's broad phase returns for the
-//! wing's bounding box; and the contact law (penalty normal force with damping, Coulomb friction).
+//! vein, optional membrane plates behind it) posed from the root pose and the FE deflection;
+//! the (element, obstacle) pairs within reach, from the obstacle colliders Rapier's broad phase
+//! returns for the wing's box; and each pair as a surface the line contact law
+//! (`crate::fe::line_contact`) integrates over, queried with parry at every evaluation.
 
+use super::units::*;
+use super::wing::StrokePlane;
 use super::world::ObstacleWorld;
+use crate::fe::line_contact::{Probe, Surface};
 use rapier3d_f64::parry::query::{self, ClosestPoints};
-use rapier3d_f64::parry::shape::{Capsule, Cuboid, Segment};
+use rapier3d_f64::parry::shape::{Ball, Capsule, Segment, Shape};
 use rapier3d_f64::prelude::*;
 
-/// One contact (Rapier units: mm).
+/// Most colliders of one obstacle near one element (a stem's links overlap at its joints).
+pub const MAX_PAIR_COLLIDERS: usize = 4;
+
+/// An element of the vein within reach of an obstacle at the predicted configuration (Rapier
+/// units: mm): its colliders near the element, each with its body's velocity there [m/s].
 #[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
-pub struct ContactGeom {
+pub struct ContactPair {
     pub obstacle: usize,
-    pub collider: ColliderHandle,
-    /// Point on the wing and on the obstacle [mm].
-    pub point_wing: Vector,
-    pub point_obstacle: Vector,
-    /// Unit normal from the wing into the obstacle.
-    pub normal: Vector,
-    /// Penetration depth [mm] (> 0; down to −margin for contacts detected within a margin).
-    pub depth: f64,
-    /// The wing segment (between nodes `segment` and `segment + 1`) and the point's place on it.
+    /// The wing segment (between nodes `segment` and `segment + 1`).
     pub segment: usize,
+    pub colliders: [Option<ColliderHandle>; MAX_PAIR_COLLIDERS],
+    pub velocities_m_s: [Vector; MAX_PAIR_COLLIDERS],
+    /// The deepest penetration found [mm] (< 0 within the margin only) and where: the place on
+    /// the element and the obstacle's point.
+    pub depth: f64,
     pub xi: f64,
+    pub point_obstacle: Vector,
+    /// The unit normal there, from the wing into the obstacle.
+    pub normal: Vector,
 }
 
-impl ContactGeom {
-    /// From a parry contact between a wing proxy (shape 1) and collider `ch` (shape 2).
-    fn from_parry(
-        world: &ObstacleWorld,
-        ch: ColliderHandle,
-        c: &query::Contact,
-        segment: usize,
-        xi: f64,
-    ) -> Self {
-        ContactGeom {
-            obstacle: world.obstacle_of(ch),
-            collider: ch,
-            point_wing: c.point1,
-            point_obstacle: c.point2,
-            normal: c.normal1,
-            depth: -c.dist,
-            segment,
-            xi,
-        }
+impl ContactPair {
+    pub fn colliders(&self) -> impl Iterator<Item = (usize, ColliderHandle)> + '_ {
+        self.colliders
+            .iter()
+            .enumerate()
+            .filter_map(|(i, c)| c.map(|c| (i, c)))
     }
 }
 
@@ -90,156 +85,230 @@ fn place_on(a: Vector, b: Vector, p: Vector) -> f64 {
     ((p - a).dot(d) / d.length_squared().max(f64::MIN_POSITIVE)).clamp(0.0, 1.0)
 }
 
-/// The wing's contacts with the obstacles: per obstacle, the deepest contact of each run of
-/// consecutive wing segments touching it (over its candidate colliders), counting proxies that
-/// come within `margin` [mm] of an obstacle (then with depth ≥ −margin). A stem's link capsules
-/// overlap at its joints, and a wing crossing there must not be pushed twice; a vein bent over
-/// a blade that touches it at two places is pushed at both, each contact moving continuously.
-pub fn detect(
+/// The section of the wing at vein point p [mm]: a ball of the vein radius, or with a membrane
+/// a capsule from p along the chord.
+fn section_contact(
+    p: Vector,
+    wing_radius: f64,
+    chord: f64,
+    chord_dir: Vector,
+    pos: &Pose,
+    shape: &dyn Shape,
+    margin: f64,
+) -> Option<query::Contact> {
+    let c = if chord > 0.0 {
+        let cap = Capsule::new(p, p + chord_dir * chord, wing_radius);
+        query::contact(&Pose::IDENTITY, &cap, pos, shape, margin)
+    } else {
+        let ball = Ball::new(wing_radius);
+        query::contact(&Pose::from_translation(p), &ball, pos, shape, margin)
+    };
+    c.ok().flatten().filter(|c| c.dist < margin)
+}
+
+/// The deepest point of element a–b against one collider within `margin` [mm]: (depth, ξ,
+/// obstacle point, normal from the wing into the obstacle).
+fn element_contact(
+    a: Vector,
+    b: Vector,
+    wing: &WingPose,
+    pos: &Pose,
+    shape: &dyn Shape,
+    margin: f64,
+) -> Option<(f64, f64, Vector, Vector)> {
+    let r = wing.radius;
+    let seg = Segment::new(a, b);
+    let xi = match query::closest_points(&Pose::IDENTITY, &seg, pos, shape, r + wing.chord + margin)
+    {
+        Ok(ClosestPoints::WithinMargin(p1, _)) => place_on(a, b, p1),
+        Ok(ClosestPoints::Intersecting) => {
+            let cap = Capsule::new(a, b, r);
+            match query::contact(&Pose::IDENTITY, &cap, pos, shape, 0.0) {
+                Ok(Some(c)) => place_on(a, b, c.point1),
+                _ => 0.5,
+            }
+        }
+        _ if wing.chord > 0.0 => 0.5,
+        _ => return None,
+    };
+    let p = a + (b - a) * xi;
+    let c = section_contact(p, r, wing.chord, wing.chord_dir, pos, shape, margin)?;
+    Some((-c.dist, xi, c.point2, c.normal1))
+}
+
+/// The (element, obstacle) pairs within `margin` [mm] of each other, over the candidate
+/// colliders: each with its colliders near the element (their velocities are filled by the
+/// caller) and its deepest point.
+pub fn near_pairs(
     world: &ObstacleWorld,
     wing: &WingPose,
     cands: &[ColliderHandle],
     margin: f64,
-    out: &mut Vec<ContactGeom>,
+    out: &mut Vec<ContactPair>,
 ) {
     out.clear();
     let r = wing.radius;
     for &ch in cands {
         let co = &world.colliders[ch];
         let pos = co.position();
+        let obstacle = world.obstacle_of(ch);
         let co_aabb = co.compute_aabb().loosened(r + wing.chord + margin);
         for j in 0..wing.nodes.len() - 1 {
-            let mut best: Option<ContactGeom> = None;
-            let mut keep = |c: ContactGeom| {
-                if best.is_none_or(|b| c.depth > b.depth) {
-                    best = Some(c);
-                }
-            };
             let (a, b) = (wing.nodes[j], wing.nodes[j + 1]);
             let seg_box = Aabb::new(a.min(b), a.max(b)).loosened(r + margin);
             if !seg_box.intersects(&co_aabb) {
                 continue;
             }
-            // the vein: a capsule = its segment rounded by r; query the core segment
-            let seg = Segment::new(a, b);
-            match query::closest_points(&Pose::IDENTITY, &seg, pos, co.shape(), r + margin) {
-                Ok(ClosestPoints::WithinMargin(p1, p2)) => {
-                    let d = p2 - p1;
-                    let dist = d.length();
-                    if dist < r + margin && dist > 0.0 {
-                        let n = d / dist;
-                        keep(ContactGeom {
-                            obstacle: world.obstacle_of(ch),
-                            collider: ch,
-                            point_wing: p1 + n * r,
-                            point_obstacle: p2,
-                            normal: n,
-                            depth: r - dist,
-                            segment: j,
-                            xi: place_on(a, b, p1),
-                        });
+            let Some((depth, xi, point, normal)) =
+                element_contact(a, b, wing, pos, co.shape(), margin)
+            else {
+                continue;
+            };
+            let slot = out
+                .iter_mut()
+                .find(|p| p.obstacle == obstacle && p.segment == j);
+            match slot {
+                Some(p) => {
+                    if let Some(free) = p.colliders.iter_mut().find(|c| c.is_none()) {
+                        *free = Some(ch);
+                    }
+                    if depth > p.depth {
+                        (p.depth, p.xi, p.point_obstacle, p.normal) = (depth, xi, point, normal);
                     }
                 }
-                Ok(ClosestPoints::Intersecting) => {
-                    // the core itself is inside: deep contact, depth from the rounded shape
-                    let cap = Capsule::new(a, b, r);
-                    if let Ok(Some(c)) = query::contact(&Pose::IDENTITY, &cap, pos, co.shape(), 0.0)
-                    {
-                        let xi = place_on(a, b, c.point1);
-                        keep(ContactGeom::from_parry(world, ch, &c, j, xi));
-                    }
+                None => {
+                    let mut colliders = [None; MAX_PAIR_COLLIDERS];
+                    colliders[0] = Some(ch);
+                    out.push(ContactPair {
+                        obstacle,
+                        segment: j,
+                        colliders,
+                        velocities_m_s: [Vector::ZERO; MAX_PAIR_COLLIDERS],
+                        depth,
+                        xi,
+                        point_obstacle: point,
+                        normal,
+                    });
                 }
-                _ => {}
-            }
-            if wing.chord > 0.0 {
-                // membrane plate behind this segment: thickness 2r, hanging along chord_dir
-                let mid = (a + b) * 0.5 + wing.chord_dir * (wing.chord / 2.0);
-                let ex = (b - a).normalize();
-                let ey = -wing.chord_dir;
-                let ez = ex.cross(ey);
-                let rot = Rotation::from_mat3(&rapier3d_f64::glamx::DMat3::from_cols(ex, ey, ez));
-                let plate = Cuboid::new(Vector::new((b - a).length() / 2.0, wing.chord / 2.0, r));
-                if let Ok(Some(c)) =
-                    query::contact(&Pose::from_parts(mid, rot), &plate, pos, co.shape(), margin)
-                {
-                    if c.dist < margin.max(0.0) && (margin > 0.0 || c.dist < 0.0) {
-                        let xi = place_on(a, b, c.point1);
-                        keep(ContactGeom::from_parry(world, ch, &c, j, xi));
-                    }
-                }
-            }
-            if let Some(b) = best {
-                out.push(b);
             }
         }
     }
-    // per (obstacle, segment) the deepest, then per run of consecutive segments the deepest
-    out.sort_by(|a, b| {
-        (a.obstacle, a.segment)
-            .cmp(&(b.obstacle, b.segment))
-            .then(b.depth.total_cmp(&a.depth))
-    });
-    let mut k = 0;
-    let mut run_end = 0;
-    for i in 0..out.len() {
-        let c = out[i];
-        if k > 0 && out[k - 1].obstacle == c.obstacle && c.segment <= run_end + 1 {
-            if c.depth > out[k - 1].depth {
-                out[k - 1] = c;
-            }
-            run_end = run_end.max(c.segment);
-            continue;
-        }
-        out[k] = c;
-        run_end = c.segment;
-        k += 1;
+    out.sort_by_key(|p| (p.obstacle, p.segment));
+}
+
+/// One pair as the line law's surface over one evaluation (wing frame, SI): its colliders at
+/// their poses of `obstacle_time_s`, each translating on at its body's velocity since.
+pub struct PairSurface<'a> {
+    pub world: &'a ObstacleWorld,
+    pub pair: &'a ContactPair,
+    pub plane: &'a StrokePlane,
+    /// The wing frame's velocity [m/s] (a body in flight): obstacle velocities are taken
+    /// relative to it.
+    pub frame_velocity: Vector,
+    pub radius_mm: f64,
+    pub chord_mm: f64,
+    pub chord_dir: Vector,
+    /// Time since the colliders' poses [s].
+    pub elapsed_s: f64,
+}
+
+impl PairSurface<'_> {
+    fn world_mm(&self, p: [f64; 3]) -> Vector {
+        self.plane.world_mm(p)
     }
-    out.truncate(k);
+    /// Collider i's pose now: its pose at the obstacle time moved on at its velocity.
+    fn pose(&self, i: usize, ch: ColliderHandle) -> Pose {
+        let mut pos = *self.world.colliders[ch].position();
+        pos.translation += self.pair.velocities_m_s[i] * (self.elapsed_s * MM_PER_M);
+        pos
+    }
 }
 
-/// Penalty contact law (SI): F_n = max(0, k δ + c δ̇), Coulomb friction regularised below
-/// `slip_velocity`.
-#[derive(Debug, Clone, Copy)]
-pub struct ContactLaw {
-    pub stiffness_n_per_m: f64,
-    pub damping_ns_per_m: f64,
-    pub friction: f64,
-    pub slip_velocity_m_s: f64,
-}
+impl Surface for PairSurface<'_> {
+    fn deepest_on(&self, a: [f64; 3], b: [f64; 3]) -> Option<f64> {
+        let (a, b) = (self.world_mm(a), self.world_mm(b));
+        let wing = WingPose {
+            nodes: &[],
+            radius: self.radius_mm,
+            chord: self.chord_mm,
+            chord_dir: self.chord_dir,
+        };
+        let margin = self.radius_mm;
+        self.pair
+            .colliders()
+            .filter_map(|(i, ch)| {
+                let shape = self.world.colliders[ch].shape();
+                element_contact(a, b, &wing, &self.pose(i, ch), shape, margin)
+            })
+            .max_by(|x, y| x.0.total_cmp(&y.0))
+            .map(|(_, xi, _, _)| xi)
+    }
 
-/// The force of one contact (SI).
-#[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
-pub struct ContactForce {
-    /// Force on the wing [N] (the obstacle gets the opposite).
-    pub on_wing: Vector,
-    pub normal_force: f64,
-    pub depth_m: f64,
-    pub depth_rate_m_s: f64,
-    /// Friction dissipation rate [W].
-    pub friction_power: f64,
-}
-
-impl ContactLaw {
-    /// `normal` from wing to obstacle; velocities of the wing point and the obstacle point [m/s].
-    pub fn force(
-        &self,
-        depth_m: f64,
-        normal: Vector,
-        v_wing: Vector,
-        v_obstacle: Vector,
-    ) -> ContactForce {
-        let v_rel = v_wing - v_obstacle;
-        let rate = v_rel.dot(normal);
-        let fn_ = (self.stiffness_n_per_m * depth_m + self.damping_ns_per_m * rate).max(0.0);
-        let vt = v_rel - normal * rate;
-        let vt2 = vt.length_squared();
-        let ft = vt * (self.friction * fn_ / (vt2 + self.slip_velocity_m_s.powi(2)).sqrt());
-        ContactForce {
-            on_wing: -normal * fn_ - ft,
-            normal_force: fn_,
-            depth_m,
-            depth_rate_m_s: rate,
-            friction_power: ft.dot(vt),
+    fn probe(&self, p: [f64; 3]) -> Option<Probe> {
+        let pw = self.world_mm(p);
+        let margin = self.radius_mm;
+        let mut best: Option<(query::Contact, usize, Pose)> = None;
+        for (i, ch) in self.pair.colliders() {
+            let pos = self.pose(i, ch);
+            let shape = self.world.colliders[ch].shape();
+            let Some(c) = section_contact(
+                pw,
+                self.radius_mm,
+                self.chord_mm,
+                self.chord_dir,
+                &pos,
+                shape,
+                margin,
+            ) else {
+                continue;
+            };
+            if best.as_ref().is_none_or(|b| c.dist < b.0.dist) {
+                best = Some((c, i, pos));
+            }
         }
+        let (c, i, pos) = best?;
+        let ch = self.pair.colliders[i]?;
+        let turn = normal_turn(self.world.colliders[ch].shape(), &pos, pw, self.chord_mm);
+        Some(Probe {
+            depth_m: mm_to_m(-c.dist),
+            normal: self.plane.components(c.normal1),
+            v_obstacle: self
+                .plane
+                .components(self.pair.velocities_m_s[i] - self.frame_velocity),
+            point_obstacle: self
+                .plane
+                .components(c.point2 / MM_PER_M - self.plane.root_m),
+            normal_turn_per_m: turn,
+            part: i,
+        })
+    }
+}
+
+/// 1/ρ of a round collider seen from the vein's centre p [mm] (a ball: to its centre; a
+/// capsule or a cylinder's side: to its axis), per metre; 0 for other shapes and membranes.
+fn normal_turn(shape: &dyn Shape, pos: &Pose, p: Vector, chord: f64) -> f64 {
+    if chord > 0.0 {
+        return 0.0;
+    }
+    let local = pos.inverse_transform_point(p);
+    let rho_mm = if let Some(b) = shape.as_ball() {
+        let _ = b;
+        local.length()
+    } else if let Some(c) = shape.as_capsule() {
+        let s = place_on(c.segment.a, c.segment.b, local);
+        (local - (c.segment.a + (c.segment.b - c.segment.a) * s)).length()
+    } else if let Some(cy) = shape.as_cylinder() {
+        if local.y.abs() < cy.half_height {
+            (local.x * local.x + local.z * local.z).sqrt()
+        } else {
+            return 0.0;
+        }
+    } else {
+        return 0.0;
+    };
+    if rho_mm > 0.0 {
+        MM_PER_M / rho_mm
+    } else {
+        0.0
     }
 }

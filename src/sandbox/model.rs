@@ -2,12 +2,12 @@
 //! contact law, the stroke plane and the root's kinematics, the step sizes, and what the
 //! obstacles are (as MuJoCo's mjModel: nothing here changes while a run goes on).
 
-use super::contact::ContactLaw;
 use super::scene::{FlightKind, KinematicsKind, Scene};
 use super::units::*;
 use super::wing::{formulation_of, RootPose, StrokePlane};
 use super::world::WorldModel;
 use crate::error::{Error, Result};
+use crate::fe::line_contact::LineLaw;
 use crate::fe::{Deflection, Formulation, WingParams};
 use rapier3d_f64::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -21,7 +21,11 @@ pub struct SandboxModel {
     pub deflection: Deflection,
     /// The FE wing's formulation (its state is the data's).
     pub form: Box<dyn Formulation>,
-    pub law: ContactLaw,
+    pub law: LineLaw,
+    /// Equal pieces an FE substep is taken in while the wing is within reach of an obstacle:
+    /// ω_c·h/pieces ≤ [`CONTACT_STEP_RESOLUTION`], ω_c = √(k_l/ρA) the vein's frequency on the
+    /// contact (an implicit wing; at most [`MAX_CONTACT_PIECES`]).
+    pub contact_pieces: u32,
     pub plane: StrokePlane,
     /// Vein radius and membrane chord of the proxies [mm].
     pub radius_mm: f64,
@@ -72,18 +76,14 @@ impl SandboxModel {
         )
         .map_err(|e| e.within(&src, None))?;
         let contact = scene.contact_spec();
-        // the contact acts on the vein locally: its mass is one element's, ρA·ℓ_e
-        let k = contact.normal_stiffness_n_per_m;
+        let law = contact.law(&wing);
+        let radius_m = wing.min_diameter_m() / 2.0;
+        // the contact acts on the vein over a patch of about CONTACT_PATCH_RADII radii: its
+        // stiffness is k_l times that, its mass the patch's
+        let patch_m = CONTACT_PATCH_RADII * radius_m;
+        let k = law.stiffness_n_per_m2 * patch_m;
+        let c = law.damping_ns_per_m2 * patch_m;
         let m_el = form.mesh().min_element_mass_kg();
-        // damping from restitution: ζ = −ln e / √(π² + ln² e) on that mass
-        let c = match (contact.normal_damping_ns_per_m, contact.restitution) {
-            (Some(c), _) => c,
-            (None, Some(e)) => {
-                let l = e.ln();
-                2.0 * (-l / (std::f64::consts::PI.powi(2) + l * l).sqrt()) * (k * m_el).sqrt()
-            }
-            (None, None) => 0.0,
-        };
         if form.info().explicit_loads {
             let h_max = stable_step(m_el, k, c);
             if h_fe > h_max {
@@ -91,7 +91,8 @@ impl SandboxModel {
                     &src,
                     "time.dt_s",
                     format!(
-                        "the FE step dt_s/fe_substeps = {h_fe:.3e} s is too large for contact.normal_stiffness_n_per_m = {k} with the {} wing (explicit contact): the largest stable FE step is {:.3e} s (dt_s <= {:.3e} s with {n_sub} substeps)",
+                        "the FE step dt_s/fe_substeps = {h_fe:.3e} s is too large for contact.normal_stiffness_n_per_m2 = {:e} with the {} wing (explicit contact): the largest stable FE step is {:.3e} s (dt_s <= {:.3e} s with {n_sub} substeps)",
+                        law.stiffness_n_per_m2,
                         deflection.name(),
                         floor_4(h_max),
                         floor_4(h_max * n_sub as f64)
@@ -107,20 +108,28 @@ impl SandboxModel {
             .fold(f64::INFINITY, f64::min);
         let dt_max = stable_step(m_obst, k, c);
         if scene.time.dt_s > dt_max {
+            // the stiffest line law this step allows on that body: ω·dt = 1
+            let k_max = m_obst / (scene.time.dt_s * scene.time.dt_s) / patch_m;
             return Err(Error::invalid(
                 &src,
                 "time.dt_s",
-                format!("{} s is too large for contact.normal_stiffness_n_per_m = {k} on the lightest obstacle body ({m_obst:.3e} kg): the largest stable step is {:.3e} s", scene.time.dt_s, floor_4(dt_max)),
+                format!("{} s is too large for contact.normal_stiffness_n_per_m2 = {:e} on the lightest obstacle body ({m_obst:.3e} kg; the obstacles' side of the contact is explicit): the largest stable step is {:.3e} s, or keep the step and give normal_stiffness_n_per_m2 <= {:.3e}", scene.time.dt_s, law.stiffness_n_per_m2, floor_4(dt_max), floor_4(k_max)),
             ));
         }
-        let radius_mm = m_to_mm(wing.min_diameter_m() / 2.0);
+        let radius_mm = m_to_mm(radius_m);
+        let rho_a = [&wing.beam1, &wing.beam2]
+            .iter()
+            .map(|b| b.rho_a())
+            .fold(f64::INFINITY, f64::min);
+        let omega_c = (law.stiffness_n_per_m2 / rho_a).sqrt();
+        let contact_pieces = if form.info().explicit_loads {
+            1
+        } else {
+            ((omega_c * h_fe / CONTACT_STEP_RESOLUTION).ceil() as u32).clamp(1, MAX_CONTACT_PIECES)
+        };
         Ok(SandboxModel {
-            law: ContactLaw {
-                stiffness_n_per_m: k,
-                damping_ns_per_m: c,
-                friction: contact.friction,
-                slip_velocity_m_s: 1e-3,
-            },
+            law,
+            contact_pieces,
             plane,
             radius_mm,
             chord_mm: m_to_mm(scene.wing.membrane_chord_m),
@@ -167,9 +176,19 @@ impl SandboxModel {
             .fold(f64::INFINITY, f64::min)
     }
 
+    /// The line law's stiffness and damping over a patch of [`CONTACT_PATCH_RADII`] vein radii
+    /// [N/m, N s/m]: the scale of a contact's point stiffness.
+    pub fn contact_point_stiffness(&self) -> (f64, f64) {
+        let patch_m = CONTACT_PATCH_RADII * mm_to_m(self.radius_mm);
+        (
+            self.law.stiffness_n_per_m2 * patch_m,
+            self.law.damping_ns_per_m2 * patch_m,
+        )
+    }
+
     /// Largest stable coupled step for this contact law.
     pub fn stable_dt_s(&self) -> f64 {
-        let (k, c) = (self.law.stiffness_n_per_m, self.law.damping_ns_per_m);
+        let (k, c) = self.contact_point_stiffness();
         let obstacle_side = stable_step(self.lightest_obstacle_kg(), k, c);
         if self.form.info().explicit_loads {
             let m_el = self.form.mesh().min_element_mass_kg();
@@ -230,6 +249,17 @@ pub fn stroke(scene: &Scene, t: f64) -> (f64, f64, f64) {
         ),
     }
 }
+
+/// A contact's patch on the vein, in vein radii, for its point stiffness k_l·patch (the
+/// stability bounds of the explicit sides): a vein pressed a quarter radius into a stem of ten
+/// radii touches it over about this length.
+pub const CONTACT_PATCH_RADII: f64 = 8.0;
+
+/// ω_c·h of an FE step in contact: the trapezoidal rule's work of a penalty impact resolved
+/// so closes the energy balance within a few 0.1 % (docs §2.6).
+pub const CONTACT_STEP_RESOLUTION: f64 = 0.25;
+/// Most pieces of an FE substep in contact.
+pub const MAX_CONTACT_PIECES: u32 = 64;
 
 /// x rounded down to 4 significant digits (a bound quoted in a message is then accepted).
 pub fn floor_4(x: f64) -> f64 {

@@ -12,14 +12,12 @@
 //!    under the reactions, the free body under the base reaction torque; then **recording** and
 //!    the **guard**.
 
-use super::contact::{candidates, detect, ContactGeom, WingPose};
+use super::contact::{candidates, near_pairs, ContactPair, WingPose};
 pub use super::model::{floor_4, stable_step, stroke, BodyRotation, SandboxModel};
 pub use super::observe::{Collision, CouplingEnergy, Sample};
 use super::observe::{Observers, SubstepContact, WingOutputs};
 use super::units::*;
-use super::wing::{
-    substep, ContactLoad, ContactResult, RootPose, SubstepInput, WingContact, WingView,
-};
+use super::wing::{substep, ContactResult, RootPose, SubstepInput, WingContact, WingView};
 use super::world::ObstacleWorld;
 use crate::error::{Error, Result};
 use crate::fe::WingParams;
@@ -84,7 +82,6 @@ struct ObstacleLoad {
 /// True scratch: nothing here outlives a coupled step.
 struct Workspace {
     pipeline: PhysicsPipeline,
-    load: ContactLoad,
     row: Vec<f64>,
     /// The wing's box over the coupled step [mm] (stage 1), and the groups near it.
     swept: Aabb,
@@ -92,7 +89,7 @@ struct Workspace {
     nodes_plane: Vec<[f64; 3]>,
     nodes_mm: Vec<Vector>,
     cands: Vec<ColliderHandle>,
-    geoms: Vec<ContactGeom>,
+    pairs: Vec<ContactPair>,
     observed: Vec<SubstepContact>,
     /// Reactions of this coupled step, each contact's force at the ends of its substep halved
     /// (the trapezoidal rule the wing's Newmark step applies).
@@ -104,14 +101,13 @@ impl Workspace {
     fn new() -> Self {
         Workspace {
             pipeline: PhysicsPipeline::new(),
-            load: ContactLoad::default(),
             row: vec![],
             swept: Aabb::new_invalid(),
             groups: vec![],
             nodes_plane: vec![],
             nodes_mm: vec![],
             cands: vec![],
-            geoms: vec![],
+            pairs: vec![],
             observed: vec![],
             obstacle_loads: vec![],
             clamp_moment_sum: 0.0,
@@ -205,14 +201,14 @@ impl Sandbox {
         let mut cands = vec![];
         candidates(&self.data.world, aabb, &mut cands);
         let mut found = vec![];
-        detect(
+        near_pairs(
             &self.data.world,
             &wing_pose(&self.model, &self.ws),
             &cands,
             0.0,
             &mut found,
         );
-        match found.first() {
+        match found.iter().find(|p| p.depth > 0.0) {
             Some(c) => {
                 let name = &self.model.world.obstacles[c.obstacle].name;
                 Err(Error::invalid(&self.model.scene.source, name, format!("overlaps the wing at t = 0 (depth {:.3e} m): move it or start the stroke elsewhere", mm_to_m(c.depth))))
@@ -357,10 +353,9 @@ impl Sandbox {
             .results
             .iter()
             .map(|r| {
-                let c = &d.contacts[r.contact];
                 (
-                    c.geom.obstacle,
-                    point_mm_to_m(c.geom.point_obstacle),
+                    d.contacts[r.contact].pair.obstacle,
+                    point_mm_to_m(r.point_obstacle_mm),
                     arr(-r.force.on_wing),
                 )
             })
@@ -496,28 +491,33 @@ fn activity(m: &SandboxModel, d: &mut SandboxData, ws: &mut Workspace, dt: f64) 
     d.most_awake = d.most_awake.max(d.world.awake.len());
 }
 
-/// Stage 3: parry's contacts of the posed proxies, with the obstacle points' velocities.
+/// Stage 3: the (element, obstacle) pairs within reach of the posed proxies, with their
+/// colliders' velocities.
 fn detect_contacts(m: &SandboxModel, d: &mut SandboxData, ws: &mut Workspace) {
-    let mut geoms = std::mem::take(&mut ws.geoms);
-    detect(
+    let mut pairs = std::mem::take(&mut ws.pairs);
+    near_pairs(
         &d.world,
         &wing_pose(m, ws),
         &ws.cands,
         m.margin_mm,
-        &mut geoms,
+        &mut pairs,
     );
-    ws.geoms = geoms;
-    let t_obstacles = d.t;
     let w = &d.world;
+    for p in &mut pairs {
+        let point = p.point_obstacle;
+        for (c, v) in p.colliders.iter().zip(p.velocities_m_s.iter_mut()) {
+            if let Some(body) = c.and_then(|c| w.colliders[c].parent()) {
+                *v = w.bodies[body].velocity_at_point(point);
+            }
+        }
+    }
+    let t_obstacles = d.t;
     d.contacts.clear();
-    d.contacts.extend(ws.geoms.iter().filter_map(|g| {
-        let body = w.colliders[g.collider].parent()?;
-        Some(WingContact {
-            geom: *g,
-            v_obstacle: w.bodies[body].velocity_at_point(g.point_obstacle),
-            obstacle_time_s: t_obstacles,
-        })
+    d.contacts.extend(pairs.iter().map(|p| WingContact {
+        pair: *p,
+        obstacle_time_s: t_obstacles,
     }));
+    ws.pairs = pairs;
 }
 
 /// Stages 4–5: the contact (and prescribed) loads and one FE substep.
@@ -531,22 +531,18 @@ fn fe_substep(
     let (body, t_step) = (d.body, d.t);
     let root = |t: f64| m.root_pose(&body, t_step, t);
     let input = SubstepInput {
+        world: &d.world,
         plane: &m.plane,
         law: &m.law,
+        proxy: (m.radius_mm, m.chord_mm, -m.plane.axis),
         root: &root,
         t1,
         contacts: &d.contacts,
-        predicted_nodes: &ws.nodes_plane,
         prescribed,
+        contact_pieces: m.contact_pieces,
     };
-    let work = substep(
-        m.form.as_ref(),
-        &mut d.wing,
-        &mut ws.load,
-        &mut d.results,
-        &input,
-    )
-    .map_err(|e| e.within(&m.scene.source, Some("time.dt_s")))?;
+    let work = substep(m.form.as_ref(), &mut d.wing, &mut d.results, &input)
+        .map_err(|e| e.within(&m.scene.source, Some("time.dt_s")))?;
     d.obs.energy.contact_work_on_wing += work;
     ws.clamp_moment_sum += m.form.clamp_moment(&d.wing);
     Ok(())
@@ -562,7 +558,6 @@ fn obstacle_reactions(
     h: f64,
     dt: f64,
 ) {
-    let law = &m.law;
     let cp = &mut d.coupling;
     let e = &mut d.obs.energy;
     let ew = m.plane.transverse_dir(root.angle);
@@ -575,10 +570,10 @@ fn obstacle_reactions(
         let c = &d.contacts[r.contact];
         let f = &r.force;
         on_wing += f.on_wing;
-        p_damp += law.damping_ns_per_m * f.depth_rate_m_s.powi(2);
+        p_damp += f.damping_power;
         p_fric += f.friction_power;
-        penalty += 0.5 * law.stiffness_n_per_m * f.depth_m * f.depth_m;
-        let Some(body) = d.world.colliders[c.geom.collider].parent() else {
+        penalty += f.penalty_energy;
+        let Some(body) = d.world.colliders[r.collider].parent() else {
             continue;
         };
         let load = ObstacleLoad {
@@ -586,13 +581,13 @@ fn obstacle_reactions(
             force_mn: force_n_to_mn(arr(-f.on_wing)) * (0.5 * h / dt),
             local_point_mm: d.world.bodies[body]
                 .position()
-                .inverse_transform_point(c.geom.point_obstacle),
+                .inverse_transform_point(r.point_obstacle_mm),
             frame_velocity: r.frame_velocity,
         };
         ws.obstacle_loads.push(load);
         cp.carried_loads.push(load);
         ws.observed.push(SubstepContact {
-            obstacle: c.geom.obstacle,
+            obstacle: c.pair.obstacle,
             transverse_force: f.on_wing.dot(ew),
             normal_force: f.normal_force,
             x_m: r.x_m,
@@ -716,15 +711,14 @@ fn guard(m: &SandboxModel, d: &mut SandboxData, prescribed: bool) -> Result<()> 
         None => Ok(()),
         Some(w) => {
             let sc = &m.scene;
-            let c = sc.contact_spec();
             Err(Error::Diverged {
                 t_s: d.t,
                 step: d.steps_done,
                 what: w,
                 cause: format!(
-                    "the contact (contact.normal_stiffness_n_per_m = {}, contact.friction = {}) too stiff for time.dt_s = {:e} s with {} FE substeps, or an implicit wing without numerical damping (time.hht_alpha = {}): reduce dt_s, raise fe_substeps, soften the contact or raise hht_alpha",
-                    c.normal_stiffness_n_per_m,
-                    c.friction,
+                    "the contact (contact.normal_stiffness_n_per_m2 = {:e}, contact.friction = {}) too stiff for time.dt_s = {:e} s with {} FE substeps, or an implicit wing without numerical damping (time.hht_alpha = {}): reduce dt_s, raise fe_substeps, soften the contact or raise hht_alpha",
+                    m.law.stiffness_n_per_m2,
+                    m.law.friction,
                     sc.time.dt_s,
                     sc.time.fe_substeps,
                     sc.time.hht_alpha
@@ -769,7 +763,7 @@ fn unreachable_state(
         };
     let (sigma, x_sigma) = d.obs.peak_stress;
     let youngs = w.beam_at(x_sigma).youngs_modulus_pa;
-    let force_limit = GUARD_FORCE_FACTOR * m.law.stiffness_n_per_m * mm_to_m(m.radius_mm);
+    let force_limit = GUARD_FORCE_FACTOR * m.contact_point_stiffness().0 * mm_to_m(m.radius_mm);
     let jumps = [theta - d.guard_angles[0], tip_rotation - d.guard_angles[1]];
     let what = if !(tip.is_finite()
         && m_base.is_finite()
@@ -802,7 +796,7 @@ fn unreachable_state(
         ))
     } else if d.last_wing_force.length() > force_limit {
         Some(format!(
-            "the contact force on the wing is {:.3e} N, more than {GUARD_FORCE_FACTOR}·k·r_vein = {:.3e} N (a penetration of {GUARD_FORCE_FACTOR} vein radii)",
+            "the contact force on the wing is {:.3e} N, more than {GUARD_FORCE_FACTOR}·k·r_vein = {:.3e} N (k = k_l over a patch of 8 vein radii; a penetration of {GUARD_FORCE_FACTOR} vein radii)",
             d.last_wing_force.length(),
             force_limit
         ))
@@ -824,8 +818,9 @@ fn unreachable_state(
 pub const GUARD_ANGLE_JUMP_RAD: f64 = 0.5;
 /// Bending strain no vein survives (ten times the linear elastic range that only warns).
 pub const GUARD_STRAIN: f64 = 0.2;
-/// A contact force beyond this many k·r_vein (a penetration of that many vein radii) is a
-/// contact the step could not resolve.
+/// A contact force beyond this many k·r_vein (k the line law over its patch,
+/// `SandboxModel::contact_point_stiffness`: a penetration of that many vein radii) is a contact
+/// the step could not resolve.
 pub const GUARD_FORCE_FACTOR: f64 = 20.0;
 
 fn arr(v: Vector) -> [f64; 3] {

@@ -4,6 +4,7 @@
 //! name the file and the field. Schema: docs §5.1.
 
 use crate::error::{within, Error, Result};
+use crate::fe::line_contact::LineLaw;
 use crate::fe::{WingCase, WingParams};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -478,11 +479,21 @@ pub struct ShapeSpec {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ContactSpec {
-    /// Normal penalty stiffness [N/m].
-    pub normal_stiffness_n_per_m: f64,
-    /// Normal damping [N s/m], or `restitution` (0 < e ≤ 1) to derive it.
-    pub normal_damping_ns_per_m: Option<f64>,
+    /// The line law's stiffness k_l [N/m²]: force per unit length of vein per metre of
+    /// penetration (default: the rigid design κ·EI/r⁴ of the vein, docs §2.6).
+    #[serde(default)]
+    pub normal_stiffness_n_per_m2: Option<f64>,
+    /// Normal damping per unit length [N s/m²], or `restitution` (0 < e ≤ 1) to derive it
+    /// (neither: none).
+    #[serde(default)]
+    pub normal_damping_ns_per_m2: Option<f64>,
+    #[serde(default)]
     pub restitution: Option<f64>,
+    /// The point law's fields of earlier versions, refused with what replaced them.
+    #[serde(default)]
+    pub normal_stiffness_n_per_m: Option<f64>,
+    #[serde(default)]
+    pub normal_damping_ns_per_m: Option<f64>,
     /// Coulomb friction coefficient.
     #[serde(default)]
     pub friction: f64,
@@ -499,15 +510,50 @@ impl Default for ContactSpec {
     /// The law of a scene without obstacles (it never acts).
     fn default() -> Self {
         ContactSpec {
-            normal_stiffness_n_per_m: 200.0,
-            normal_damping_ns_per_m: Some(0.0),
+            normal_stiffness_n_per_m2: None,
+            normal_damping_ns_per_m2: None,
             restitution: None,
+            normal_stiffness_n_per_m: None,
+            normal_damping_ns_per_m: None,
             friction: 0.0,
             strike_gap_s: default_strike_gap(),
             obstacles_collide: true,
         }
     }
 }
+
+impl ContactSpec {
+    /// The line law on `wing` (docs §2.6): k_l as given or the rigid design; c_l as given, or
+    /// from the restitution e on the vein's mass per length, c_l = 2ζ√(k_l ρA) with
+    /// ζ = −ln e / √(π² + ln² e).
+    pub fn law(&self, wing: &WingParams) -> LineLaw {
+        let k = self
+            .normal_stiffness_n_per_m2
+            .unwrap_or_else(|| LineLaw::rigid_stiffness_of(wing));
+        let c = match (self.normal_damping_ns_per_m2, self.restitution) {
+            (Some(c), _) => c,
+            (None, Some(e)) => {
+                let l = e.ln();
+                let rho_a = [&wing.beam1, &wing.beam2]
+                    .iter()
+                    .map(|b| b.rho_a())
+                    .fold(f64::INFINITY, f64::min);
+                2.0 * (-l / (std::f64::consts::PI.powi(2) + l * l).sqrt()) * (k * rho_a).sqrt()
+            }
+            (None, None) => 0.0,
+        };
+        LineLaw {
+            stiffness_n_per_m2: k,
+            damping_ns_per_m2: c,
+            friction: self.friction,
+            slip_velocity_m_s: SLIP_VELOCITY_M_S,
+            pull_off_n_per_m: 0.0,
+        }
+    }
+}
+
+/// Slip velocity of the scenes' regularised friction [m/s].
+pub const SLIP_VELOCITY_M_S: f64 = 1e-3;
 
 /// 0.1 ms: merges contact chatter and quick re-contacts within one strike, and keeps the
 /// strikes of successive half-strokes (≥ 1/(2f) = 3.3 ms apart at 150 Hz) apart.
@@ -1166,33 +1212,42 @@ impl Scene {
                 return Err(Error::invalid(
                     src,
                     "contact",
-                    "a scene with obstacles needs its contact law: a [contact] table with normal_stiffness_n_per_m and normal_damping_ns_per_m or restitution",
+                    "a scene with obstacles needs its contact law: a [contact] table (normal_stiffness_n_per_m2, normal_damping_ns_per_m2 or restitution, friction; docs §5)",
                 ))
             }
             None => &ContactSpec::default(),
         };
-        within(
-            src,
-            "contact.normal_stiffness_n_per_m",
-            c.normal_stiffness_n_per_m,
-            1e-3,
-            1e7,
-        )?;
-        match (c.normal_damping_ns_per_m, c.restitution) {
-            (Some(d), None) => within(src, "contact.normal_damping_ns_per_m", d, 0.0, 1e3)?,
+        for (old, new) in [
+            ("normal_stiffness_n_per_m", c.normal_stiffness_n_per_m),
+            ("normal_damping_ns_per_m", c.normal_damping_ns_per_m),
+        ] {
+            if new.is_some() {
+                return Err(Error::invalid(
+                    src,
+                    &format!("contact.{old}"),
+                    format!("contact is a line law along the vein (a force per unit length): give `{old}2` in N/m² (N s/m²), about the point value divided by the contact's length (docs §2.6), or leave the stiffness out for the rigid design"),
+                ));
+            }
+        }
+        if let Some(k) = c.normal_stiffness_n_per_m2 {
+            within(src, "contact.normal_stiffness_n_per_m2", k, 1.0, 1e13)?;
+        }
+        match (c.normal_damping_ns_per_m2, c.restitution) {
+            (Some(d), None) => within(src, "contact.normal_damping_ns_per_m2", d, 0.0, 1e6)?,
             (None, Some(e)) => check(
                 src,
                 "contact.restitution",
                 e > 0.0 && e <= 1.0,
                 format!("must satisfy 0 < e <= 1, got {e}"),
             )?,
-            _ => {
+            (Some(_), Some(_)) => {
                 return Err(Error::invalid(
                     src,
                     "contact",
-                    "give `normal_damping_ns_per_m` or `restitution` (one of them)",
+                    "give `normal_damping_ns_per_m2` or `restitution`, not both",
                 ))
             }
+            (None, None) => {}
         }
         within(src, "contact.friction", c.friction, 0.0, 10.0)?;
         within(src, "contact.strike_gap_s", c.strike_gap_s, 0.0, 1.0)?;

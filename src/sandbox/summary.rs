@@ -160,14 +160,14 @@ pub fn run_sandbox_with(
         && summary.energy_error.abs() > FAILED_ENERGY_BALANCE
     {
         let sc = sb.scene();
-        let c = sc.contact_spec();
+        let law = sb.model.law;
         failure = Some(
             Error::EnergyBalance {
                 error: summary.energy_error,
                 limit: FAILED_ENERGY_BALANCE,
                 cause: format!(
-                    "the contact (contact.normal_stiffness_n_per_m = {}, contact.friction = {}) is not resolved by time.dt_s = {:e} s; reduce dt_s or soften the contact",
-                    c.normal_stiffness_n_per_m, c.friction, sc.time.dt_s
+                    "the contact (contact.normal_stiffness_n_per_m2 = {:e}, contact.friction = {}) is not resolved by time.dt_s = {:e} s; reduce dt_s or soften the contact",
+                    law.stiffness_n_per_m2, law.friction, sc.time.dt_s
                 ),
                 field: Some("time.dt_s".into()),
             }
@@ -266,7 +266,7 @@ impl Sandbox {
         if summary.energy_error.abs() > ENERGY_BALANCE_LIMIT {
             // the usual cause: a light obstacle whose side of the coupling (explicit, the force
             // of the step held in Rapier's step) is resolved coarsely
-            let k = self.model.law.stiffness_n_per_m;
+            let k = self.model.contact_point_stiffness().0;
             let m_obst = self.model.lightest_obstacle_kg();
             let dt = self.model.scene.time.dt_s;
             let wdt = (k / m_obst).sqrt() * dt;

@@ -1,16 +1,18 @@
 //! The sandbox's FE wing: a formulation of the seam (`crate::fe::formulation`) and its state,
 //! posed in the scene's stroke plane, loaded by the detected contacts.
 //!
-//! Each contact enters the substep as a load on a vein point (the segment and the place on it
-//! where parry found it). An implicit formulation (Newton) takes its force with its tangent, its
-//! gap linearised about the detection at the predicted configuration (normal and material point
-//! fixed over the substep, obstacle side explicit); an explicit one takes the force at the
-//! predictor.
+//! Each (element, obstacle) pair within reach enters the substep as a line contact
+//! (`crate::fe::line_contact`): its penetration interval and traction found with parry at each
+//! evaluation of the load, so an implicit formulation (Newton) takes the exact law and its
+//! tangent at every iterate, an explicit one the law at the predictor; the obstacle side is
+//! explicit (its colliders move on at their velocities over the coupled step).
 
-use super::contact::{ContactForce, ContactGeom, ContactLaw};
+use super::contact::{ContactPair, PairSurface};
 use super::units::*;
+use super::world::ObstacleWorld;
 use crate::error::{Error, Result};
 use crate::fe::formulation::{self, Formulation, Load, LoadContext, VeinPoint};
+use crate::fe::line_contact::{add_element_contact, LineLaw};
 use crate::fe::{Deflection, FormulationSpec, WingCase, WingData, WingParams};
 use rapier3d_f64::prelude::*;
 
@@ -101,31 +103,39 @@ impl RootPose {
     }
 }
 
-/// A detected contact handed to the wing: parry's geometry [mm] with the obstacle at its pose
-/// at `obstacle_time_s`, and the obstacle point's velocity [m/s] (from Rapier, held over the
-/// coupled step: the obstacle moves on at it until the next Rapier step).
+/// A pair within reach handed to the wing: its colliders at their poses of `obstacle_time_s`
+/// (each moving on at its body's velocity until the next Rapier step).
 #[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
 pub struct WingContact {
-    pub geom: ContactGeom,
-    pub v_obstacle: Vector,
+    pub pair: ContactPair,
     pub obstacle_time_s: f64,
 }
 
-impl WingContact {
-    /// Depth [m] at time t: the detected one less the obstacle's approach since its pose.
-    pub fn depth_at(&self, t: f64) -> f64 {
-        mm_to_m(self.geom.depth)
-            - self.geom.normal.dot(self.v_obstacle) * (t - self.obstacle_time_s)
-    }
+/// The force of one pair's line contact at the end of the substep (SI).
+#[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
+pub struct ContactForce {
+    /// Force on the wing [N] (the obstacle gets the opposite).
+    pub on_wing: Vector,
+    pub normal_force: f64,
+    /// The deepest penetration [m] and the mean approach rate [m/s].
+    pub depth_m: f64,
+    pub depth_rate_m_s: f64,
+    /// Friction's and the normal damper's dissipation rates [W], and the penalty's energy [J].
+    pub friction_power: f64,
+    pub damping_power: f64,
+    pub penalty_energy: f64,
 }
 
-/// A contact's force at the end of the substep (SI), where it acts along the span [m], and the
-/// velocity of the frame the wing's energy ledger is kept in, at the obstacle point [m/s].
+/// A pair's contact at the end of the substep: its force, where it acts along the span [m]
+/// and on the obstacle (world, mm, force-weighted), the collider carrying most of it, and the
+/// velocity of the frame the wing's energy ledger is kept in, at that point [m/s].
 #[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
 pub struct ContactResult {
     pub contact: usize,
     pub force: ContactForce,
     pub x_m: f64,
+    pub point_obstacle_mm: Vector,
+    pub collider: ColliderHandle,
     pub frame_velocity: Vector,
 }
 
@@ -220,226 +230,150 @@ impl WingView<'_> {
     }
 }
 
-/// What one FE substep is given: the stroke plane, the contact law, the root's pose, the end
-/// time, the contacts detected at the predicted configuration (whose node positions are
-/// `predicted_nodes`) and an optional prescribed transverse force (x [m], F·e_w [N]).
+/// What one FE substep is given: the obstacles, the stroke plane, the contact law, the wing's
+/// proxies (vein radius, membrane chord and its direction, mm), the root's pose, the end time,
+/// the pairs within reach and an optional prescribed transverse force (x [m], F·e_w [N]).
 pub struct SubstepInput<'a> {
+    pub world: &'a ObstacleWorld,
     pub plane: &'a StrokePlane,
-    pub law: &'a ContactLaw,
+    pub law: &'a LineLaw,
+    pub proxy: (f64, f64, Vector),
     pub root: &'a dyn Fn(f64) -> RootPose,
     pub t1: f64,
     pub contacts: &'a [WingContact],
-    pub predicted_nodes: &'a [[f64; 3]],
     pub prescribed: Option<(f64, f64)>,
+    /// Equal pieces the substep is taken in while pairs are within reach (a stiff contact
+    /// resolved in time, `SandboxModel::contact_pieces`).
+    pub contact_pieces: u32,
 }
 
-/// One FE substep under the contacts; fills `results` with the forces of the contacts that push
+/// One FE substep under the contacts; fills `results` with the forces of the pairs that push
 /// at its end and returns their work on the wing over it [J] (0 without energy tracking).
 pub fn substep(
     form: &dyn Formulation,
     data: &mut WingData,
-    load: &mut ContactLoad,
     results: &mut Vec<ContactResult>,
     input: &SubstepInput,
 ) -> Result<f64> {
-    load.prepare(form, input);
+    let mut load = ContactLoad::new(form, input, std::mem::take(results));
     let root_fe = |t: f64| (input.root)(t).fe();
-    form.step(data, &root_fe, load).map_err(|mut e| {
-        if let Error::NewtonFailed { remedy, .. } = &mut e {
-            remedy.push_str(&format!(
-                " (in contact with {} obstacles)",
-                input.contacts.len()
-            ));
-        }
-        e
-    })?;
+    let pieces = if input.contacts.is_empty() {
+        1
+    } else {
+        input.contact_pieces
+    };
+    form.step_in_pieces(data, &root_fe, &mut load, pieces)
+        .map_err(|mut e| {
+            if let Error::NewtonFailed { remedy, .. } = &mut e {
+                remedy.push_str(&format!(
+                    " (in contact with {} obstacles)",
+                    input.contacts.len()
+                ));
+            }
+            e
+        })?;
     // the forces of the last evaluation: at the accepted state
-    std::mem::swap(results, &mut load.results);
+    *results = load.results;
     Ok(form.last_step_load_work(data))
 }
 
-/// A contact for one substep: the vein point parry found, its gap linearised about the
-/// prediction, δ(q) = δ_pred + n·(c(q) − c_pred) (an implicit wing), or δ_pred (explicit).
-#[derive(Debug, Clone, Copy)]
-struct LinearContact {
-    contact: usize,
-    point: VeinPoint,
-    /// From the wing into the obstacle (world, and in the wing frame).
-    normal: Vector,
-    normal_wing: [f64; 3],
-    centre_pred: [f64; 3],
-    depth_pred_m: f64,
-    v_obstacle: Vector,
-    point_obstacle_m: Vector,
-    x_m: f64,
-}
-
-/// The contacts (and a prescribed force) of one substep as a load of the wing (scratch of the
-/// sandbox's workspace).
-#[derive(Debug, Clone)]
-pub struct ContactLoad {
-    law: ContactLaw,
+/// The pairs (and a prescribed force) of one substep as a load of the wing: the line law over
+/// each pair, its surface queried with parry at every evaluation (at the predictor for an
+/// explicit formulation, at each Newton iterate for an implicit one, with its tangent).
+struct ContactLoad<'a> {
+    input: &'a SubstepInput<'a>,
+    mesh: &'a formulation::Mesh,
+    /// The stroke plane moved with the body to the end of the substep.
     plane: StrokePlane,
     /// The body's velocity [m/s]: the wing frame moves with it.
     frame_velocity: Vector,
-    /// The frame's rotation [rad/s] and its centre [m] when the wing's ledger turns with the
-    /// root (a rotating-frame formulation).
+    /// The frame's rotation [rad/s] when the wing's ledger turns with the root (a
+    /// rotating-frame formulation).
     omega: Vector,
-    root_m: Vector,
-    linearised: bool,
-    contacts: Vec<LinearContact>,
     prescribed: Option<(VeinPoint, [f64; 3])>,
     results: Vec<ContactResult>,
 }
 
-impl Default for ContactLoad {
-    fn default() -> Self {
-        ContactLoad {
-            law: ContactLaw {
-                stiffness_n_per_m: 0.0,
-                damping_ns_per_m: 0.0,
-                friction: 0.0,
-                slip_velocity_m_s: 1e-3,
-            },
-            plane: StrokePlane {
-                root_m: Vector::ZERO,
-                e1: Vector::X,
-                e2: Vector::Y,
-                axis: Vector::Z,
-            },
-            frame_velocity: Vector::ZERO,
-            omega: Vector::ZERO,
-            root_m: Vector::ZERO,
-            linearised: true,
-            contacts: vec![],
-            prescribed: None,
-            results: vec![],
-        }
-    }
-}
-
-impl ContactLoad {
-    /// The substep's contacts, linearised about the prediction where the formulation is
-    /// implicit.
-    fn prepare(&mut self, form: &dyn Formulation, input: &SubstepInput) {
-        let plane = input.plane;
+impl<'a> ContactLoad<'a> {
+    fn new(
+        form: &'a dyn Formulation,
+        input: &'a SubstepInput<'a>,
+        results: Vec<ContactResult>,
+    ) -> Self {
         let r1 = (input.root)(input.t1);
         let mesh = form.mesh();
-        let explicit = form.info().explicit_loads;
-        let rotating = form.info().transverse_only;
-        self.law = *input.law;
-        self.plane = *plane;
-        self.frame_velocity = r1.velocity_m_s;
-        self.omega = if rotating {
+        let plane = input.plane.translated(r1.offset_m);
+        let omega = if form.info().transverse_only {
             plane.axis * r1.rate
         } else {
             Vector::ZERO
         };
-        self.root_m = plane.root_m + r1.offset_m;
-        self.linearised = !explicit;
-        self.contacts.clear();
-        for (i, c) in input.contacts.iter().enumerate() {
-            let g = &c.geom;
-            let (a, b) = (g.segment, g.segment + 1);
-            let xi = g.xi;
-            let (pa, pb) = (input.predicted_nodes[a], input.predicted_nodes[b]);
-            let point = VeinPoint { segment: a, xi };
-            self.contacts.push(LinearContact {
-                contact: i,
-                point,
-                normal: g.normal,
-                normal_wing: plane.components(g.normal),
-                centre_pred: [
-                    (1.0 - xi) * pa[0] + xi * pb[0],
-                    (1.0 - xi) * pa[1] + xi * pb[1],
-                    (1.0 - xi) * pa[2] + xi * pb[2],
-                ],
-                depth_pred_m: c.depth_at(input.t1),
-                v_obstacle: c.v_obstacle,
-                point_obstacle_m: g.point_obstacle / MM_PER_M,
-                x_m: mesh.x_of(point),
-            });
-        }
-        self.prescribed = input.prescribed.map(|(x, fe)| {
+        let prescribed = input.prescribed.map(|(x, fe)| {
             let dir = plane.components(plane.transverse_dir(r1.angle));
             (mesh.point_at(x), [fe * dir[0], fe * dir[1], fe * dir[2]])
         });
+        ContactLoad {
+            input,
+            mesh,
+            plane,
+            frame_velocity: r1.velocity_m_s,
+            omega,
+            prescribed,
+            results,
+        }
     }
 }
 
-impl Load for ContactLoad {
+impl Load for ContactLoad<'_> {
     fn add(&mut self, ctx: &mut dyn LoadContext) {
         self.results.clear();
         if let Some((p, f)) = self.prescribed {
             ctx.add_force(p, f);
         }
-        let law = self.law;
-        let plane = self.plane;
-        for c in &self.contacts {
-            let pk = ctx.point(c.point);
-            let np = c.normal_wing;
-            let depth = if self.linearised {
-                let x = pk.position;
-                c.depth_pred_m
-                    + np[0] * (x[0] - c.centre_pred[0])
-                    + np[1] * (x[1] - c.centre_pred[1])
-                    + np[2] * (x[2] - c.centre_pred[2])
-            } else {
-                c.depth_pred_m
+        let input = self.input;
+        let plane = &self.plane;
+        let (radius_mm, chord_mm, chord_dir) = input.proxy;
+        let t = ctx.t();
+        for (i, c) in input.contacts.iter().enumerate() {
+            let seg = c.pair.segment;
+            let surface = PairSurface {
+                world: input.world,
+                pair: &c.pair,
+                plane,
+                frame_velocity: self.frame_velocity,
+                radius_mm,
+                chord_mm,
+                chord_dir,
+                elapsed_s: t - c.obstacle_time_s,
             };
-            if depth <= 0.0 {
+            let len = self.mesh.element_length[seg];
+            let Some(ec) = add_element_contact(ctx, input.law, &surface, seg, len) else {
                 continue;
-            }
-            let v_wing = plane.vector(pk.velocity) + self.frame_velocity;
-            let fc = law.force(depth, c.normal, v_wing, c.v_obstacle);
-            if fc.normal_force <= 0.0 {
+            };
+            let Some(collider) = c.pair.colliders[ec.part] else {
                 continue;
-            }
-            ctx.add_force(c.point, plane.components(fc.on_wing));
+            };
+            let point_mm = plane.world_mm(ec.point_obstacle);
+            let point_m = point_mm / MM_PER_M;
             self.results.push(ContactResult {
-                contact: c.contact,
-                force: fc,
-                x_m: c.x_m,
-                frame_velocity: self.omega.cross(c.point_obstacle_m - self.root_m)
-                    + self.frame_velocity,
+                contact: i,
+                force: ContactForce {
+                    on_wing: plane.vector(ec.force),
+                    normal_force: ec.normal_force_n,
+                    depth_m: ec.depth_m,
+                    depth_rate_m_s: ec.depth_rate_m_s,
+                    friction_power: ec.friction_power_w,
+                    damping_power: ec.damping_power_w,
+                    penalty_energy: ec.penalty_energy_j,
+                },
+                x_m: self.mesh.x_of(VeinPoint {
+                    segment: seg,
+                    xi: ec.xi,
+                }),
+                point_obstacle_mm: point_mm,
+                collider,
+                frame_velocity: self.omega.cross(point_m - plane.root_m) + self.frame_velocity,
             });
-            if ctx.wants_tangent() {
-                let (dfdx, dfdv) = contact_tangent(&law, &plane, c, v_wing, &fc);
-                ctx.add_tangent(c.point, &dfdx, &dfdv);
-            }
         }
     }
-}
-
-/// The tangent of the penalty force in the wing frame: with F = −n F_n − μF_n v_t/s,
-/// s = √(|v_t|² + v_s²), F_n = kδ + c δ̇: ∂F/∂x = g k nᵀ, ∂F/∂v = g c nᵀ − μF_n (P/s − v_t v_tᵀ/s³),
-/// g = −n − μ v_t/s.
-fn contact_tangent(
-    law: &ContactLaw,
-    plane: &StrokePlane,
-    c: &LinearContact,
-    v_wing: Vector,
-    fc: &ContactForce,
-) -> ([[f64; 3]; 3], [[f64; 3]; 3]) {
-    let n = c.normal;
-    let np = c.normal_wing;
-    let v_rel = v_wing - c.v_obstacle;
-    let vt = v_rel - n * v_rel.dot(n);
-    let s = (vt.length_squared() + law.slip_velocity_m_s.powi(2)).sqrt();
-    let g = -n - vt * (law.friction / s);
-    let g3 = plane.components(g);
-    let fric = |a: Vector, b: Vector| {
-        let pab = a.dot(b) - a.dot(n) * b.dot(n);
-        -law.friction * fc.normal_force * (pab / s - a.dot(vt) * b.dot(vt) / (s * s * s))
-    };
-    let ev = [plane.e1, plane.e2, plane.axis];
-    let mut dfdx = [[0.0; 3]; 3];
-    let mut dfdv = [[0.0; 3]; 3];
-    for al in 0..3 {
-        for be in 0..3 {
-            dfdx[al][be] = law.stiffness_n_per_m * g3[al] * np[be];
-            dfdv[al][be] = law.damping_ns_per_m * g3[al] * np[be] + fric(ev[al], ev[be]);
-        }
-    }
-    (dfdx, dfdv)
 }

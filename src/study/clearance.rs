@@ -151,24 +151,13 @@ impl ClearanceSpec {
         LineLaw {
             stiffness_n_per_m2: self
                 .stiffness_n_per_m2
-                .unwrap_or_else(|| rigid_stiffness_of(w)),
+                .unwrap_or_else(|| LineLaw::rigid_stiffness_of(w)),
             damping_ns_per_m2: self.damping_ns_per_m2,
             friction: self.friction,
             slip_velocity_m_s: self.slip_velocity_m_s,
             pull_off_n_per_m: self.pull_off_n_per_m,
         }
     }
-}
-
-/// The rigid design k_l = κ·EI/r⁴ of the wing's stiffest-to-penetrate section: the least EI
-/// over its beams with the thinnest radius (the softest contact of the vein is then rigid).
-pub fn rigid_stiffness_of(w: &WingParams) -> f64 {
-    let r = 0.5 * w.min_diameter_m();
-    let ei = [&w.beam1, &w.beam2]
-        .iter()
-        .map(|b| b.youngs_modulus_pa * std::f64::consts::PI * r.powi(4) / 4.0)
-        .fold(f64::INFINITY, f64::min);
-    LineLaw::rigid_stiffness(ei, r)
 }
 
 /// One case's outcome (SI).
