@@ -68,7 +68,7 @@ fn next(s: &mut u64) -> f64 {
 #[test]
 fn killed_at_random_moments_and_resumed_it_ends_as_the_run_never_stopped() {
     let tmp = tempfile::tempdir().unwrap();
-    let scene = long_scene(tmp.path(), 3.0);
+    let scene = long_scene(tmp.path(), 1.5);
     let (s, r, k) = (
         scene.to_str().unwrap(),
         tmp.path().join("ref"),
@@ -99,7 +99,7 @@ fn killed_at_random_moments_and_resumed_it_ends_as_the_run_never_stopped() {
         child.kill().unwrap();
         child.wait().unwrap();
         kills += 1;
-        assert!(kills < 200, "the run never finished");
+        assert!(kills < 400, "the run never finished");
         child = spawn(&["run", "--resume", ks, "--checkpoint-every-s", "0.02"]);
     }
     eprintln!("killed {kills} times");

@@ -567,7 +567,8 @@ fn outputs_are_marked_complete_failed_or_incomplete() {
         .unwrap()
         .iter()
         .any(|f| f == "summary.json"));
-    // friction 10 on single-stem: the implicit step cannot be solved at the first strike
+    // friction 10 on single-stem: the obstacles' explicit side cannot carry the friction's
+    // stiffness, and the run ends far out of energy balance
     let text = std::fs::read_to_string("scenes/single-stem.toml")
         .unwrap()
         .replace("friction = 0.3", "friction = 10.0");
@@ -585,7 +586,10 @@ fn outputs_are_marked_complete_failed_or_incomplete() {
     assert_eq!(read(bad.join("manifest.json"))["status"], "failed");
     let s = read(bad.join("summary.json"));
     assert_eq!(s["status"], "failed");
-    assert!(s["error"].as_str().unwrap().contains("t = "), "{s}");
+    assert!(
+        s["error"].as_str().unwrap().contains("energy balance"),
+        "{s}"
+    );
     // a run killed while writing leaves the first manifest
     std::fs::write(
         ok.join("manifest.json"),

@@ -64,7 +64,7 @@ fn a_newton_failure_says_when_how_often_and_how_far() {
 fn an_energy_balance_failure_carries_its_fraction_and_the_field_to_change() {
     let text = std::fs::read_to_string("scenes/single-stem.toml")
         .unwrap()
-        .replace("friction = 0.3", "friction = 5.0");
+        .replace("friction = 0.3", "friction = 10.0");
     let sc = Scene::from_str_named(&text, "sticky.toml").unwrap();
     let e = run_scene(sc, &mut |_, _| {}).err().expect("fails");
     match e.root() {

@@ -216,8 +216,9 @@ fn results_converge_as_the_time_step_halves() {
     let (a, b, c) = (first(1.0e-6), first(0.5e-6), first(0.25e-6));
     for (name, x, y, z) in [("impulse", a.0, b.0, c.0), ("peak moment", a.1, b.1, c.1)] {
         let (d1, d2) = ((x - y).abs(), (y - z).abs());
+        // shrinking, or already converged to the solver's tolerance
         assert!(
-            d2 < d1,
+            d2 < d1 || d2 / z.abs() < 1e-4,
             "{name}: differences {d1:e} then {d2:e} must shrink ({x:e}, {y:e}, {z:e})"
         );
         assert!(
@@ -1285,4 +1286,45 @@ fn the_guard_stops_a_state_no_vein_reaches_at_once() {
         "{text}"
     );
     assert!(text.contains("guard.toml"), "{text}");
+}
+
+/// An undamped, frictionless strike on a rigid post (uniform wing without Rayleigh damping,
+/// root at 60 rad/s, a 0.25 mm post at 0.9 L, line contact 1e8 N/m², no contact damping): the
+/// bounces and the long press close the coupling's energy balance within 0.5 % (the point law
+/// of earlier versions missed it by 16 %), resolved in time by the contact's pieces.
+#[test]
+fn an_undamped_strike_on_a_rigid_post_closes_its_energy_balance() {
+    let text = r#"
+name = "undamped-strike"
+[wing]
+case = "homog"
+damping_ratio = 0.0
+[kinematics]
+kind = "constant-rate"
+stroke_axis = [0.0, 1.0, 0.0]
+rate_rad_per_s = 60.0
+[[shape]]
+kind = "cylinder"
+position_m = [4.787e-3, 0.0, -1.742e-3]
+half_height_m = 2.0e-3
+radius_m = 0.25e-3
+[contact]
+normal_stiffness_n_per_m2 = 1.0e8
+friction = 0.0
+[time]
+dt_s = 1.0e-6
+duration_s = 0.012
+[record]
+every = 100
+"#;
+    let sc = Scene::from_str_named(text, "undamped.toml").unwrap();
+    let (sb, s) = run_scene(sc, &mut |_, _| {}).unwrap();
+    eprintln!(
+        "{} strikes, energy balance {:.2e}, contact pieces {}",
+        s.collisions.len(),
+        s.energy_error,
+        sb.model.contact_pieces
+    );
+    assert!(s.collisions.len() >= 2, "{:?}", s.collisions);
+    assert!(s.energy_error.abs() < 5e-3, "{:.3e}", s.energy_error);
 }

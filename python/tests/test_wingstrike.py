@@ -130,10 +130,12 @@ def test_scene_timeseries_has_the_csv_columns(tmp_path):
     every_s = r.data["recorded_every_steps"] * r.data["duration"] / r.data["steps"]
     np.testing.assert_allclose(r.timeseries["t_s"], every_s * np.arange(1, n + 1), rtol=1e-9)
     assert len(r.collisions) == len(r.data["collisions"])
-    fh = r.force_histories[0]
-    assert fh.shape[1] == 2 and r.moment_histories[0].shape[1] == 2
-    # the strike's impulse is the integral of its force history (N s)
-    c = r.data["collisions"][0]
+    # the strike's impulse is the integral of its force history (N s): the longest strike, whose
+    # history resolves it (an impact of a few µs falls between its samples)
+    k = max(range(len(r.data["collisions"])), key=lambda i: r.data["collisions"][i]["duration"])
+    fh = r.force_histories[k]
+    assert fh.shape[1] == 2 and r.moment_histories[k].shape[1] == 2
+    c = r.data["collisions"][k]
     imp = np.sum(0.5 * (fh[1:, 1] + fh[:-1, 1]) * np.diff(fh[:, 0]))
     assert imp == pytest.approx(c["impulse"], rel=0.05, abs=1e-12)
 
@@ -196,7 +198,7 @@ def test_errors_name_the_file_and_the_field(tmp_path):
         ws.run_scene(doc)
     # a run that fails: its kind, the input to change and its numbers
     doc = tomllib.loads((ROOT / "scenes" / "single-stem.toml").read_text())
-    doc["contact"]["friction"] = 5.0
+    doc["contact"]["friction"] = 10.0
     with pytest.raises(ws.WingstrikeError, match="energy balance") as e:
         ws.run_scene(doc)
     assert e.value.kind == "energy_balance" and e.value.field == "time.dt_s"

@@ -31,6 +31,9 @@ pub struct CaseStats {
     pub case: Vec<(String, String)>,
     pub runs: usize,
     pub ok: usize,
+    /// Runs that failed (not refused), and their fraction of the case's runs.
+    pub failed: usize,
+    pub failure_fraction: f64,
     pub metrics: Vec<(String, Stats)>,
 }
 
@@ -117,7 +120,10 @@ pub fn summarise(l: &Layout, records: &[RunRecord]) -> Summary {
             let digits = grid_digits(gi, &lens);
             let mine: Vec<&RunRecord> = records.iter().filter(|r| r.run_id % g == gi).collect();
             let ok: Vec<&&RunRecord> = mine.iter().filter(|r| r.status == "ok").collect();
+            let failed = mine.iter().filter(|r| r.status == "failed").count();
             CaseStats {
+                failed,
+                failure_fraction: failed as f64 / mine.len().max(1) as f64,
                 case: l
                     .axes
                     .iter()
@@ -148,6 +154,11 @@ pub fn summarise(l: &Layout, records: &[RunRecord]) -> Summary {
                 d[p] = level;
                 d.iter().zip(&lens).fold(0, |acc, (x, n)| acc * n + x)
             };
+            // a draw enters the paired statistics only when every member of its group ran ok:
+            // no comparison is biased by which member failed
+            let whole: Vec<bool> = (0..l.draws)
+                .map(|draw| (0..levels).all(|i| records[draw * g + at(i)].status == "ok"))
+                .collect();
             for i in 0..levels {
                 for j in i + 1..levels {
                     let (gi_from, gi_to) = (at(i), at(j));
@@ -156,12 +167,12 @@ pub fn summarise(l: &Layout, records: &[RunRecord]) -> Summary {
                         .enumerate()
                         .filter_map(|(k, (name, _))| {
                             let d: Vec<(f64, f64)> = (0..l.draws)
+                                .filter(|draw| whole[*draw])
                                 .filter_map(|draw| {
                                     let (a, b) =
                                         (&records[draw * g + gi_from], &records[draw * g + gi_to]);
-                                    (a.status == "ok" && b.status == "ok")
-                                        .then_some(())
-                                        .and(a.metrics[k].zip(b.metrics[k]))
+                                    a.metrics[k]
+                                        .zip(b.metrics[k])
                                         .map(|(x, y)| (x.abs(), y.abs()))
                                 })
                                 .collect();
@@ -482,10 +493,12 @@ impl Summary {
                 .collect::<Vec<_>>()
                 .join(", ");
             s += &format!(
-                "\ncase {} ({} ok of {})\n",
+                "\ncase {} ({} ok of {}, {} failed: {:.1} %)\n",
                 if name.is_empty() { "all".into() } else { name },
                 c.ok,
-                c.runs
+                c.runs,
+                c.failed,
+                100.0 * c.failure_fraction
             );
             for (m, st) in c
                 .metrics
@@ -528,5 +541,63 @@ impl Summary {
             }
         }
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ensemble::shard::{Layout, LayoutAxis};
+    use crate::ensemble::BaseKind;
+
+    /// Three paired levels over four draws; level 2 fails in draw 1: draw 1 leaves every
+    /// paired comparison (also 0 → 1, whose members both ran), and the case reports its failure.
+    #[test]
+    fn a_failed_member_drops_its_whole_paired_group() {
+        let l = Layout {
+            name: "t".into(),
+            hash: "h".into(),
+            wingstrike: "v".into(),
+            kind: BaseKind::Pulse,
+            seed: 1,
+            draws: 4,
+            total_runs: 12,
+            axes: vec![LayoutAxis {
+                path: "wing.case".into(),
+                values: vec!["homog".into(), "cb".into(), "buckle".into()],
+                paired: true,
+            }],
+            vary: vec![],
+        };
+        let n = METRICS.len();
+        let records: Vec<RunRecord> = (0..12)
+            .map(|id| {
+                let (draw, level) = (id / 3, id % 3);
+                let failed = draw == 1 && level == 2;
+                RunRecord {
+                    run_id: id,
+                    draw,
+                    status: if failed { "failed" } else { "ok" }.into(),
+                    message: String::new(),
+                    values: vec![],
+                    metrics: if failed {
+                        vec![None; n]
+                    } else {
+                        vec![Some((1 + level + draw) as f64); n]
+                    },
+                }
+            })
+            .collect();
+        let s = summarise(&l, &records);
+        assert_eq!(s.failed, 1);
+        assert_eq!(s.cases[2].failed, 1);
+        assert!((s.cases[2].failure_fraction - 0.25).abs() < 1e-12);
+        assert_eq!(s.cases[0].failed, 0);
+        assert_eq!(s.paired.len(), 3);
+        for p in &s.paired {
+            for (_, d) in &p.metrics {
+                assert_eq!(d.n, 3, "{} − {}", p.to, p.from);
+            }
+        }
     }
 }

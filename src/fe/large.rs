@@ -162,6 +162,9 @@ struct Scratch {
     q_start: Vec<f64>,
     #[serde(skip)]
     f_start: Vec<f64>,
+    /// The last Newton correction Δq̈ and the part of it taken (the line search's).
+    #[serde(skip)]
+    last_da: Vec<f64>,
 }
 
 impl Scratch {
@@ -179,6 +182,7 @@ impl Scratch {
                 &mut self.res,
                 &mut self.q_start,
                 &mut self.f_start,
+                &mut self.last_da,
             ] {
                 *v = vec![0.0; n];
             }
@@ -306,6 +310,7 @@ impl LargeIntegrator {
                 fact: Band5Lu::empty(),
                 q_start: z.clone(),
                 f_start: z.clone(),
+                last_da: z.clone(),
             },
             frames,
             q,
@@ -662,6 +667,9 @@ impl LargeIntegrator {
         let mut factored = false;
         let mut iterations = 0;
         let mut prev = f64::INFINITY;
+        // the part of the last correction in the iterate, and the backtracks left for it
+        let mut taken = 1.0;
+        let mut backtracks = 0;
         let oma = 1.0 - alpha;
         loop {
             m.locals_of(&s.q1, frames, &mut s.locals);
@@ -687,6 +695,16 @@ impl LargeIntegrator {
             if converged(worst, prev, scale, self.tolerance) {
                 break;
             }
+            // line search: a correction that raised the residual (a contact or friction state
+            // it overshot) is taken back by halves, up to MAX_BACKTRACKS times
+            if iterations > 0 && worst > prev && backtracks < MAX_BACKTRACKS {
+                s.retract(0.5 * taken, bh2, gh);
+                taken *= 0.5;
+                backtracks += 1;
+                continue;
+            }
+            taken = 1.0;
+            backtracks = 0;
             // a residual that no longer falls fast (an active contact or a friction slope that
             // changed since the Jacobian was made): take a fresh Jacobian at this iterate
             let stalled = !first && worst > 0.1 * prev;
@@ -966,8 +984,19 @@ impl Scratch {
     /// Solves J Δa = −r with the factored Jacobian and corrects a₁, q₁ (+βh²Δa), q̇₁ (+γhΔa);
     /// returns the largest position correction (NaN-propagating).
     #[inline]
+    /// Takes back `part` of the last correction (the line search's backtrack).
+    fn retract(&mut self, part: f64, bh2: f64, gh: f64) {
+        for j in FIXED_LARGE..self.res.len() {
+            let da = part * self.last_da[j];
+            self.a1[j] -= da;
+            self.q1[j] -= bh2 * da;
+            self.v1[j] -= gh * da;
+        }
+    }
+
     fn correct(&mut self, bh2: f64, gh: f64) -> f64 {
         self.fact.solve_in_place(&mut self.res[FIXED_LARGE..]);
+        self.last_da[FIXED_LARGE..].copy_from_slice(&self.res[FIXED_LARGE..]);
         let mut dq = 0.0f64;
         for j in FIXED_LARGE..self.res.len() {
             let da = self.res[j];
@@ -1091,6 +1120,9 @@ pub fn max_abs(acc: f64, x: f64) -> f64 {
 
 /// Newton's stop: ‖R‖∞ below `tol` of the force scale, or stagnant (no longer falling by 4×)
 /// within 1e-7 of it, the round-off floor of the axial forces, EA/l₀·ε·|u|.
+/// Halvings of one Newton correction the line search may take back.
+const MAX_BACKTRACKS: usize = 4;
+
 fn converged(worst: f64, prev: f64, scale: f64, tol: f64) -> bool {
     worst == 0.0 || worst <= tol * scale || (worst <= 1e-7 * scale && worst > 0.25 * prev)
 }

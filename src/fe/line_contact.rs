@@ -30,8 +30,9 @@ const GAUSS: [(f64, f64); 4] = [
     (0.930_568_155_797_026_3, 0.173_927_422_568_726_9),
 ];
 
-/// Bisection steps of each end of the interval (its ends to 2⁻²⁰ of the element).
-const BISECTIONS: usize = 20;
+/// Bisection steps of each end of the interval (its ends to 2⁻¹⁴ of the element, 3 nm on the
+/// paper's mesh; the traction vanishes there).
+const BISECTIONS: usize = 14;
 
 /// The law per unit length of vein (SI).
 #[derive(Debug, Clone, Copy, PartialEq)]
