@@ -427,8 +427,8 @@ mod tests {
         }
         fn add_force(&mut self, p: VeinPoint, f: [f64; 3]) {
             for (n, w) in [(p.segment, 1.0 - p.xi), (p.segment + 1, p.xi)] {
-                for k in 0..3 {
-                    self.f[n][k] += w * f[k];
+                for (acc, fk) in self.f[n].iter_mut().zip(f) {
+                    *acc += w * fk;
                 }
             }
         }
@@ -437,9 +437,9 @@ mod tests {
         }
         fn add_tangent(&mut self, p: VeinPoint, dfdx: &[[f64; 3]; 3], _: &[[f64; 3]; 3]) {
             for (n, w) in [(p.segment, 1.0 - p.xi), (p.segment + 1, p.xi)] {
-                for r in 0..3 {
-                    for c in 0..3 {
-                        self.k[n][r][c] += w * w * dfdx[r][c];
+                for (row, drow) in self.k[n].iter_mut().zip(dfdx) {
+                    for (x, d) in row.iter_mut().zip(drow) {
+                        *x += w * w * d;
                     }
                 }
             }
@@ -525,8 +525,8 @@ mod tests {
                 p.x = base.x.clone();
                 p.x[node][dir] += s * h;
                 press(&mut p, &post);
-                for k in 0..3 {
-                    fd[k] += s * p.f[node][k] / (2.0 * h);
+                for (acc, fk) in fd.iter_mut().zip(p.f[node]) {
+                    *acc += s * fk / (2.0 * h);
                 }
             }
             // the node's own block: its weight² share of each Gauss point's tangent is what the

@@ -1224,7 +1224,7 @@ impl Scene {
             if new.is_some() {
                 return Err(Error::invalid(
                     src,
-                    &format!("contact.{old}"),
+                    format!("contact.{old}"),
                     format!("contact is a line law along the vein (a force per unit length): give `{old}2` in N/m² (N s/m²), about the point value divided by the contact's length (docs §2.6), or leave the stiffness out for the rigid design"),
                 ));
             }
