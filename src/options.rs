@@ -436,7 +436,7 @@ pub struct ClearanceOptions {
     )]
     pub pull_off_n_per_m: f64,
     /// Line contact stiffness [N/m², force per length per metre of penetration] (default: the
-    /// rigid design 0.1·EI/r⁴ of the vein, penetration under 1 % of its radius).
+    /// rigid design 30·EI/r⁴ of the vein, penetration under 1 % of its radius).
     #[serde(default)]
     #[cfg_attr(feature = "cli", arg(long, allow_negative_numbers = true))]
     pub stiffness_n_per_m2: Option<f64>,

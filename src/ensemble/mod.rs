@@ -234,13 +234,13 @@ impl FieldPath {
     }
 }
 
-/// FNV-1a, 64 bits, as 16 hex digits.
 /// The product of axis lengths, saturating: a product past usize is over every limit, never a
 /// wrapped small count.
 pub fn grid_points(lens: impl IntoIterator<Item = usize>) -> usize {
     lens.into_iter().fold(1usize, |n, k| n.saturating_mul(k))
 }
 
+/// FNV-1a, 64 bits, as 16 hex digits.
 pub fn fnv1a(parts: &[&[u8]]) -> String {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for p in parts {

@@ -1,4 +1,4 @@
-//! Line contact of the vein with an obstacle (docs §2.6): a force per unit length along the
+//! Line contact of the vein with an obstacle (docs §2.10): a force per unit length along the
 //! vein, integrated over the part of each element that penetrates.
 //!
 //! Each element's chord c(ξ) = (1 − ξ)·a + ξ·b (ξ ∈ [0, 1], the points `LoadContext::point`
@@ -14,7 +14,7 @@
 //! straight vein pressed by a force P sinks by δ = P·β/(2k_l), β = (k_l/4EI)^¼ (beam on an
 //! elastic foundation), δ/r = 0.354·κ^(−¾)·P r²/EI; on a curved obstacle the patch is shorter
 //! and δ larger. κ = [`RIGID_KAPPA`] keeps δ under 1 % of r in the clearance study's impact
-//! on its post (4.7 m/s, 0.2 N), where the peak moments no longer change with k_l (docs §2.6).
+//! on its post (4.7 m/s, 0.2 N), where the peak moments no longer change with k_l (docs §2.10).
 
 use super::formulation::{LoadContext, VeinPoint};
 use super::params::WingParams;
@@ -106,14 +106,11 @@ pub trait Surface {
 /// deepest penetration [m], the friction's dissipation rate [W] and the part carrying most.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ElementContact {
-    pub segment: usize,
     pub force: [f64; 3],
     pub normal_force_n: f64,
     pub xi: f64,
     pub point_obstacle: [f64; 3],
-    pub normal: [f64; 3],
     pub depth_m: f64,
-    pub depth_rate_m_s: f64,
     pub friction_power_w: f64,
     /// The normal damper's dissipation rate [W] and the penalty's elastic energy ∫½k_lδ²ds [J].
     pub damping_power_w: f64,
@@ -137,13 +134,16 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
-/// The traction at one point: force per length on the vein [N/m], normal part, slip speed,
-/// friction dissipation per length [W/m] and its tangent per length (∂f/∂x, ∂f/∂v).
+/// The traction at one point: force per length on the vein [N/m], normal part, approach
+/// rate δ̇, tangential slip v_t, its speed |v_t| and regularised s = √(|v_t|² + v_s²), and the
+/// friction's dissipation per length [W/m].
 struct Traction {
     f: [f64; 3],
     normal: f64,
     rate: f64,
+    vt: [f64; 3],
     slip: f64,
+    s: f64,
     power: f64,
 }
 
@@ -182,7 +182,9 @@ fn traction(law: &LineLaw, pr: &Probe, v_vein: [f64; 3], reach: f64) -> Option<T
         f,
         normal: fn_,
         rate,
+        vt,
         slip,
+        s,
         power: mu * slip * slip,
     })
 }
@@ -190,24 +192,9 @@ fn traction(law: &LineLaw, pr: &Probe, v_vein: [f64; 3], reach: f64) -> Option<T
 /// The traction's tangent per length: with f = −n F_n − μF_n v_t/s, F_n = k δ + c δ̇,
 /// ∂f/∂x = k g nᵀ + (F_n/ρ)(I − n nᵀ), ∂f/∂v = c g nᵀ − μF_n (P/s − v_t v_tᵀ/s³),
 /// g = −n − μ v_t/s, P = I − n nᵀ (the normal's turn on a curved surface in the first).
-fn traction_tangent(
-    law: &LineLaw,
-    pr: &Probe,
-    v_vein: [f64; 3],
-    t: &Traction,
-) -> ([[f64; 3]; 3], [[f64; 3]; 3]) {
+fn traction_tangent(law: &LineLaw, pr: &Probe, t: &Traction) -> ([[f64; 3]; 3], [[f64; 3]; 3]) {
     let n = pr.normal;
-    let v_rel = [
-        v_vein[0] - pr.v_obstacle[0],
-        v_vein[1] - pr.v_obstacle[1],
-        v_vein[2] - pr.v_obstacle[2],
-    ];
-    let vt = [
-        v_rel[0] - n[0] * t.rate,
-        v_rel[1] - n[1] * t.rate,
-        v_rel[2] - n[2] * t.rate,
-    ];
-    let s = (t.slip * t.slip + law.slip_velocity_m_s.powi(2)).sqrt();
+    let (vt, s) = (t.vt, t.s);
     let fpos = t.normal.max(0.0);
     let g = [
         -n[0] - law.friction * vt[0] / s,
@@ -288,10 +275,7 @@ pub fn add_element_contact(
     if span <= 0.0 {
         return None;
     }
-    let mut out = ElementContact {
-        segment,
-        ..Default::default()
-    };
+    let mut out = ElementContact::default();
     let mut weight_sum = 0.0;
     let mut best_share = f64::NEG_INFINITY;
     let mut deepest = f64::NEG_INFINITY;
@@ -308,7 +292,7 @@ pub fn add_element_contact(
         let point = VeinPoint { segment, xi };
         ctx.add_force(point, [t.f[0] * wl, t.f[1] * wl, t.f[2] * wl]);
         if tangent {
-            let (mut dx, mut dv) = traction_tangent(law, &pr, v, &t);
+            let (mut dx, mut dv) = traction_tangent(law, &pr, &t);
             for r in 0..3 {
                 for c in 0..3 {
                     dx[r][c] *= wl;
@@ -334,9 +318,7 @@ pub fn add_element_contact(
         out.xi += share * xi;
         for k in 0..3 {
             out.point_obstacle[k] += share * pr.point_obstacle[k];
-            out.normal[k] += share * pr.normal[k];
         }
-        out.depth_rate_m_s += share * t.rate;
         deepest = deepest.max(pr.depth_m);
         if share > best_share {
             best_share = share;
@@ -348,11 +330,8 @@ pub fn add_element_contact(
     }
     out.xi /= weight_sum;
     out.depth_m = deepest;
-    out.depth_rate_m_s /= weight_sum;
-    let nn = dot(out.normal, out.normal).sqrt().max(f64::MIN_POSITIVE);
     for k in 0..3 {
         out.point_obstacle[k] /= weight_sum;
-        out.normal[k] /= nn;
     }
     Some(out)
 }

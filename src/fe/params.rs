@@ -235,6 +235,12 @@ impl WingParams {
         self.beam1.length_m + self.beam2.length_m
     }
 
+    /// The least mass per length ρA of the two beams [kg/m] (the lightest section a contact
+    /// loads).
+    pub fn min_rho_a(&self) -> f64 {
+        self.beam1.rho_a().min(self.beam2.rho_a())
+    }
+
     /// The beam at distance x [m] from the root (the proximal one up to and at the hinge).
     pub fn beam_at(&self, x: f64) -> &BeamSection {
         if x <= self.beam1.length_m {

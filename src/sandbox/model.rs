@@ -81,8 +81,7 @@ impl SandboxModel {
         // the contact acts on the vein over a patch of about CONTACT_PATCH_RADII radii: its
         // stiffness is k_l times that, its mass the patch's
         let patch_m = CONTACT_PATCH_RADII * radius_m;
-        let k = law.stiffness_n_per_m2 * patch_m;
-        let c = law.damping_ns_per_m2 * patch_m;
+        let (k, c) = point_stiffness(&law, radius_m);
         let m_el = form.mesh().min_element_mass_kg();
         if form.info().explicit_loads {
             let h_max = stable_step(m_el, k, c);
@@ -117,11 +116,7 @@ impl SandboxModel {
             ));
         }
         let radius_mm = m_to_mm(radius_m);
-        let rho_a = [&wing.beam1, &wing.beam2]
-            .iter()
-            .map(|b| b.rho_a())
-            .fold(f64::INFINITY, f64::min);
-        let omega_c = (law.stiffness_n_per_m2 / rho_a).sqrt();
+        let omega_c = (law.stiffness_n_per_m2 / wing.min_rho_a()).sqrt();
         let contact_pieces = if form.info().explicit_loads {
             1
         } else {
@@ -179,11 +174,7 @@ impl SandboxModel {
     /// The line law's stiffness and damping over a patch of [`CONTACT_PATCH_RADII`] vein radii
     /// [N/m, N s/m]: the scale of a contact's point stiffness.
     pub fn contact_point_stiffness(&self) -> (f64, f64) {
-        let patch_m = CONTACT_PATCH_RADII * mm_to_m(self.radius_mm);
-        (
-            self.law.stiffness_n_per_m2 * patch_m,
-            self.law.damping_ns_per_m2 * patch_m,
-        )
+        point_stiffness(&self.law, mm_to_m(self.radius_mm))
     }
 
     /// Largest stable coupled step for this contact law.
@@ -254,6 +245,16 @@ pub fn stroke(scene: &Scene, t: f64) -> (f64, f64, f64) {
 /// stability bounds of the explicit sides): a vein pressed a quarter radius into a stem of ten
 /// radii touches it over about this length.
 pub const CONTACT_PATCH_RADII: f64 = 8.0;
+
+/// The line law over a patch of [`CONTACT_PATCH_RADII`] radii of a vein of radius `radius_m`:
+/// (k_l·patch [N/m], c_l·patch [N s/m]).
+fn point_stiffness(law: &LineLaw, radius_m: f64) -> (f64, f64) {
+    let patch_m = CONTACT_PATCH_RADII * radius_m;
+    (
+        law.stiffness_n_per_m2 * patch_m,
+        law.damping_ns_per_m2 * patch_m,
+    )
+}
 
 /// ω_c·h of an FE step in contact: the trapezoidal rule's work of a penalty impact resolved
 /// so closes the energy balance within a few 0.1 % (docs §2.6).

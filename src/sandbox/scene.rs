@@ -534,11 +534,8 @@ impl ContactSpec {
             (Some(c), _) => c,
             (None, Some(e)) => {
                 let l = e.ln();
-                let rho_a = [&wing.beam1, &wing.beam2]
-                    .iter()
-                    .map(|b| b.rho_a())
-                    .fold(f64::INFINITY, f64::min);
-                2.0 * (-l / (std::f64::consts::PI.powi(2) + l * l).sqrt()) * (k * rho_a).sqrt()
+                2.0 * (-l / (std::f64::consts::PI.powi(2) + l * l).sqrt())
+                    * (k * wing.min_rho_a()).sqrt()
             }
             (None, None) => 0.0,
         };

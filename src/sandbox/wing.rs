@@ -117,9 +117,8 @@ pub struct ContactForce {
     /// Force on the wing [N] (the obstacle gets the opposite).
     pub on_wing: Vector,
     pub normal_force: f64,
-    /// The deepest penetration [m] and the mean approach rate [m/s].
+    /// The deepest penetration [m].
     pub depth_m: f64,
-    pub depth_rate_m_s: f64,
     /// Friction's and the normal damper's dissipation rates [W], and the penalty's energy [J].
     pub friction_power: f64,
     pub damping_power: f64,
@@ -361,7 +360,6 @@ impl Load for ContactLoad<'_> {
                     on_wing: plane.vector(ec.force),
                     normal_force: ec.normal_force_n,
                     depth_m: ec.depth_m,
-                    depth_rate_m_s: ec.depth_rate_m_s,
                     friction_power: ec.friction_power_w,
                     damping_power: ec.damping_power_w,
                     penalty_energy: ec.penalty_energy_j,

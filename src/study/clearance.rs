@@ -5,13 +5,11 @@
 //! a buckling costal break clears the post with a smaller base angle and a lower peak stress than
 //! the homogeneous wing.
 //!
-//! Contact is node-to-post: every FE node is a disc of the vein radius; its penetration into the
-//! post g = R − |X_j − C| (R = post + vein radius) gives the normal force k·g along the outward
-//! normal, and the tangential slip velocity v_t the friction −μ·F_n·v_t/√(v_t² + v_s²). Both enter
-//! the Newton residual of each implicit step with their tangents (k·n nᵀ + k·g/|D|·(I − n nᵀ) for
-//! the normal force, μF_n·v_s²/(v_t² + v_s²)^{3/2}·t tᵀ for the friction), so sustained contact
-//! is smooth and the step does not depend on the contact stiffness for stability. The chord sag
-//! between nodes, l²/8R, is below 3 % of the vein radius for the defaults.
+//! Contact is the line law of `crate::fe::line_contact` on every element against the post's
+//! circle of reach R = post + vein radius (docs §2.10): a force per unit length over each
+//! element's penetration interval, the rigid design by default, regularised Coulomb friction
+//! and an optional adhesive tension per length, all in the Newton residual of each implicit
+//! step with their tangents.
 
 use crate::error::{Error, Result};
 use crate::fe::formulation::{self, Formulation, Load, LoadContext};
@@ -29,7 +27,7 @@ pub struct ClearanceSpec {
     pub post_angle_rad: f64,
     pub friction: f64,
     /// Line contact stiffness k_l [N/m²] (None: the rigid design from the vein's EI and
-    /// radius, `LineLaw::rigid_stiffness`).
+    /// radius, `LineLaw::rigid_stiffness_of`).
     pub stiffness_n_per_m2: Option<f64>,
     /// Normal damping per unit length [N s/m²] (0: none).
     pub damping_ns_per_m2: f64,
