@@ -85,6 +85,74 @@ fn place_on(a: Vector, b: Vector, p: Vector) -> f64 {
     ((p - a).dot(d) / d.length_squared().max(f64::MIN_POSITIVE)).clamp(0.0, 1.0)
 }
 
+/// A ball or capsule collider as its core segment in the world [mm] (a ball: both ends at its
+/// centre) and its radius; None for other shapes.
+fn round_core(shape: &dyn Shape, pos: &Pose) -> Option<(Vector, Vector, f64)> {
+    if let Some(b) = shape.as_ball() {
+        Some((pos.translation, pos.translation, b.radius))
+    } else {
+        let c = shape.as_capsule()?;
+        Some((
+            pos.transform_point(c.segment.a),
+            pos.transform_point(c.segment.b),
+            c.radius,
+        ))
+    }
+}
+
+/// Places (s, t) ∈ [0, 1]² of the closest points of segments p0–p1 and q0–q1 (Ericson,
+/// Real-Time Collision Detection §5.1.9).
+fn closest_on_segments(p0: Vector, p1: Vector, q0: Vector, q1: Vector) -> (f64, f64) {
+    let (d1, d2, r) = (p1 - p0, q1 - q0, p0 - q0);
+    let (a, e, f) = (d1.dot(d1), d2.dot(d2), d2.dot(r));
+    let tiny = f64::MIN_POSITIVE;
+    if a <= tiny && e <= tiny {
+        return (0.0, 0.0);
+    }
+    if a <= tiny {
+        return (0.0, (f / e).clamp(0.0, 1.0));
+    }
+    let c = d1.dot(r);
+    if e <= tiny {
+        return ((-c / a).clamp(0.0, 1.0), 0.0);
+    }
+    let b = d1.dot(d2);
+    let denom = a * e - b * b;
+    let mut s = if denom > 1e-12 * a * e {
+        ((b * f - c * e) / denom).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let mut t = (b * s + f) / e;
+    if t < 0.0 {
+        t = 0.0;
+        s = (-c / a).clamp(0.0, 1.0);
+    } else if t > 1.0 {
+        t = 1.0;
+        s = ((b - c) / a).clamp(0.0, 1.0);
+    }
+    (s, t)
+}
+
+/// A ball of radius r at p against a round core (q0–q1, radius R), in closed form; None where
+/// p lies on the core's axis (left to parry).
+fn ball_on_core(p: Vector, r: f64, core: (Vector, Vector, f64)) -> Option<query::Contact> {
+    let (q0, q1, big_r) = core;
+    let q = q0 + (q1 - q0) * place_on(q0, q1, p);
+    let d = (q - p).length();
+    if d <= 1e-9 * (r + big_r) {
+        return None;
+    }
+    let n = (q - p) / d;
+    Some(query::Contact::new(
+        p + n * r,
+        q - n * big_r,
+        n,
+        -n,
+        d - r - big_r,
+    ))
+}
+
 /// The section of the wing at vein point p [mm]: a ball of the vein radius, or with a membrane
 /// a capsule from p along the chord.
 fn section_contact(
@@ -96,7 +164,14 @@ fn section_contact(
     shape: &dyn Shape,
     margin: f64,
 ) -> Option<query::Contact> {
-    let c = if chord > 0.0 {
+    let exact = if chord > 0.0 {
+        None
+    } else {
+        round_core(shape, pos).and_then(|core| ball_on_core(p, wing_radius, core))
+    };
+    let c = if let Some(c) = exact {
+        Ok(Some(c))
+    } else if chord > 0.0 {
         let cap = Capsule::new(p, p + chord_dir * chord, wing_radius);
         query::contact(&Pose::IDENTITY, &cap, pos, shape, margin)
     } else {
@@ -117,8 +192,29 @@ fn element_contact(
     margin: f64,
 ) -> Option<(f64, f64, Vector, Vector)> {
     let r = wing.radius;
+    let core = round_core(shape, pos).filter(|_| wing.chord <= 0.0);
+    let xi = if let Some((q0, q1, _)) = core {
+        closest_on_segments(a, b, q0, q1).0
+    } else {
+        parry_deepest_place(a, b, wing, pos, shape, margin)?
+    };
+    let p = a + (b - a) * xi;
+    let c = section_contact(p, r, wing.chord, wing.chord_dir, pos, shape, margin)?;
+    Some((-c.dist, xi, c.point2, c.normal1))
+}
+
+/// The place ξ on element a–b nearest a general collider, from parry's closest points.
+fn parry_deepest_place(
+    a: Vector,
+    b: Vector,
+    wing: &WingPose,
+    pos: &Pose,
+    shape: &dyn Shape,
+    margin: f64,
+) -> Option<f64> {
+    let r = wing.radius;
     let seg = Segment::new(a, b);
-    let xi = match query::closest_points(&Pose::IDENTITY, &seg, pos, shape, r + wing.chord + margin)
+    Some(match query::closest_points(&Pose::IDENTITY, &seg, pos, shape, r + wing.chord + margin)
     {
         Ok(ClosestPoints::WithinMargin(p1, _)) => place_on(a, b, p1),
         Ok(ClosestPoints::Intersecting) => {
@@ -130,10 +226,7 @@ fn element_contact(
         }
         _ if wing.chord > 0.0 => 0.5,
         _ => return None,
-    };
-    let p = a + (b - a) * xi;
-    let c = section_contact(p, r, wing.chord, wing.chord_dir, pos, shape, margin)?;
-    Some((-c.dist, xi, c.point2, c.normal1))
+    })
 }
 
 /// The (element, obstacle) pairs within `margin` [mm] of each other, over the candidate
@@ -310,5 +403,63 @@ fn normal_turn(shape: &dyn Shape, pos: &Pose, p: Vector, chord: f64) -> f64 {
         MM_PER_M / rho_mm
     } else {
         0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small deterministic generator of points in a 4 mm box.
+    fn points(seed: u64) -> impl FnMut() -> Vector {
+        let mut s = seed;
+        move || {
+            let mut c = || {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((s >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 4.0
+            };
+            Vector::new(c(), c(), c())
+        }
+    }
+
+    #[test]
+    fn closed_form_ball_and_capsule_contacts_match_parry() {
+        let mut pt = points(7);
+        for k in 0..400 {
+            let (a, b, p) = (pt(), pt(), pt());
+            let big_r = 0.05 + 0.01 * (k % 30) as f64;
+            let pos = Pose::from_translation(pt());
+            let shapes: [Box<dyn Shape>; 2] = [
+                Box::new(Capsule::new(a, b, big_r)),
+                Box::new(Ball::new(big_r)),
+            ];
+            for shape in &shapes {
+                let core = round_core(shape.as_ref(), &pos).unwrap();
+                let mine = ball_on_core(p, 0.05, core).unwrap();
+                let theirs = query::contact(
+                    &Pose::from_translation(p),
+                    &Ball::new(0.05),
+                    &pos,
+                    shape.as_ref(),
+                    10.0,
+                )
+                .unwrap()
+                .unwrap();
+                assert!((mine.dist - theirs.dist).abs() < 1e-9, "{k}");
+                assert!((mine.normal1 - theirs.normal1).length() < 1e-6, "{k}");
+                assert!((mine.point2 - theirs.point2).length() < 1e-6, "{k}");
+            }
+            // the closest places of two segments give their distance
+            let (c, d) = (pt(), pt());
+            let (s, t) = closest_on_segments(a, b, c, d);
+            let gap = ((a + (b - a) * s) - (c + (d - c) * t)).length();
+            let seg = Segment::new(c, d);
+            let exact = query::distance(&Pose::IDENTITY, &Segment::new(a, b), &Pose::IDENTITY, &seg)
+                .unwrap()
+                .distance;
+            assert!((gap - exact).abs() < 1e-9, "{k}: {gap} vs {exact}");
+        }
     }
 }
