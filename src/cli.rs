@@ -614,7 +614,7 @@ fn as_flag(e: Error, command: &str) -> Error {
             field,
             reason,
         } if source_name == command || source_name == "wing" => Error::Invalid {
-            source_name: format!("--{}", field.replace('_', "-")),
+            source_name: format!("--{}", field.trim_start_matches("--").replace('_', "-")),
             field,
             reason,
         },

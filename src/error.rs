@@ -65,14 +65,25 @@ pub enum Error {
     #[error("stdout closed by its reader")]
     BrokenPipe,
     /// A run stopped by a signal (a Slurm time limit, preemption, Ctrl-C) after writing a
-    /// checkpoint: it resumes with `wingstrike run --resume DIR`.
-    #[error("the run was stopped at t = {t_s:e} s (step {step}) and checkpointed in {}: resume it with `wingstrike run --resume {}`", checkpoint.display(), out.display())]
+    /// checkpoint; `resume` says how it goes on (`wingstrike run --resume DIR`, or the same
+    /// ensemble command again).
+    #[error("the run was stopped{} and checkpointed in {}: {resume}", stopped_at(*t_s, *step), checkpoint.display())]
     Interrupted {
         checkpoint: PathBuf,
         out: PathBuf,
         t_s: f64,
         step: usize,
+        resume: String,
     },
+}
+
+/// " at t = … s (step …)" of a stopped scene run; nothing for a shard (t_s NaN).
+fn stopped_at(t_s: f64, step: usize) -> String {
+    if t_s.is_nan() {
+        String::new()
+    } else {
+        format!(" at t = {t_s:e} s (step {step})")
+    }
 }
 
 /// The exit status of a run stopped to be resumed (EX_TEMPFAIL of sysexits.h: try again).

@@ -253,3 +253,71 @@ fn endless_tables_and_empty_or_huge_meadows_are_refused() {
         &["huge.toml", "clusters_per_m2", "more than"],
     );
 }
+
+/// The third round: an axis value that cannot be read as its field, an unreadable file an
+/// axis names and integer bounds past ±9e15 are refused at load, naming the line; an ensemble
+/// every run of which is refused leaves no directory behind; `--slurm-script` refuses a
+/// control character in `--out` before making anything; a cluster spread past the patch is
+/// blamed on `cluster_radius_m`.
+#[test]
+fn ill_typed_axes_unreadable_axis_files_and_all_refused_ensembles_leave_nothing() {
+    let d = tempfile::tempdir().unwrap();
+    let write = |name: &str, text: String| std::fs::write(d.path().join(name), text).unwrap();
+    for (i, values, words) in [
+        (0, r#"["homog", "nope"]"#, vec!["unknown variant `nope`"]),
+        (1, r#"["homog", 3]"#, vec!["value 3", "cannot be read"]),
+    ] {
+        let f = format!("a{i}.toml");
+        write(
+            &f,
+            format!("{PULSE}[[axis]]\npath = \"pulse.case\"\nvalues = {values}\n"),
+        );
+        let mut w = vec![format!("{f}:9"), "pulse.case".to_string()];
+        w.extend(words.iter().map(|s| s.to_string()));
+        let w: Vec<&str> = w.iter().map(String::as_str).collect();
+        refused(&wingstrike(d.path(), &["ensemble", &f, "--out", "o"]), &w);
+        assert!(!d.path().join("o").exists());
+    }
+    write(
+        "file.toml",
+        format!("{PULSE}[[axis]]\npath = \"wing.file\"\nvalues = [\"missing.toml\", \"x.toml\"]\n"),
+    );
+    refused(
+        &wingstrike(d.path(), &["ensemble", "file.toml", "--out", "o"]),
+        &["file.toml:9", "wing.file", "missing.toml"],
+    );
+    write(
+        "int.toml",
+        format!("{PULSE}[[vary]]\npath = \"pulse.steps\"\ndistribution = \"integer\"\nlow = 1\nhigh = 1e17\n"),
+    );
+    refused(
+        &wingstrike(d.path(), &["ensemble", "int.toml", "--out", "o"]),
+        &["int.toml", "high", "9e15"],
+    );
+    // every run refused (one unstable step for all): an error, and no `o/`
+    write(
+        "all.toml",
+        format!("{PULSE}[[axis]]\npath = \"pulse.steps\"\nvalues = [0]\n"),
+    );
+    let o = wingstrike(d.path(), &["ensemble", "all.toml", "--out", "o"]);
+    refused(&o, &["all.toml", "refused"]);
+    assert!(!d.path().join("o").exists());
+    let ctl = "a\u{1}b";
+    refused(
+        &wingstrike(
+            d.path(),
+            &["ensemble", "all.toml", "--slurm-script", "--out", ctl],
+        ),
+        &["--out", "control character"],
+    );
+    assert!(!d.path().join(ctl).exists());
+    let stem = include_str!("../scenes/single-stem.toml");
+    write(
+        "spread.toml",
+        format!("{stem}\n[meadow]\nseed = 3\nx_range_m = [0.01, 0.02]\nz_range_m = [0.01, 0.02]\nbase_y_m = -5.0e-3\ndensity_per_m2 = 20000.0\nclear_radius_m = 1.0e-3\nheight_m = 10.0e-3\nradius_m = 0.1e-3\nyoungs_modulus_pa = 0.1e9\ndensity_kg_m3 = 800.0\nlayout = \"clustered\"\nclusters_per_m2 = 10000.0\ncluster_radius_m = 50.0\n"),
+    );
+    refused(
+        &wingstrike(d.path(), &["run", "spread.toml"]),
+        &["spread.toml", "meadow.cluster_radius_m"],
+    );
+}

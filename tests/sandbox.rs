@@ -1327,4 +1327,32 @@ every = 100
     );
     assert!(s.collisions.len() >= 2, "{:?}", s.collisions);
     assert!(s.energy_error.abs() < 5e-3, "{:.3e}", s.energy_error);
+    // and each strike its own
+    for c in &s.collisions {
+        assert!(c.energy_balance.abs() < 5e-3, "{c:?}");
+    }
+}
+
+/// Strikes in flight (flight-row: the body at 1 m/s, the wing at ±80°, the first two strikes on
+/// its first stem): each closes its own balance within 0.5 %, and so does the run. While the
+/// wing's substep is taken in pieces, the stroke plane moves with the body to each piece's
+/// time; held at the substep's end, the stem stood up to 0.5 µm (the body's travel over a
+/// substep, about the penetration) off, and these strikes were 6–17 % off balance.
+#[test]
+fn strikes_in_flight_close_their_energy_balance() {
+    let text = std::fs::read_to_string("scenes/flight-row.toml")
+        .unwrap()
+        .replace("duration_s = 0.035", "duration_s = 0.0088");
+    let sc = Scene::from_str_named(&text, "flight-row.toml").unwrap();
+    let (_, s) = run_scene(sc, &mut |_, _| {}).unwrap();
+    assert_eq!(s.collisions.len(), 2, "{:?}", s.collisions);
+    for c in &s.collisions {
+        eprintln!(
+            "strike at {:.4} ms: balance {:+.3e}",
+            c.start * 1e3,
+            c.energy_balance
+        );
+        assert!(c.energy_balance.abs() < 5e-3, "{c:?}");
+    }
+    assert!(s.energy_error.abs() < 5e-3, "{:.3e}", s.energy_error);
 }

@@ -77,8 +77,10 @@ fn py_err(py: Python<'_>, e: Error) -> PyErr {
             checkpoint,
             t_s,
             step,
+            resume,
             ..
         } => {
+            let _ = details.set_item("resume", resume);
             let _ = details.set_item("checkpoint", checkpoint.display().to_string());
             let _ = details.set_item("t_s", t_s);
             let _ = details.set_item("step", step);

@@ -541,6 +541,7 @@ pub fn run_controlled(
                         out: PathBuf::new(),
                         t_s: sb.data.t,
                         step: sb.data.steps_done,
+                        resume: "nothing was saved to resume from (no output directory)".into(),
                     }),
                     false => Ok(()),
                 };
@@ -555,9 +556,14 @@ pub fn run_controlled(
                     if let Some(s) = sb.timeseries_sink() {
                         s.keep_for_resume();
                     }
+                    let out = out.map(Path::to_path_buf).unwrap_or_default();
                     return Err(Error::Interrupted {
                         checkpoint: path,
-                        out: out.map(Path::to_path_buf).unwrap_or_default(),
+                        resume: format!(
+                            "resume it with `wingstrike run --resume {}`",
+                            out.display()
+                        ),
+                        out,
                         t_s: sb.data.t,
                         step: sb.data.steps_done,
                     });
@@ -766,12 +772,17 @@ pub fn ensemble(
 ) -> Result<EnsembleRun> {
     finishing_outputs(|| {
         OutDir::check(dir)?;
+        let existed = dir.exists();
         let records = shard::run_shard(e, dir, sh, ck, progress)?;
-        // a set of runs none of which could be built is not an answer
+        // a set of runs none of which could be built is not an answer, and leaves nothing
         if let Some(first) = records
             .first()
             .filter(|_| records.iter().all(|r| r.status == "refused"))
         {
+            let _ = std::fs::remove_dir_all(dir.join(sh.dir_name()));
+            if !existed {
+                let _ = std::fs::remove_dir(dir);
+            }
             return Err(Error::invalid(
                 &e.source,
                 "ensemble",

@@ -424,9 +424,14 @@ impl Ensemble {
         for a in axes.iter().filter(|a| a.path.text.ends_with(".file")) {
             for v in &a.values {
                 if let Some(f) = v.as_str() {
-                    if let Ok(t) = read(&base_dir.join(f), "file an axis names") {
-                        hashed.push(t.into_bytes());
-                    }
+                    let t = read(&base_dir.join(f), "file an axis names").map_err(|e| {
+                        Error::invalid(
+                            format!("{source}:{}", a.path.line),
+                            a.path.text.clone(),
+                            format!("value `{f}`: {e}"),
+                        )
+                    })?;
+                    hashed.push(t.into_bytes());
                 }
             }
         }
@@ -593,6 +598,7 @@ impl Ensemble {
         for (a, &i) in self.axes.iter().zip(&base_point.grid) {
             self.set(&mut base, &a.path, a.values[i].clone())?;
         }
+        self.check_axis_values_read(&base)?;
         let probes: Vec<(&FieldPath, toml::Value, toml::Value)> = self
             .axes
             .iter()
@@ -629,6 +635,38 @@ impl Ensemble {
                     ))
                 }
                 _ => {}
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Ensemble {
+    /// Every axis value can be read as its field (a known variant, the field's type): each
+    /// string value and the first value of each other TOML type, set alone into the base at
+    /// its first grid point. A value out of range only beside other values is left to its run.
+    fn check_axis_values_read(&self, base: &toml::Table) -> Result<()> {
+        for a in &self.axes {
+            let mut kinds: Vec<&str> = vec![];
+            for v in &a.values {
+                if !v.is_str() {
+                    if kinds.contains(&v.type_str()) {
+                        continue;
+                    }
+                    kinds.push(v.type_str());
+                }
+                let mut doc = base.clone();
+                self.set(&mut doc, &a.path, v.clone())?;
+                if let Err(Error::Invalid { reason, .. }) = run::build_fingerprint(self, &doc) {
+                    if reason.contains("TOML parse error") {
+                        let why = reason.lines().last().unwrap_or("").trim().to_string();
+                        return Err(Error::invalid(
+                            format!("{}:{}", self.source, a.path.line),
+                            a.path.text.clone(),
+                            format!("value {v} cannot be read as this field: {why}"),
+                        ));
+                    }
+                }
             }
         }
         Ok(())
@@ -763,11 +801,18 @@ impl VaryFields<'_> {
         if v.distribution == "uniform" {
             Ok(Distribution::Uniform { low, high })
         } else {
-            if low.fract() != 0.0 || high.fract() != 0.0 || low.abs() > 9e15 || high.abs() > 9e15 {
+            if low.fract() != 0.0 || high.fract() != 0.0 {
                 return Err(Error::invalid(
                     self.at,
                     "low",
                     format!("`{path}`: integer bounds must be whole numbers, got {low} and {high}"),
+                ));
+            }
+            if low.abs() > 9e15 || high.abs() > 9e15 {
+                return Err(Error::invalid(
+                    self.at,
+                    if low.abs() > 9e15 { "low" } else { "high" },
+                    format!("`{path}`: integer bounds must lie within ±9e15 (where every whole number is exact), got {low} and {high}"),
                 ));
             }
             Ok(Distribution::Integer {

@@ -277,6 +277,7 @@ fn run_scene_point(
                 out: path.clone(),
                 t_s: sb.data.t,
                 step: sb.data.steps_done,
+                resume: "the shard's next start resumes it".into(),
             });
         }
         Ok(())

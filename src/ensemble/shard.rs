@@ -224,11 +224,21 @@ pub fn run_shard(
         read_json::<RecordFile>(&record_path(&sdir, id))
             .filter(|r| r.hash == layout.hash && r.record.run_id == id)
     };
-    // the records already there, and the runs still to do
+    // the records already there (the directory listed once, not a probe per run), and the
+    // runs still to do
+    let present: std::collections::HashSet<usize> = std::fs::read_dir(sdir.join("runs"))
+        .map(|d| {
+            d.filter_map(|f| {
+                let name = f.ok()?.file_name();
+                name.to_str()?.strip_suffix(".json")?.parse().ok()
+            })
+            .collect()
+        })
+        .unwrap_or_default();
     let mut records: Vec<RunRecord> = vec![];
     let mut todo: Vec<usize> = vec![];
     for &id in &owned {
-        match valid(id) {
+        match present.contains(&id).then(|| valid(id)).flatten() {
             Some(r) => records.push(r.record),
             None => todo.push(id),
         }
@@ -267,8 +277,13 @@ pub fn run_shard(
         return Err(Error::Interrupted {
             checkpoint: sdir.join("runs"),
             out: dir.to_path_buf(),
-            t_s: 0.0,
+            t_s: f64::NAN,
             step: records.len(),
+            resume: format!(
+                "{} of {} runs done; run the same `wingstrike ensemble` command again to go on",
+                records.len(),
+                owned.len()
+            ),
         });
     }
     records.sort_by_key(|r| r.run_id);
@@ -501,8 +516,6 @@ pub fn slurm_script(e: &Ensemble, file: &Path, dir: &Path, o: &SlurmOptions) -> 
         1.0,
         1e7,
     )?;
-    std::fs::create_dir_all(dir)
-        .map_err(|x| Error::file(dir, format!("cannot create the ensemble directory: {x}")))?;
     let exe = std::env::current_exe()
         .map_err(|x| Error::Other(format!("cannot find this binary's path: {x}")))?;
     let (exe, file, dir) = (absolute(&exe)?, absolute(file)?, absolute(dir)?);
@@ -521,6 +534,9 @@ pub fn slurm_script(e: &Ensemble, file: &Path, dir: &Path, o: &SlurmOptions) -> 
             ));
         }
     }
+    // checked: only now is the directory made
+    std::fs::create_dir_all(&dir)
+        .map_err(|x| Error::file(&dir, format!("cannot create the ensemble directory: {x}")))?;
     let q = |p: &Path| format!("'{}'", p.display().to_string().replace('\'', "'\\''"));
     // the ensemble's name appears in comments and the job name: printable, no line breaks
     let printable: String = e

@@ -16,9 +16,9 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 const MAGIC: &[u8; 6] = b"WSCKPT";
-/// The checkpoint format; a checkpoint of another format is refused (3: the line contact's
-/// pairs and results in the sandbox data).
-pub const FORMAT: u16 = 3;
+/// The checkpoint format; a checkpoint of another format is refused (4: each strike's own
+/// energy balance; 3: the line contact's pairs and results in the sandbox data).
+pub const FORMAT: u16 = 4;
 
 /// A file a run read, and its content hash.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

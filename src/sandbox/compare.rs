@@ -102,6 +102,7 @@ pub fn compare(
                 body_delta_omega: body_inertia.map_or(0.0, |i| -r.clamp_angular_impulse / i),
                 normal_impulse: c.impulse.abs(),
                 mean_x: x,
+                energy_balance: f64::NAN,
                 force_history: vec![],
                 moment_history: vec![],
             };

@@ -214,19 +214,20 @@ fn parry_deepest_place(
 ) -> Option<f64> {
     let r = wing.radius;
     let seg = Segment::new(a, b);
-    Some(match query::closest_points(&Pose::IDENTITY, &seg, pos, shape, r + wing.chord + margin)
-    {
-        Ok(ClosestPoints::WithinMargin(p1, _)) => place_on(a, b, p1),
-        Ok(ClosestPoints::Intersecting) => {
-            let cap = Capsule::new(a, b, r);
-            match query::contact(&Pose::IDENTITY, &cap, pos, shape, 0.0) {
-                Ok(Some(c)) => place_on(a, b, c.point1),
-                _ => 0.5,
+    Some(
+        match query::closest_points(&Pose::IDENTITY, &seg, pos, shape, r + wing.chord + margin) {
+            Ok(ClosestPoints::WithinMargin(p1, _)) => place_on(a, b, p1),
+            Ok(ClosestPoints::Intersecting) => {
+                let cap = Capsule::new(a, b, r);
+                match query::contact(&Pose::IDENTITY, &cap, pos, shape, 0.0) {
+                    Ok(Some(c)) => place_on(a, b, c.point1),
+                    _ => 0.5,
+                }
             }
-        }
-        _ if wing.chord > 0.0 => 0.5,
-        _ => return None,
-    })
+            _ if wing.chord > 0.0 => 0.5,
+            _ => return None,
+        },
+    )
 }
 
 /// The (element, obstacle) pairs within `margin` [mm] of each other, over the candidate
@@ -456,9 +457,10 @@ mod tests {
             let (s, t) = closest_on_segments(a, b, c, d);
             let gap = ((a + (b - a) * s) - (c + (d - c) * t)).length();
             let seg = Segment::new(c, d);
-            let exact = query::distance(&Pose::IDENTITY, &Segment::new(a, b), &Pose::IDENTITY, &seg)
-                .unwrap()
-                .distance;
+            let exact =
+                query::distance(&Pose::IDENTITY, &Segment::new(a, b), &Pose::IDENTITY, &seg)
+                    .unwrap()
+                    .distance;
             assert!((gap - exact).abs() < 1e-9, "{k}: {gap} vs {exact}");
         }
     }

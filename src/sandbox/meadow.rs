@@ -267,11 +267,10 @@ impl MeadowSpec {
         let mut rng = Stream::of(self.seed, 0, 0);
         let [x0, x1] = self.x_range_m;
         let [z0, z1] = self.z_range_m;
-        let inside = |x: f64, z: f64| {
-            (x0..=x1).contains(&x)
-                && (z0..=z1).contains(&z)
-                && (x - root[0]).hypot(z - root[2]) >= self.clear_radius_m
-        };
+        let on_patch = |x: f64, z: f64| (x0..=x1).contains(&x) && (z0..=z1).contains(&z);
+        let clear = |x: f64, z: f64| (x - root[0]).hypot(z - root[2]) >= self.clear_radius_m;
+        // tries that fell off the patch (a cluster's spread) and into the clear disc
+        let (mut off_patch, mut in_disc) = (0usize, 0usize);
         let centres: Vec<(f64, f64)> = match (self.layout, self.clusters_per_m2) {
             (Layout::Clustered, Some(c)) => {
                 let k = ((c * self.area()).round() as usize).max(1);
@@ -304,7 +303,11 @@ impl MeadowSpec {
                         z0 + (z1 - z0) * rng.uniform(),
                     ),
                 };
-                if inside(x, z) {
+                if !on_patch(x, z) {
+                    off_patch += 1;
+                } else if !clear(x, z) {
+                    in_disc += 1;
+                } else {
                     base = Some([x, self.base_y_m, z]);
                     break;
                 }
@@ -321,6 +324,17 @@ impl MeadowSpec {
             });
         }
         // a patch all but covered by the clear disc: say so rather than place fewer stems
+        if stems.len() < n && off_patch > in_disc && self.cluster_radius_m.is_some() {
+            return Err(Error::invalid(
+                src,
+                "meadow.cluster_radius_m",
+                format!(
+                    "only {} of the {n} stems found a base on the patch: a cluster radius of {} m spreads most of them off it; shrink it or widen the patch",
+                    stems.len(),
+                    self.cluster_radius_m.unwrap_or(0.0)
+                ),
+            ));
+        }
         if stems.len() < n {
             return Err(Error::invalid(
                 src,

@@ -31,6 +31,11 @@ pub struct Collision {
     pub body_delta_omega: f64,
     /// Impulse-weighted contact position along the span [m].
     pub mean_x: f64,
+    /// The coupling's energy balance over the strike's episode (the strike and those that
+    /// overlap it in time, directly or through one another; they share it): ΔW_wing +
+    /// ΔW_obstacles + ΔE_penalty + ΔD over the largest of those changes (NaN for a half-sine
+    /// pulse, which has no obstacle).
+    pub energy_balance: f64,
     /// (t, F·e_w) and (t, M_base) at every FE substep of the strike (not in the summary; a
     /// checkpoint keeps them, see [`with_histories`]).
     #[serde(skip)]
@@ -96,6 +101,17 @@ struct OpenStrike {
     keep_history: bool,
 }
 
+/// Strikes that overlap in time, directly or through one another: the coupling's ledger as
+/// the first began, the largest change of a term since, and those already closed (they
+/// take the episode's balance when the last closes).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Episode {
+    start: CouplingEnergy,
+    scale: f64,
+    #[serde(with = "with_histories")]
+    closed: Vec<Collision>,
+}
+
 /// Appends to a history of at most `MAX_HISTORY` points: beyond, every other point goes (the
 /// first kept), as in a sustained contact.
 fn push_bounded(v: &mut Vec<(f64, f64)>, p: (f64, f64)) {
@@ -129,6 +145,7 @@ impl OpenStrike {
                 buckled: false,
                 body_delta_omega: 0.0,
                 mean_x: 0.0,
+                energy_balance: f64::NAN,
                 force_history: if keep_history {
                     vec![(t - h, 0.0)]
                 } else {
@@ -270,25 +287,45 @@ pub struct CouplingEnergy {
 }
 
 impl CouplingEnergy {
-    /// W_wing + W_obstacles + E_penalty + D_damping + D_friction = 0, relative to the
-    /// largest term of the run.
-    pub fn error(&self) -> f64 {
-        let r = self.contact_work_on_wing
+    /// W_wing + W_obstacles + E_penalty + D_damping + D_friction [J] (0 when balanced).
+    pub fn residual(&self) -> f64 {
+        self.contact_work_on_wing
             + self.contact_work_on_obstacles
             + self.penalty_energy
             + self.damping_dissipation
-            + self.friction_dissipation;
-        r / self.largest_term.max(1e-300)
+            + self.friction_dissipation
+    }
+
+    /// The residual relative to the largest term of the run.
+    pub fn error(&self) -> f64 {
+        self.residual() / self.largest_term.max(1e-300)
+    }
+
+    /// The largest of the terms as they stand.
+    fn largest_term_now(&self) -> f64 {
+        self.contact_work_on_wing
+            .abs()
+            .max(self.contact_work_on_obstacles.abs())
+            .max(self.penalty_energy.abs())
+            .max((self.damping_dissipation + self.friction_dissipation).abs())
     }
 
     /// Updates `largest_term` (after each substep).
     pub fn track_scale(&mut self) {
-        self.largest_term = self
-            .largest_term
-            .max(self.contact_work_on_wing.abs())
-            .max(self.contact_work_on_obstacles.abs())
-            .max(self.penalty_energy)
-            .max(self.damping_dissipation + self.friction_dissipation);
+        self.largest_term = self.largest_term.max(self.largest_term_now());
+    }
+
+    /// The change of every term since `before` (the scale left at 0).
+    fn minus(&self, before: &CouplingEnergy) -> CouplingEnergy {
+        CouplingEnergy {
+            contact_work_on_wing: self.contact_work_on_wing - before.contact_work_on_wing,
+            contact_work_on_obstacles: self.contact_work_on_obstacles
+                - before.contact_work_on_obstacles,
+            penalty_energy: self.penalty_energy - before.penalty_energy,
+            damping_dissipation: self.damping_dissipation - before.damping_dissipation,
+            friction_dissipation: self.friction_dissipation - before.friction_dissipation,
+            largest_term: 0.0,
+        }
     }
 }
 
@@ -345,6 +382,10 @@ pub struct Observers {
     pub last_force: Vec<(f64, f64)>,
     /// The entries of `last_force` set in the last substep (reset in the next).
     last_set: Vec<usize>,
+    /// The ledger at the end of the substep observed last (where a strike opening now began).
+    energy_before: CouplingEnergy,
+    /// The strikes open now and those they overlapped.
+    episode: Option<Episode>,
 }
 
 /// Most samples a run keeps by default (`record.max_samples`; about 1.7 kB each with the
@@ -447,6 +488,11 @@ impl Observers {
                     self.strikes_opened += 1;
                     let keep_history = self.strikes_opened <= self.max_strike_histories;
                     let strike = OpenStrike::new(names(o), t, h, mb, body_omega, keep_history);
+                    self.episode.get_or_insert(Episode {
+                        start: self.energy_before,
+                        scale: 0.0,
+                        closed: vec![],
+                    });
                     self.open.insert(i, (o, strike));
                     i
                 }
@@ -477,7 +523,9 @@ impl Observers {
                     }
                     Some(r) if t - r > self.strike_gap_s => {
                         let (_, done) = self.open.remove(k);
-                        self.collisions.push(done.close(body_omega));
+                        if let Some(ep) = &mut self.episode {
+                            ep.closed.push(done.close(body_omega));
+                        }
                         continue;
                     }
                     _ => {}
@@ -501,6 +549,24 @@ impl Observers {
             oc.last_m = mb;
             k += 1;
         }
+        self.track_episode();
+        self.energy_before = self.energy;
+    }
+
+    /// The episode follows the ledger; when no strike is open any more, its strikes take its
+    /// balance: ΔW_wing + ΔW_obstacles + ΔE_penalty + ΔD over the largest of those changes.
+    fn track_episode(&mut self) {
+        let Some(ep) = &mut self.episode else { return };
+        let d = self.energy.minus(&ep.start);
+        ep.scale = ep.scale.max(d.largest_term_now());
+        if self.open.is_empty() {
+            let balance = d.residual() / ep.scale.max(1e-300);
+            for mut c in std::mem::take(&mut ep.closed) {
+                c.energy_balance = balance;
+                self.collisions.push(c);
+            }
+            self.episode = None;
+        }
     }
 
     /// Whether obstacle `o` is in an open strike (touching, or in a short separation).
@@ -511,8 +577,11 @@ impl Observers {
     /// Closes the strikes still open at the end of the run.
     pub fn finish(&mut self, body_omega: f64) {
         for (_, oc) in std::mem::take(&mut self.open) {
-            self.collisions.push(oc.close(body_omega));
+            if let Some(ep) = &mut self.episode {
+                ep.closed.push(oc.close(body_omega));
+            }
         }
+        self.track_episode();
         self.collisions.sort_by(|a, b| a.start.total_cmp(&b.start));
     }
 }

@@ -33,6 +33,7 @@ pub fn write_run(sb: &Sandbox, summary: &RunSummary, out: &OutDir) -> Result<()>
             c.max_hinge_angle.to_string(),
             c.buckled.to_string(),
             c.body_delta_omega.to_string(),
+            c.energy_balance.to_string(),
         ]
     });
     out.write_csv_strings(
@@ -50,6 +51,7 @@ pub fn write_run(sb: &Sandbox, summary: &RunSummary, out: &OutDir) -> Result<()>
             "max_hinge_angle_rad",
             "buckled",
             "body_delta_omega_rad_s",
+            "energy_balance",
         ],
         rows,
     )?;
@@ -69,6 +71,7 @@ pub fn run_table(summary: &RunSummary) -> String {
         "theta_max [deg]",
         "buckled",
         "d omega [rad/s]",
+        "balance [%]",
     ]);
     for c in &summary.collisions {
         t.row(vec![
@@ -83,6 +86,7 @@ pub fn run_table(summary: &RunSummary) -> String {
             format!("{:.3}", c.max_hinge_angle.to_degrees()),
             if c.buckled { "yes".into() } else { "no".into() },
             format!("{:.4}", c.body_delta_omega),
+            format!("{:+.3}", c.energy_balance * 100.0),
         ]);
     }
     format!(

@@ -282,13 +282,15 @@ pub fn substep(
 struct ContactLoad<'a> {
     input: &'a SubstepInput<'a>,
     mesh: &'a formulation::Mesh,
-    /// The stroke plane moved with the body to the end of the substep.
+    /// The stroke plane moved with the body to the time of the evaluation (the end of the
+    /// substep, or of one of its pieces).
     plane: StrokePlane,
     /// The body's velocity [m/s]: the wing frame moves with it.
     frame_velocity: Vector,
     /// The frame's rotation [rad/s] when the wing's ledger turns with the root (a
-    /// rotating-frame formulation).
+    /// rotating-frame formulation: `rotating`).
     omega: Vector,
+    rotating: bool,
     prescribed: Option<(VeinPoint, [f64; 3])>,
     results: Vec<ContactResult>,
 }
@@ -302,7 +304,8 @@ impl<'a> ContactLoad<'a> {
         let r1 = (input.root)(input.t1);
         let mesh = form.mesh();
         let plane = input.plane.translated(r1.offset_m);
-        let omega = if form.info().transverse_only {
+        let rotating = form.info().transverse_only;
+        let omega = if rotating {
             plane.axis * r1.rate
         } else {
             Vector::ZERO
@@ -317,6 +320,7 @@ impl<'a> ContactLoad<'a> {
             plane,
             frame_velocity: r1.velocity_m_s,
             omega,
+            rotating,
             prescribed,
             results,
         }
@@ -330,9 +334,18 @@ impl Load for ContactLoad<'_> {
             ctx.add_force(p, f);
         }
         let input = self.input;
-        let plane = &self.plane;
         let (radius_mm, chord_mm, chord_dir) = input.proxy;
         let t = ctx.t();
+        // a piece of the substep ends before t1: the stroke plane where the body is then
+        if t != input.t1 {
+            let r = (input.root)(t);
+            self.plane = input.plane.translated(r.offset_m);
+            self.frame_velocity = r.velocity_m_s;
+            if self.rotating {
+                self.omega = self.plane.axis * r.rate;
+            }
+        }
+        let plane = &self.plane;
         for (i, c) in input.contacts.iter().enumerate() {
             let seg = c.pair.segment;
             let surface = PairSurface {
