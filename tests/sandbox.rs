@@ -1117,7 +1117,7 @@ fn a_free_flying_body_balances_impulse_and_momentum() {
         .replace("duration_s = 0.035", "duration_s = 0.012");
     let sc = Scene::from_str_named(&text, "free-flight.toml").unwrap();
     let mut sb = Sandbox::new(sc).unwrap();
-    let (m, dt) = (1e-4, 1e-6);
+    let (m, dt) = (1e-4, sb.model.scene.time.dt_s);
     let mut impulse = Vector::ZERO;
     let n = sb.total_steps();
     for _ in 0..n {

@@ -284,6 +284,11 @@ pub struct CouplingEnergy {
     /// The largest of |W_wing|, |W_obstacles|, E_penalty and D over the run so far (the scale
     /// of the balance: an elastic strike returns W_wing to about 0 at its end).
     pub largest_term: f64,
+    /// The energy the run's strikes exchanged: Σ over the closed strike episodes of each
+    /// one's largest term change [J]. On a fixed post the strikes' work returns to the wing and
+    /// no term grows, so a long run's residual is measured against this.
+    #[serde(default)]
+    pub exchanged: f64,
 }
 
 impl CouplingEnergy {
@@ -296,9 +301,15 @@ impl CouplingEnergy {
             + self.friction_dissipation
     }
 
-    /// The residual relative to the largest term of the run.
+    /// The residual relative to the larger of the run's largest term and the energy its
+    /// strikes exchanged.
     pub fn error(&self) -> f64 {
-        self.residual() / self.largest_term.max(1e-300)
+        self.residual() / self.scale().max(1e-300)
+    }
+
+    /// The balance's scale [J]: the larger of `largest_term` and `exchanged`.
+    pub fn scale(&self) -> f64 {
+        self.largest_term.max(self.exchanged)
     }
 
     /// The largest of the terms as they stand.
@@ -325,6 +336,7 @@ impl CouplingEnergy {
             damping_dissipation: self.damping_dissipation - before.damping_dissipation,
             friction_dissipation: self.friction_dissipation - before.friction_dissipation,
             largest_term: 0.0,
+            exchanged: 0.0,
         }
     }
 }
@@ -561,6 +573,7 @@ impl Observers {
         ep.scale = ep.scale.max(d.largest_term_now());
         if self.open.is_empty() {
             let balance = d.residual() / ep.scale.max(1e-300);
+            self.energy.exchanged += ep.scale;
             for mut c in std::mem::take(&mut ep.closed) {
                 c.energy_balance = balance;
                 self.collisions.push(c);

@@ -756,7 +756,7 @@ fn unreachable_state(
     // round-off)
     let e = &d.obs.energy;
     let balance =
-        if !prescribed && (e.largest_term > GUARD_ENERGY_FLOOR_J || !e.largest_term.is_finite()) {
+        if !prescribed && (e.scale() > GUARD_ENERGY_FLOOR_J || !e.scale().is_finite()) {
             e.error()
         } else {
             0.0
