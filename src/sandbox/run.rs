@@ -755,12 +755,11 @@ fn unreachable_state(
     // the balance once the contacts have done measurable work (its first substeps are ratios of
     // round-off)
     let e = &d.obs.energy;
-    let balance =
-        if !prescribed && (e.scale() > GUARD_ENERGY_FLOOR_J || !e.scale().is_finite()) {
-            e.error()
-        } else {
-            0.0
-        };
+    let balance = if !prescribed && (e.scale() > GUARD_ENERGY_FLOOR_J || !e.scale().is_finite()) {
+        e.error()
+    } else {
+        0.0
+    };
     let (sigma, x_sigma) = d.obs.peak_stress;
     let youngs = w.beam_at(x_sigma).youngs_modulus_pa;
     let force_limit = GUARD_FORCE_FACTOR * m.contact_point_stiffness().0 * mm_to_m(m.radius_mm);
