@@ -1,7 +1,7 @@
 //! Long runs in constant memory: the kept samples stay within their budget, the streamed time
 //! series gets every row, the process's resident memory stops growing, and the coupling's
 //! energy ledger does not drift. Its own test binary, so that no other test shares the process
-//! whose memory it reads. The 10⁴-wingbeat soak is `#[ignore]`d (about 1.5 h):
+//! whose memory it reads. The 10⁴-wingbeat soak is `#[ignore]`d (about 3.6 h):
 //! `cargo test --release --test soak -- --ignored`.
 
 use wingstrike::error::Result;
@@ -90,7 +90,7 @@ fn ten_wingbeats_run_in_constant_memory_without_energy_drift() {
 }
 
 #[test]
-#[ignore = "about 1.5 h: the 10^4-wingbeat soak"]
+#[ignore = "about 3.6 h: the 10^4-wingbeat soak"]
 fn ten_thousand_wingbeats_run_in_constant_memory_without_energy_drift() {
     check(10_000.0);
 }
@@ -136,10 +136,10 @@ fn three_hundred_wingbeats_of_single_stem_end_ok_on_a_limit_cycle() {
     }
 }
 
-/// Every shipped scene runs 300 wingbeats `ok`, its coupling balance within 0.5 % (about 30 min
+/// Every shipped scene runs 300 wingbeats `ok`, its coupling balance within 0.5 % (about 70 min
 /// on one core: `cargo test --release --test soak -- --ignored every_shipped_scene`).
 #[test]
-#[ignore = "about 30 min: 300 wingbeats of every shipped scene"]
+#[ignore = "about 70 min: 300 wingbeats of every shipped scene"]
 fn every_shipped_scene_runs_three_hundred_wingbeats_ok() {
     let mut failures = vec![];
     let mut paths: Vec<_> = std::fs::read_dir("scenes")
