@@ -420,21 +420,7 @@ impl Ensemble {
             }
             seen.push(&p.text);
         }
-        // files an axis names (wing.file, kinematics.file = [...]): their contents, too
-        for a in axes.iter().filter(|a| a.path.text.ends_with(".file")) {
-            for v in &a.values {
-                if let Some(f) = v.as_str() {
-                    let t = read(&base_dir.join(f), "file an axis names").map_err(|e| {
-                        Error::invalid(
-                            format!("{source}:{}", a.path.line),
-                            a.path.text.clone(),
-                            format!("value `{f}`: {e}"),
-                        )
-                    })?;
-                    hashed.push(t.into_bytes());
-                }
-            }
-        }
+        hash_axis_files(&axes, &base_dir, source, &mut hashed)?;
         hashed.push(env!("CARGO_PKG_VERSION").as_bytes().to_vec());
         let parts: Vec<&[u8]> = hashed.iter().map(Vec::as_slice).collect();
         let e = Ensemble {
@@ -639,6 +625,29 @@ impl Ensemble {
         }
         Ok(())
     }
+}
+
+/// The contents of the files an axis names (wing.file, kinematics.file = [...]) into the
+/// ensemble's identity; a file that cannot be read is refused, naming the axis.
+fn hash_axis_files(
+    axes: &[Axis],
+    base_dir: &Path,
+    source: &str,
+    hashed: &mut Vec<Vec<u8>>,
+) -> Result<()> {
+    for a in axes.iter().filter(|a| a.path.text.ends_with(".file")) {
+        for f in a.values.iter().filter_map(|v| v.as_str()) {
+            let t = read(&base_dir.join(f), "file an axis names").map_err(|e| {
+                Error::invalid(
+                    format!("{source}:{}", a.path.line),
+                    a.path.text.clone(),
+                    format!("value `{f}`: {e}"),
+                )
+            })?;
+            hashed.push(t.into_bytes());
+        }
+    }
+    Ok(())
 }
 
 impl Ensemble {
