@@ -742,9 +742,9 @@ fn the_scene_newton_tolerance_does_not_change_the_strikes() {
 }
 
 /// A coupling energy balance beyond 0.5 % is never silent: a light leaf (a 0.075 mg blade on
-/// a soft petiole, whose side of the coupling is explicit) reports it and names the light
-/// obstacle, and its balance closes as the coupled step falls; single-stem stays inside and
-/// reports nothing.
+/// a soft petiole, whose side of the coupling is explicit), its steps undivided
+/// (`time.max_divisions = 1`), reports it and its balance closes as the coupled step falls;
+/// single-stem stays inside and reports nothing.
 #[test]
 fn a_coupling_balance_beyond_its_limit_is_reported_and_falls_with_the_step() {
     let text = std::fs::read_to_string("scenes/leaf.toml").unwrap();
@@ -758,7 +758,8 @@ fn a_coupling_balance_beyond_its_limit_is_reported_and_falls_with_the_step() {
         .replace(
             "petiole_damping_nms_per_rad = 8.8e-11",
             "petiole_damping_nms_per_rad = 2.0e-13",
-        );
+        )
+        .replace("[time]", "[time]\nmax_divisions = 1");
     assert_ne!(light, text);
     let leaf = Scene::from_str_named(&light, "light-leaf.toml").unwrap();
     let mut errs = vec![];
@@ -832,7 +833,9 @@ fn a_run_ending_far_out_of_energy_balance_fails() {
         .replace(
             "normal_stiffness_n_per_m2 = 1.0e7",
             "normal_stiffness_n_per_m2 = 6.0e7",
-        );
+        )
+        // undivided (divided, the same strike closes its balance)
+        .replace("[time]", "[time]\nmax_divisions = 1");
     let sc = Scene::from_str_named(&text, "sticky.toml").unwrap();
     let e = run_scene(sc, &mut |_, _| {})
         .err()
@@ -933,8 +936,10 @@ fn there_and_back(activity: bool) -> String {
 }
 
 /// Sleeping and waking leave the struck stem's strikes as they are with every body awake (to
-/// 0.5 % in impulse, peak force, ΔL, M_peak and σ_peak, measured ≤ 0.11 %: the stem sleeps with
-/// a kinetic energy below 1e-4 of its peak, at about 1 % of its amplitude at most, where the
+/// 1 % in impulse, peak force, ΔL, M_peak and σ_peak, or 0.25 % of the run's largest: measured
+/// ≤ 0.37 % on the full strikes; a grazing strike, whose gap the sleeping stem's last amplitude
+/// changes, differs by up to 2.4 % of itself, 0.2 % of the largest: the stem sleeps with a
+/// kinetic energy below 1e-4 of its peak, at about 1 % of its amplitude at most, where the
 /// awake one decays on);
 /// a dormant stem receives nothing and does not move; the strike on a sleeping stem starts after
 /// it has woken.
@@ -1001,19 +1006,28 @@ fn a_sleeping_stem_wakes_before_the_strike_and_strikes_as_if_awake() {
             c.start
         );
     }
+    // a grazing strike hangs on a gap that the sleeping stem's last 1 % of amplitude changes:
+    // each value to 1 % of itself or 0.25 % of the run's largest
+    type Of = fn(&wingstrike::sandbox::run::Collision) -> f64;
+    let largest = |f: Of| 0.25 * theirs.iter().map(|c| f(c).abs()).fold(0.0, f64::max);
+    let metrics: [(&str, Of); 5] = [
+        ("impulse", |c| c.impulse),
+        ("peak force", |c| c.peak_force),
+        ("dL", |c| c.angular_impulse),
+        ("M_peak", |c| c.peak_moment),
+        ("sigma_peak", |c| c.peak_stress),
+    ];
     for (a, b) in theirs.iter().zip(&mine) {
-        for (what, x, y) in [
-            ("impulse", a.impulse, b.impulse),
-            ("peak force", a.peak_force, b.peak_force),
-            ("dL", a.angular_impulse, b.angular_impulse),
-            ("M_peak", a.peak_moment, b.peak_moment),
-            ("sigma_peak", a.peak_stress, b.peak_stress),
-        ] {
+        for (what, f) in metrics {
+            let (x, y, floor) = (f(a), f(b), largest(f));
             eprintln!(
                 "{what}: awake {x:e}, with sleeping {y:e}, {:.2e}",
                 (y - x) / x
             );
-            assert!((y - x).abs() <= 0.005 * x.abs(), "{what}: {x} vs {y}");
+            assert!(
+                (y - x).abs() <= 0.01 * x.abs().max(floor),
+                "{what}: {x} vs {y}"
+            );
         }
     }
 }
@@ -1358,10 +1372,12 @@ fn strikes_in_flight_close_their_energy_balance() {
 }
 
 /// A meadow of `does-buckling-protect` (high friction, a thick stalk at 60°) that holds the
-/// homogeneous wing while the root turns on: the root's bending strain passes the 20 % no vein
-/// survives. The run ends `overstrained` (a physical end, not a numerical one), naming the time,
-/// the place and the strain, its strikes kept up to the stop; the buckling wing folds and
-/// flies the same meadow through `ok`.
+/// homogeneous wing while the root turns on, its steps undivided (`time.max_divisions = 1`,
+/// as the ensemble ran before steps were divided): the root's bending strain passes the 20 %
+/// no vein survives. The run ends `overstrained`, naming the time, the place and the strain, its
+/// strikes kept up to the stop; the buckling wing folds and flies the same meadow through `ok`.
+/// (Divided, the homogeneous wing slips past this stalk: the hold is not converged in the step,
+/// docs §6; the test is of the guard's end of a run.)
 #[test]
 fn a_wing_held_by_a_stalk_ends_overstrained_and_the_buckling_wing_passes() {
     use wingstrike::sandbox::run::{RunStatus, GUARD_STRAIN};
@@ -1400,6 +1416,7 @@ every = 50
 dt_s = 1.0e-6
 duration_wingbeats = 1.0
 fe_substeps = 2
+max_divisions = 1
 [wing]
 case = "{case}"
 preset = "yellowjacket-dried"
@@ -1428,4 +1445,79 @@ theta_c_deg = 3.676045005563691
     assert_eq!(s.status, RunStatus::Ok);
     assert!(s.max_bending_strain < 0.6 * GUARD_STRAIN);
     assert!(s.collisions.iter().any(|c| c.buckled));
+}
+
+/// Run 364 of `does-buckling-protect`: the thinnest stalks of the ensemble (links of 29 µg) at
+/// friction 0.8, struck in stick–slip. Undivided at dt = 1 µs (√(k/m)·dt = 0.37 on a link, its
+/// side of the coupling explicit) its balance was 19.9 % off; it converged only with dt (1.2 %
+/// at 0.5 µs, 0.23 % at 0.25 µs). Now the steps near the stalks are divided.
+#[test]
+fn a_strike_on_light_stalks_is_divided_and_closes_its_balance_with_action_equal_to_reaction() {
+    let text = r#"name = "light-stalks"
+[body]
+inertia_kg_m2 = 2.0e-10
+kind = "free"
+mass_kg = 1.0e-4
+[contact]
+friction = 0.7971154974352314
+normal_stiffness_n_per_m2 = 1.0e7
+restitution = 0.9
+[kinematics]
+amplitude_deg = 45.0
+frequency_hz = 150.0
+kind = "sinusoidal"
+stroke_axis = [0.0, 1.0, 0.0]
+[random_stems]
+angle_max_deg = 58.0
+angle_min_deg = 6.0
+base_y_m = -0.006
+count = 5
+density_kg_m3 = 800.0
+height_m = 0.009182725393943634
+links = 10
+radial_max_m = 0.0054
+radial_min_m = 0.0025
+radius_m = 0.00011167230238792663
+seed = 178391871
+youngs_modulus_pa = 242756416.59983176
+[record]
+every = 50
+[time]
+dt_s = 1.0e-6
+duration_wingbeats = 1.0
+fe_substeps = 2
+[wing]
+case = "buckle"
+preset = "yellowjacket-dried"
+theta_c_deg = 2.2355112391094583
+"#;
+    let mut sb = Sandbox::new(Scene::from_str_named(text, "light-stalks.toml").unwrap()).unwrap();
+    let (mut peak, mut worst) = (0.0f64, 0.0f64);
+    for _ in 0..sb.total_steps() {
+        sb.step().unwrap();
+        // the impulse the wing's step took over the last Rapier step, and the obstacles'
+        let (fw, fo) = (sb.data.last_wing_force, sb.data.last_obstacle_force);
+        peak = peak.max(fw.length());
+        worst = worst.max((fw + fo).length());
+    }
+    sb.finish().unwrap();
+    let s = sb.summary();
+    assert!(s.divided_steps > 100, "{} divided steps", s.divided_steps);
+    assert!(s.rapier_steps > s.steps + s.divided_steps);
+    assert!(peak > 1e-4, "strikes of {peak} N");
+    // every Rapier step, the divided ones and those on either side of a change of division
+    assert!(
+        worst <= 1e-9 * peak,
+        "action - reaction {worst} N of {peak} N"
+    );
+    assert!(
+        s.energy_error.abs() <= 0.005,
+        "balance {:.3} %",
+        100.0 * s.energy_error
+    );
+    assert!(
+        s.warnings.iter().all(|w| !w.contains("balance")),
+        "{:?}",
+        s.warnings
+    );
 }

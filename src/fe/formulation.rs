@@ -152,6 +152,8 @@ pub struct FormulationInfo {
     pub step_cost_per_element_s: f64,
     /// Base angles of a static test above this [deg] leave the theory's range (None: any).
     pub static_angle_limit_deg: Option<f64>,
+    /// Whether `step_span` takes a step of any length up to `time_step()` (else only that).
+    pub any_step_length: bool,
     /// Whether the formulation takes grounded point springs (`PointSpring`).
     pub point_springs: bool,
 }
@@ -441,6 +443,25 @@ pub trait Formulation: Send + Sync + std::fmt::Debug {
     ) -> Result<StepReport> {
         let _ = pieces;
         self.step(d, root, load)
+    }
+    /// One step t → t + span (0 < span ≤ h) in `pieces` equal steps, for a formulation with
+    /// `info().any_step_length`; the others take only span = h.
+    fn step_span(
+        &self,
+        d: &mut WingData,
+        root: &dyn RootMotion,
+        load: &mut dyn Load,
+        span_s: f64,
+        pieces: u32,
+    ) -> Result<StepReport> {
+        if span_s != self.time_step() {
+            return Err(crate::Error::Other(format!(
+                "the {} wing steps only by its time step {:e} s, not {span_s:e} s",
+                self.info().deflection.name(),
+                self.time_step()
+            )));
+        }
+        self.step_in_pieces(d, root, load, pieces)
     }
     /// The work the loads did on the wing over the last step [J] (0 without energy tracking).
     fn last_step_load_work(&self, d: &WingData) -> f64;

@@ -381,6 +381,19 @@ impl LargeIntegrator {
         load: &mut dyn LargeLoad,
         pieces: u32,
     ) -> Result<StepReport> {
+        self.step_span(st, self.h, root, load, pieces)
+    }
+
+    /// One step t → t + span (any span > 0; the integrator's h is the usual one) in `pieces`
+    /// equal steps, as `step_in_pieces`.
+    pub fn step_span(
+        &self,
+        st: &mut LargeState,
+        span: f64,
+        root: RootMotion,
+        load: &mut dyn LargeLoad,
+        pieces: u32,
+    ) -> Result<StepReport> {
         let pieces = pieces.max(1);
         let t0 = st.t;
         let mut report = StepReport::default();
@@ -388,15 +401,15 @@ impl LargeIntegrator {
         let mut work = 0.0;
         for k in 1..=pieces {
             let t_end = if k == pieces {
-                t0 + self.h
+                t0 + span
             } else {
-                t0 + self.h * k as f64 / pieces as f64
+                t0 + span * k as f64 / pieces as f64
             };
             if self.track_energy {
                 st.s.q_start.copy_from_slice(&st.q);
                 st.s.f_start.copy_from_slice(&st.f);
             }
-            let h = if pieces == 1 { self.h } else { t_end - st.t };
+            let h = if pieces == 1 { span } else { t_end - st.t };
             self.advance_into(st, h, t_end, 0, root, load, &mut report)?;
             if self.track_energy {
                 let s = &st.s;

@@ -48,6 +48,7 @@ pub const INFO: FormulationInfo = FormulationInfo {
     contact_margin_frac: 0.5,
     step_cost_per_element_s: 0.28e-6,
     static_angle_limit_deg: None,
+    any_step_length: true,
     point_springs: false,
 };
 
@@ -384,13 +385,24 @@ impl Formulation for LargeWing {
         load: &mut dyn Load,
         pieces: u32,
     ) -> Result<StepReport> {
+        self.step_span(d, root, load, self.integ.time_step(), pieces)
+    }
+
+    fn step_span(
+        &self,
+        d: &mut WingData,
+        root: &dyn RootMotion,
+        load: &mut dyn Load,
+        span_s: f64,
+        pieces: u32,
+    ) -> Result<StepReport> {
         let st = self.data_mut(d)?;
         let r = |t: f64| {
             let p = root.at(t);
             [p.angle, p.rate, p.acc]
         };
         self.integ
-            .step_in_pieces(st, &r, &mut Adapter { load }, pieces)
+            .step_span(st, span_s, &r, &mut Adapter { load }, pieces)
     }
 
     fn last_step_load_work(&self, d: &WingData) -> f64 {

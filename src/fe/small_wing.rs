@@ -64,6 +64,7 @@ pub const INFO: FormulationInfo = FormulationInfo {
     contact_margin_frac: 0.0,
     step_cost_per_element_s: 0.013e-6,
     static_angle_limit_deg: Some(SMALL_ANGLE_LIMIT_DEG),
+    any_step_length: false,
     point_springs: true,
 };
 

@@ -5,7 +5,8 @@
 use super::scene::{FlightKind, KinematicsKind, Scene};
 use super::units::*;
 use super::wing::{formulation_of, RootPose, StrokePlane};
-use super::world::WorldModel;
+use super::wing::{ContactResult, WingContact};
+use super::world::{ObstacleWorld, WorldModel};
 use crate::error::{Error, Result};
 use crate::fe::line_contact::LineLaw;
 use crate::fe::{Deflection, Formulation, WingParams};
@@ -34,6 +35,11 @@ pub struct SandboxModel {
     pub margin_mm: f64,
     pub h_fe: f64,
     pub n_sub: usize,
+    /// Divisions of a coupled step while obstacle o is a contact candidate:
+    /// ω·dt/N ≤ [`OBSTACLE_STEP_RESOLUTION`], ω = √(k/m) of the contact's point stiffness on
+    /// its lightest body (the obstacles' side of the coupling is explicit); see
+    /// `division_plan`.
+    pub obstacle_divisions: Vec<u32>,
     /// What the Rapier side is made of.
     pub world: Arc<WorldModel>,
 }
@@ -111,6 +117,17 @@ impl SandboxModel {
                 format!("{} s is too large for contact.normal_stiffness_n_per_m2 = {:e} on the lightest obstacle body ({m_obst:.3e} kg; the obstacles' side of the contact is explicit): the largest stable step is {:.3e} s, or keep the step and give normal_stiffness_n_per_m2 <= {:.3e}", scene.time.dt_s, law.stiffness_n_per_m2, floor_4(dt_max), floor_4(k_max)),
             ));
         }
+        // ω·dt / resolution on each obstacle's lightest body (1 on a fixed one)
+        let obstacle_divisions = world
+            .obstacles
+            .iter()
+            .map(|o| {
+                divisions_of(
+                    (k / o.min_mass_kg).sqrt() * scene.time.dt_s / OBSTACLE_STEP_RESOLUTION,
+                    scene.time.max_divisions,
+                )
+            })
+            .collect();
         let radius_mm = m_to_mm(radius_m);
         let omega_c = (law.stiffness_n_per_m2 / wing.min_rho_a()).sqrt();
         let contact_pieces = if form.info().explicit_loads {
@@ -127,6 +144,7 @@ impl SandboxModel {
             margin_mm: form.info().contact_margin_frac * radius_mm,
             h_fe,
             n_sub,
+            obstacle_divisions,
             deflection,
             form,
             wing,
@@ -179,6 +197,87 @@ impl SandboxModel {
         } else {
             obstacle_side
         }
+    }
+
+    /// How a coupled step is divided while `cands` are contact candidates, `contacts` and
+    /// `results` the last substep's pairs and forces: (divisions, FE steps per division, their
+    /// length [s]); undivided (1, n_sub, h_fe). Each candidate asks for
+    /// `obstacle_divisions`; each pushed body for ω·dt/N ≤ [`OBSTACLE_STEP_RESOLUTION`] and
+    /// (c/m_e)·dt/N ≤ [`FRICTION_STEP_RESOLUTION`] with the contact's actual stiffness
+    /// k = k_l·Σl, damping c = c_l·Σl + μ·ΣF_n/v_s (friction near stick) and the body's
+    /// effective mass m_e along the force (its rotation included).
+    pub fn division_plan(
+        &self,
+        world: &ObstacleWorld,
+        cands: &[ColliderHandle],
+        contacts: &[WingContact],
+        results: &[ContactResult],
+    ) -> (u32, usize, f64) {
+        let mut n = cands
+            .iter()
+            .map(|&c| self.obstacle_divisions[world.obstacle_of(c)])
+            .max()
+            .unwrap_or(1);
+        let body_of_pair =
+            |c: &WingContact| c.pair.colliders[0].and_then(|h| world.colliders[h].parent());
+        let (k_patch, _) = self.contact_point_stiffness();
+        let dt = self.scene.time.dt_s;
+        for (i, c) in contacts.iter().enumerate() {
+            let Some(b) = body_of_pair(c) else { continue };
+            if contacts[..i].iter().any(|q| body_of_pair(q) == Some(b)) {
+                continue;
+            }
+            // the body's pairs within reach: their wetted length and lightest direction
+            let (mut length, mut inv_m) = (0.0, 0.0f64);
+            for q in contacts[i..].iter().filter(|q| body_of_pair(q) == Some(b)) {
+                let seg = q.pair.segment;
+                length += self
+                    .form
+                    .mesh()
+                    .element_length
+                    .get(seg)
+                    .copied()
+                    .unwrap_or(0.0);
+                inv_m = inv_m.max(world.inverse_effective_mass_per_kg(
+                    b,
+                    q.pair.point_obstacle,
+                    q.pair.normal,
+                ));
+            }
+            // and the normal force of those that pushed
+            let f_n: f64 = results
+                .iter()
+                .filter(|r| world.colliders[r.collider].parent() == Some(b))
+                .map(|r| r.force.normal_force.max(0.0))
+                .sum();
+            let k = (self.law.stiffness_n_per_m2 * length).max(k_patch);
+            let c = self.law.damping_ns_per_m2 * length
+                + self.law.friction * f_n / self.law.slip_velocity_m_s;
+            let stiff = (k * inv_m).sqrt() * dt / OBSTACLE_STEP_RESOLUTION;
+            let damped = c * inv_m * dt / FRICTION_STEP_RESOLUTION;
+            if stiff.is_finite() && damped.is_finite() {
+                n = n.max(divisions_of(
+                    stiff.max(damped),
+                    self.scene.time.max_divisions,
+                ));
+            }
+        }
+        if !self.form.info().any_step_length {
+            // the least divisor of n_sub at least n within the most, else the largest below
+            let (ns, most) = (self.n_sub as u32, self.scene.time.max_divisions as u32);
+            let divides = |d: &u32| ns.is_multiple_of(*d);
+            n = (n..=ns.min(most))
+                .find(divides)
+                .or_else(|| (1..=n.min(ns)).rev().find(divides))
+                .unwrap_or(1);
+        }
+        if self.n_sub.is_multiple_of(n as usize) {
+            // whole FE steps of h in each division
+            return (n, self.n_sub / n as usize, self.h_fe);
+        }
+        // steps no longer than h
+        let steps = self.n_sub.div_ceil(n as usize);
+        (n, steps, self.scene.time.dt_s / (n as usize * steps) as f64)
     }
 
     /// Number of coupled steps of the scene's duration.
@@ -276,6 +375,24 @@ fn lightest_obstacle_kg(world: &WorldModel) -> f64 {
         .iter()
         .map(|o| o.min_mass_kg)
         .fold(f64::INFINITY, f64::min)
+}
+
+/// ω·dt of a division of the coupled step on a candidate obstacle, ω = √(k/m_e): the explicit
+/// obstacle side then closes the coupling's energy balance within 0.1 % on single-stem, meadow
+/// and the ensemble's base scene (docs §6; the leaf's balance has a part no step removes).
+pub const OBSTACLE_STEP_RESOLUTION: f64 = 0.2;
+/// (c/m)·dt of a division on a pushed obstacle, c the normal damper's plus μ·F_n/v_s, the
+/// regularised friction's damping near stick. Four times the explicit stability bound of a
+/// damper (2): the friction force is bounded by μ·F_n, so a step past the bound chatters
+/// within that bound; at 8 the stick–slip strikes of the thinnest stalks (the ensemble's base
+/// scene) close their balance within 0.05 %, at 2 within 0.01 % for twice the divisions.
+pub const FRICTION_STEP_RESOLUTION: f64 = 8.0;
+/// Most divisions of a coupled step by default (`time.max_divisions`).
+pub const MAX_DIVISIONS: u32 = 64;
+
+/// ⌈x⌉ divisions, 1 to `most`.
+fn divisions_of(x: f64, most: usize) -> u32 {
+    x.ceil().clamp(1.0, most as f64) as u32
 }
 
 /// Largest step for an explicitly integrated spring–damper (k, c) on mass m:

@@ -2,8 +2,9 @@
 //! (cloneable, serialisable: a checkpoint) and a workspace of scratch. A coupled step of size dt
 //! reads as named stages, each taking the model, the data and the workspace:
 //! 1. **candidates**: obstacle colliders from Rapier's broad phase for the wing's box over the
-//!    step;
-//! 2. per FE substep h = dt/n: **root pose** (once) → **proxies** (the wing's capsules and plates
+//!    step, and the step's **divisions** (N parts of dt/N while a light obstacle is within
+//!    reach, `SandboxModel::division_plan`; stages 2–3 run once per division);
+//! 2. per FE substep h = dt/n (or of the division): **root pose** (once) → **proxies** (the wing's capsules and plates
 //!    posed from the predicted FE configuration) → **contacts** (parry) → **FE substep** (the
 //!    contact loads and, for an implicit wing, their tangent inside Newton) → **obstacle
 //!    reactions** (equal and opposite, at the contact points) → **observers** (strikes, peaks,
@@ -35,6 +36,9 @@ pub type PrescribedForce = Box<dyn Fn(f64) -> (f64, f64) + Send + Sync>;
 pub struct SandboxData {
     pub t: f64,
     pub steps_done: usize,
+    /// Coupled steps divided near a light obstacle, and their parts.
+    pub divided_steps: usize,
+    pub division_parts: usize,
     pub body: BodyRotation,
     /// The FE wing's state (its formulation is the model's).
     pub wing: crate::fe::WingData,
@@ -45,8 +49,8 @@ pub struct SandboxData {
     /// The last substep's contacts and the forces of those that pushed.
     pub contacts: Vec<WingContact>,
     pub results: Vec<ContactResult>,
-    /// Mean contact force on the wing over the last coupled step [N], and the force Rapier's
-    /// obstacle bodies received for that step [N] (action = reaction: they sum to zero).
+    /// Mean contact force on the wing over the last coupled step [N], and the mean force
+    /// Rapier's obstacle bodies received over it [N] (action = reaction: they sum to zero).
     pub last_wing_force: Vector,
     pub last_obstacle_force: Vector,
     /// Most activity groups awake at once so far.
@@ -61,7 +65,7 @@ pub struct SandboxData {
 /// What the coupling carries from one substep (or coupled step) to the next.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Coupling {
-    /// The last substep's reactions, whose second half falls in the next coupled step.
+    /// The last substep's reactions (force [mN]), whose second half falls in the next substep.
     carried_loads: Vec<ObstacleLoad>,
     /// The last substep's damping and friction powers [W] and total contact force on the
     /// wing [N].
@@ -95,6 +99,10 @@ struct Workspace {
     /// (the trapezoidal rule the wing's Newmark step applies).
     obstacle_loads: Vec<ObstacleLoad>,
     clamp_moment_sum: f64,
+    /// The means over this division of the coupled step of the contact force on the wing
+    /// and of the force on the obstacle bodies [N].
+    wing_force: Vector,
+    obstacle_force: Vector,
 }
 
 impl Workspace {
@@ -111,6 +119,8 @@ impl Workspace {
             observed: vec![],
             obstacle_loads: vec![],
             clamp_moment_sum: 0.0,
+            wing_force: Vector::ZERO,
+            obstacle_force: Vector::ZERO,
         }
     }
 }
@@ -178,6 +188,8 @@ impl Sandbox {
         Ok(SandboxData {
             t: 0.0,
             steps_done: 0,
+            divided_steps: 0,
+            division_parts: 0,
             body,
             wing,
             world,
@@ -254,13 +266,46 @@ impl Sandbox {
     /// even at h/64, or when the guard finds a state no vein reaches.
     pub fn step(&mut self) -> Result<()> {
         let dt = self.model.scene.time.dt_s;
-        let x_before = self.root_pose(self.data.t).offset_m;
+        let t_start = self.data.t;
+        let x_before = self.root_pose(t_start).offset_m;
         self.stage(|m, d, ws| find_candidates(m, d, ws, dt));
+        self.data.last_wing_force = Vector::ZERO;
+        self.data.last_obstacle_force = Vector::ZERO;
+        let (divisions, fe_steps, h) = self.model.division_plan(
+            &self.data.world,
+            &self.ws.cands,
+            &self.data.contacts,
+            &self.data.results,
+        );
+        for j in 1..=divisions {
+            self.division(dt / divisions as f64, fe_steps, h, j == divisions)?;
+            self.data.t = if j == divisions {
+                t_start + dt
+            } else {
+                t_start + j as f64 * (dt / divisions as f64)
+            };
+        }
+        self.data.steps_done += 1;
+        if divisions > 1 {
+            self.data.divided_steps += 1;
+            self.data.division_parts += divisions as usize;
+        }
+        self.data.distance_flown_m += (self.root_pose(self.data.t).offset_m - x_before).length();
+        let every = self.model.scene.record.every;
+        if self.data.steps_done.is_multiple_of(every) {
+            self.record()?;
+        }
+        guard(&self.model, &mut self.data, self.prescribed_force.is_some())
+    }
+
+    /// Stages 2–3 over one division of the coupled step (the whole step, or a part of it while
+    /// a light obstacle is within reach): `fe_steps` FE substeps of h, then a Rapier step of
+    /// `span` (the activity stage before the last division's).
+    fn division(&mut self, span: f64, fe_steps: usize, h: f64, last: bool) -> Result<()> {
         self.ws.obstacle_loads.clear();
         self.ws.clamp_moment_sum = 0.0;
-        self.data.last_wing_force = Vector::ZERO;
-        let h = self.model.h_fe;
-        for k in 0..self.model.n_sub {
+        self.ws.wing_force = Vector::ZERO;
+        for k in 0..fe_steps {
             let t1 = self.data.t + k as f64 * h + h;
             let root = self.root_pose(t1);
             if self.ws.cands.is_empty() {
@@ -272,20 +317,19 @@ impl Sandbox {
                 });
             }
             let prescribed = self.prescribed_force.as_ref().map(|pf| pf(t1));
-            self.stage(|m, d, ws| fe_substep(m, d, ws, t1, prescribed))?;
-            self.stage(|m, d, ws| obstacle_reactions(m, d, ws, root, h, dt));
-            self.stage(|m, d, ws| observe_substep(m, d, ws, root, t1));
+            self.stage(|m, d, ws| fe_substep(m, d, ws, t1, h, prescribed))?;
+            self.stage(|m, d, ws| obstacle_reactions(m, d, ws, root, h, span));
+            self.stage(|m, d, ws| observe_substep(m, d, ws, root, t1, h));
         }
-        self.stage(|m, d, ws| activity(m, d, ws, dt));
-        self.stage(|m, d, ws| rapier_step(m, d, ws, dt));
-        self.data.t += dt;
-        self.data.steps_done += 1;
-        self.data.distance_flown_m += (self.root_pose(self.data.t).offset_m - x_before).length();
-        let every = self.model.scene.record.every;
-        if self.data.steps_done.is_multiple_of(every) {
-            self.record()?;
+        if last {
+            let dt = self.model.scene.time.dt_s;
+            self.stage(|m, d, ws| activity(m, d, ws, dt));
         }
-        guard(&self.model, &mut self.data, self.prescribed_force.is_some())
+        self.stage(|m, d, ws| rapier_step(m, d, ws, span, fe_steps));
+        let share = span / self.model.scene.time.dt_s;
+        self.data.last_wing_force += self.ws.wing_force * share;
+        self.data.last_obstacle_force += self.ws.obstacle_force * share;
+        Ok(())
     }
 
     /// Streams the time series: every `record.every` steps a row of
@@ -526,6 +570,7 @@ fn fe_substep(
     d: &mut SandboxData,
     ws: &mut Workspace,
     t1: f64,
+    h: f64,
     prescribed: Option<(f64, f64)>,
 ) -> Result<()> {
     let (body, t_step) = (d.body, d.t);
@@ -539,13 +584,23 @@ fn fe_substep(
         t1,
         contacts: &d.contacts,
         prescribed,
-        contact_pieces: m.contact_pieces,
+        h,
+        contact_pieces: pieces_of(m, h),
     };
     let work = substep(m.form.as_ref(), &mut d.wing, &mut d.results, &input)
         .map_err(|e| e.within(&m.scene.source, Some("time.dt_s")))?;
     d.obs.energy.contact_work_on_wing += work;
     ws.clamp_moment_sum += m.form.clamp_moment(&d.wing);
     Ok(())
+}
+
+/// The contact pieces of an FE substep of h: as many per unit time as of a substep of h_fe.
+fn pieces_of(m: &SandboxModel, h: f64) -> u32 {
+    if h == m.h_fe {
+        m.contact_pieces
+    } else {
+        ((m.contact_pieces as f64 * h / m.h_fe).ceil() as u32).max(1)
+    }
 }
 
 /// Stage 6: the reactions on the obstacles (applied in the Rapier step) and the energy of the
@@ -562,7 +617,13 @@ fn obstacle_reactions(
     let e = &mut d.obs.energy;
     let ew = m.plane.transverse_dir(root.angle);
     ws.observed.clear();
-    // the second halves of the last substep's forces, then the first of this one's
+    // the trapezoid ½h(F₀ + F₁) of the wing's step, over a Rapier step of dt: the last
+    // substep's forces F₀ (carried as forces: this substep's h may differ from theirs), then
+    // this one's F₁
+    let scale = 0.5 * h / dt;
+    for l in &mut cp.carried_loads {
+        l.force_mn *= scale;
+    }
     ws.obstacle_loads.append(&mut cp.carried_loads);
     let (mut penalty, mut p_damp, mut p_fric) = (0.0, 0.0, 0.0);
     let mut on_wing = Vector::ZERO;
@@ -576,16 +637,17 @@ fn obstacle_reactions(
         let Some(body) = d.world.colliders[r.collider].parent() else {
             continue;
         };
+        let force_mn = force_n_to_mn(arr(-f.on_wing));
         let load = ObstacleLoad {
             body,
-            force_mn: force_n_to_mn(arr(-f.on_wing)) * (0.5 * h / dt),
+            force_mn: force_mn * scale,
             local_point_mm: d.world.bodies[body]
                 .position()
                 .inverse_transform_point(r.point_obstacle_mm),
             frame_velocity: r.frame_velocity,
         };
         ws.obstacle_loads.push(load);
-        cp.carried_loads.push(load);
+        cp.carried_loads.push(ObstacleLoad { force_mn, ..load });
         ws.observed.push(SubstepContact {
             obstacle: c.pair.obstacle,
             transverse_force: f.on_wing.dot(ew),
@@ -594,7 +656,7 @@ fn obstacle_reactions(
         });
     }
     // the impulse the wing's step took: ½h(F₀ + F₁)
-    d.last_wing_force += (cp.last_substep_force + on_wing) * (0.5 * h / dt);
+    ws.wing_force += (cp.last_substep_force + on_wing) * (0.5 * h / dt);
     cp.last_substep_force = on_wing;
     e.damping_dissipation += 0.5 * h * (cp.last_powers.0 + p_damp);
     e.friction_dissipation += 0.5 * h * (cp.last_powers.1 + p_fric);
@@ -610,6 +672,7 @@ fn observe_substep(
     ws: &mut Workspace,
     root: RootPose,
     t1: f64,
+    h: f64,
 ) {
     let fe = WingView {
         form: m.form.as_ref(),
@@ -625,12 +688,18 @@ fn observe_substep(
     };
     let names = |o: usize| m.world.obstacles[o].name.clone();
     d.obs
-        .after_substep(t1, m.h_fe, &out, &ws.observed, d.body.omega, &names);
+        .after_substep(t1, h, &out, &ws.observed, d.body.omega, &names);
 }
 
 /// Stage 7: the reactions and the base torque into Rapier, one Rapier step, the body's rotation
 /// and translation.
-fn rapier_step(m: &SandboxModel, d: &mut SandboxData, ws: &mut Workspace, dt: f64) {
+fn rapier_step(
+    m: &SandboxModel,
+    d: &mut SandboxData,
+    ws: &mut Workspace,
+    dt: f64,
+    fe_steps: usize,
+) {
     let w = &mut d.world;
     for l in &ws.obstacle_loads {
         let b = &mut w.bodies[l.body];
@@ -642,7 +711,7 @@ fn rapier_step(m: &SandboxModel, d: &mut SandboxData, ws: &mut Workspace, dt: f6
         .iter()
         .map(|l| *w.bodies[l.body].position() * l.local_point_mm)
         .collect();
-    d.last_obstacle_force = w
+    ws.obstacle_force = w
         .awake_bodies()
         .map(|b| w.bodies[b].user_force())
         .fold(Vector::ZERO, |a, b| a + b)
@@ -650,15 +719,15 @@ fn rapier_step(m: &SandboxModel, d: &mut SandboxData, ws: &mut Workspace, dt: f6
     let axis = m.plane.axis;
     if let Some(b) = w.insect_body {
         // the moment the wing exerts on the body is −M_clamp, about the stroke axis
-        let tau = -ws.clamp_moment_sum / m.n_sub as f64;
+        let tau = -ws.clamp_moment_sum / fe_steps as f64;
         w.bodies[b].add_torque(torque_nm_to_mnmm(arr(axis * tau)), true);
         // in free flight, the wing passes its contact load on to the body (the wing's own
         // inertia neglected), plus the cruise control's thrust − drag
-        if let Some(f) = free_flight_force(m, &d.body, d.last_wing_force) {
+        if let Some(f) = free_flight_force(m, &d.body, ws.wing_force) {
             w.bodies[b].add_force(force_n_to_mn(arr(f)), true);
         }
     }
-    w.step(&mut ws.pipeline);
+    w.step_by(&mut ws.pipeline, dt);
     w.reset_forces();
     // the reactions' work on the obstacles: force × the displacement Rapier gave their points,
     // relative to the wing's energy frame
@@ -843,6 +912,5 @@ pub const GUARD_ENERGY_FLOOR_J: f64 = 1e-12;
 
 pub use super::summary::{
     run_sandbox_keeping, run_sandbox_with, run_scene, run_scene_keeping, ActivitySummary,
-    RunEstimate, RunStatus, RunSummary, ENERGY_BALANCE_LIMIT, FAILED_ENERGY_BALANCE,
-    OBSTACLE_RESOLUTION, STRAIN_LIMIT,
+    RunEstimate, RunStatus, RunSummary, ENERGY_BALANCE_LIMIT, FAILED_ENERGY_BALANCE, STRAIN_LIMIT,
 };

@@ -571,6 +571,10 @@ pub struct TimeSpec {
     /// Rapier solver iterations per step.
     #[serde(default = "default_iterations")]
     pub solver_iterations: usize,
+    /// Most parts a coupled step is divided into while a light obstacle is within reach of
+    /// the wing (its side of the coupling explicit; docs §2.11); 1: never divided.
+    #[serde(default = "default_max_divisions")]
+    pub max_divisions: usize,
     /// Newton's tolerance of an implicit wing, on the residual relative to its largest force
     /// term.
     #[serde(default = "default_newton_tolerance")]
@@ -590,6 +594,9 @@ fn default_substeps() -> usize {
 }
 fn default_iterations() -> usize {
     1
+}
+fn default_max_divisions() -> usize {
+    super::model::MAX_DIVISIONS as usize
 }
 fn default_newton_tolerance() -> f64 {
     super::wing::SANDBOX_NEWTON_TOLERANCE
@@ -1270,6 +1277,14 @@ impl Scene {
             t.solver_iterations,
             1,
             100,
+            big,
+        )?;
+        count_within(
+            src,
+            "time.max_divisions",
+            t.max_divisions,
+            1,
+            MAX_SUBSTEPS,
             big,
         )?;
         match (t.duration_s, t.duration_wingbeats) {

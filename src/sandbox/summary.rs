@@ -54,6 +54,10 @@ pub struct RunSummary {
     pub deflection: Deflection,
     pub duration: f64,
     pub steps: usize,
+    /// Coupled steps divided near a light obstacle (`SandboxModel::division_plan`), and the
+    /// Rapier steps taken in all (each division one).
+    pub divided_steps: usize,
+    pub rapier_steps: usize,
     /// The strikes (contact episodes with one obstacle).
     pub collisions: Vec<Collision>,
     pub energy_error: f64,
@@ -93,8 +97,6 @@ pub const STRAIN_LIMIT: f64 = 0.02;
 pub const FAILED_ENERGY_BALANCE: f64 = 0.5;
 /// A coupling energy balance off by more than this fraction of its largest term is reported.
 pub const ENERGY_BALANCE_LIMIT: f64 = 0.005;
-/// √(k/m)·dt above which an obstacle's explicit side is named as the likely cause.
-pub const OBSTACLE_RESOLUTION: f64 = 0.01;
 
 /// Runs a scene to its end; `progress(done, total)` after each coupled step.
 pub fn run_scene(
@@ -245,6 +247,8 @@ impl Sandbox {
             deflection: self.model.deflection,
             duration: d.t,
             steps: d.steps_done,
+            divided_steps: d.divided_steps,
+            rapier_steps: d.steps_done - d.divided_steps + d.division_parts,
             collisions: d.obs.collisions.clone(),
             energy_error: d.obs.energy.error(),
             energy: d.obs.energy,
@@ -278,18 +282,15 @@ impl Sandbox {
             .form
             .range_warnings(summary.max_tip_deflection, d.obs.max_hinge_angle);
         if summary.energy_error.abs() > ENERGY_BALANCE_LIMIT {
-            // the usual cause: a light obstacle whose side of the coupling (explicit, the force
-            // of the step held in Rapier's step) is resolved coarsely
-            let k = self.model.contact_point_stiffness().0;
-            let m_obst = self.model.lightest_obstacle_kg();
-            let dt = self.model.scene.time.dt_s;
-            let wdt = (k / m_obst).sqrt() * dt;
-            let hint = if wdt > OBSTACLE_RESOLUTION {
+            // steps near light obstacles are divided already (`SandboxModel::division_plan`)
+            let hint = if d.divided_steps > 0 {
                 format!(
-                    "; the lightest obstacle ({m_obst:.3e} kg) has sqrt(k/m)*dt_s = {wdt:.3} and its side of the coupling is explicit: the balance closes as time.dt_s falls"
+                    "; {} coupled steps near light obstacles were divided into {:.1} parts on average: check the balance at a smaller time.dt_s",
+                    d.divided_steps,
+                    d.division_parts as f64 / d.divided_steps as f64
                 )
             } else {
-                String::new()
+                "; check the balance at a smaller time.dt_s".to_string()
             };
             summary.warnings.push(format!(
                 "coupling energy balance is off by {:.2} % of its largest term (limit {:.1} %){hint}",

@@ -238,7 +238,9 @@ pub struct SubstepInput<'a> {
     pub law: &'a LineLaw,
     pub proxy: (f64, f64, Vector),
     pub root: &'a dyn Fn(f64) -> RootPose,
+    /// The substep ends at t1 and is h long [s] (the formulation's step, or a division's).
     pub t1: f64,
+    pub h: f64,
     pub contacts: &'a [WingContact],
     pub prescribed: Option<(f64, f64)>,
     /// Equal pieces the substep is taken in while pairs are within reach (a stiff contact
@@ -261,7 +263,7 @@ pub fn substep(
     } else {
         input.contact_pieces
     };
-    form.step_in_pieces(data, &root_fe, &mut load, pieces)
+    form.step_span(data, &root_fe, &mut load, input.h, pieces)
         .map_err(|mut e| {
             if let Error::NewtonFailed { remedy, .. } = &mut e {
                 remedy.push_str(&format!(

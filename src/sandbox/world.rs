@@ -189,6 +189,9 @@ pub struct ObstacleWorld {
     grid: DormantGrid,
     pub insect_body: Option<RigidBodyHandle>,
     ground: RigidBodyHandle,
+    /// The length of the last Rapier step [ms]: its impulses warm-start the next step scaled
+    /// to that step's length.
+    last_dt_ms: f64,
 }
 
 fn empty_model() -> std::sync::Arc<WorldModel> {
@@ -550,6 +553,7 @@ impl ObstacleWorld {
             },
             insect_body: None,
             ground: RigidBodyHandle::invalid(),
+            last_dt_ms: model.params.dt,
             model,
         };
         w.ground = w.bodies.insert(RigidBodyBuilder::fixed());
@@ -1083,11 +1087,31 @@ impl ObstacleWorld {
         }
     }
 
-    /// One Rapier step of the obstacles (`pipeline`: Rapier's workspace).
+    /// One Rapier step of the scene's dt_s (`pipeline`: Rapier's workspace).
     pub fn step(&mut self, pipeline: &mut PhysicsPipeline) {
+        self.step_ms(pipeline, self.model.params.dt);
+    }
+
+    /// One Rapier step of `dt_s`: the scene's dt_s, or a division of it (the contact softness
+    /// stays the scene's).
+    pub fn step_by(&mut self, pipeline: &mut PhysicsPipeline, dt_s: f64) {
+        self.step_ms(pipeline, s_to_ms(dt_s));
+    }
+
+    fn step_ms(&mut self, pipeline: &mut PhysicsPipeline, dt_ms: f64) {
+        let mut params = self.model.params;
+        if dt_ms != params.dt {
+            params.dt = dt_ms;
+            params.min_ccd_dt = dt_ms / 100.0;
+        }
+        if dt_ms != self.last_dt_ms {
+            // the last step's impulses, as those of the same forces over this step
+            params.warmstart_coefficient *= dt_ms / self.last_dt_ms;
+            self.last_dt_ms = dt_ms;
+        }
         pipeline.step(
             self.model.gravity,
-            &self.model.params,
+            &params,
             &mut self.islands,
             &mut self.broad_phase,
             &mut self.narrow_phase,
@@ -1100,6 +1124,25 @@ impl ObstacleWorld {
             &ObstaclePairs,
             &(),
         );
+    }
+
+    /// 1/m_e [1/kg] of body b to a force along `dir` at world point p [mm]:
+    /// 1/m + (r×f̂)ᵀ I⁻¹ (r×f̂), r from the centre of mass (0 for a fixed body).
+    pub fn inverse_effective_mass_per_kg(
+        &self,
+        b: RigidBodyHandle,
+        p_mm: Vector,
+        dir: Vector,
+    ) -> f64 {
+        let body = &self.bodies[b];
+        if !body.is_dynamic() || dir.length_squared() == 0.0 {
+            return 0.0;
+        }
+        let mp = body.mass_properties();
+        let f = dir.normalize();
+        let rf = (p_mm - mp.world_com).cross(f);
+        let inv_mg = mp.effective_inv_mass.dot(f * f) + rf.dot(mp.effective_world_inv_inertia * rf);
+        kg_to_mg(inv_mg)
     }
 
     pub fn obstacle_of(&self, c: ColliderHandle) -> usize {
