@@ -1521,3 +1521,26 @@ theta_c_deg = 2.2355112391094583
         s.warnings
     );
 }
+
+/// The leaf closes its coupling balance at its shipped step and at half of it (within 0.5 %).
+/// Its blade is released faster than the contact's damper (kδ + cδ̇ < 0 while δ > 0), so the
+/// traction clips to zero with energy stored: that energy is the damper's dissipation
+/// ((F_n − kδ)·δ̇), and without it the balance converged to 0.44 %, not to zero.
+#[test]
+fn the_leaf_closes_its_balance_at_its_step_and_at_half_of_it() {
+    let leaf = Scene::from_file(std::path::Path::new("scenes/leaf.toml")).unwrap();
+    for dt in [1e-6, 0.5e-6] {
+        let mut sc = leaf.clone();
+        sc.time.dt_s = dt;
+        let (_, s) = run_scene(sc, &mut |_, _| {}).unwrap();
+        assert!(!s.collisions.is_empty());
+        assert!(
+            s.energy_error.abs() <= 5e-3,
+            "dt {dt}: balance {:.3} %",
+            100.0 * s.energy_error
+        );
+        let e = &s.energy;
+        // the damper took a share of the exchange (restitution 0.5)
+        assert!(e.damping_dissipation > 0.01 * e.scale(), "{e:?}");
+    }
+}

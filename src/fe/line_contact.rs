@@ -309,9 +309,11 @@ pub fn add_element_contact(
         out.friction_power_w += t.power * wl;
         if pr.depth_m > 0.0 {
             out.penalty_energy_j += 0.5 * law.stiffness_n_per_m2 * pr.depth_m * pr.depth_m * wl;
-            if t.normal > 0.0 {
-                out.damping_power_w += law.damping_ns_per_m2 * t.rate * t.rate * wl;
-            }
+            // what the normal traction's work F_n·δ̇ leaves beyond the stored ½kδ²:
+            // (F_n − kδ)·δ̇, c·δ̇² unclipped, −kδ·δ̇ where (kδ + cδ̇)₊ clips F_n to zero on a
+            // fast release (the stored energy then goes without work)
+            let elastic = law.stiffness_n_per_m2 * pr.depth_m;
+            out.damping_power_w += (t.normal - elastic) * t.rate * wl;
         }
         out.slip_m_s = out.slip_m_s.max(t.slip);
         weight_sum += share;

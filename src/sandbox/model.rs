@@ -379,7 +379,7 @@ fn lightest_obstacle_kg(world: &WorldModel) -> f64 {
 
 /// ω·dt of a division of the coupled step on a candidate obstacle, ω = √(k/m_e): the explicit
 /// obstacle side then closes the coupling's energy balance within 0.1 % on single-stem, meadow
-/// and the ensemble's base scene (docs §6; the leaf's balance has a part no step removes).
+/// and the ensemble's base scene (docs §6).
 pub const OBSTACLE_STEP_RESOLUTION: f64 = 0.2;
 /// (c/m)·dt of a division on a pushed obstacle, c the normal damper's plus μ·F_n/v_s, the
 /// regularised friction's damping near stick. Four times the explicit stability bound of a
