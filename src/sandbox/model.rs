@@ -202,10 +202,11 @@ impl SandboxModel {
     /// How a coupled step is divided while `cands` are contact candidates, `contacts` and
     /// `results` the last substep's pairs and forces: (divisions, FE steps per division, their
     /// length [s]); undivided (1, n_sub, h_fe). Each candidate asks for
-    /// `obstacle_divisions`; each pushed body for ω·dt/N ≤ [`OBSTACLE_STEP_RESOLUTION`] and
-    /// (c/m_e)·dt/N ≤ [`FRICTION_STEP_RESOLUTION`] with the contact's actual stiffness
-    /// k = k_l·Σl, damping c = c_l·Σl + μ·ΣF_n/v_s (friction near stick) and the body's
-    /// effective mass m_e along the force (its rotation included).
+    /// `obstacle_divisions`; each body with pairs within reach for ω·dt/N ≤
+    /// [`OBSTACLE_STEP_RESOLUTION`] and (c/m_e)·dt/N ≤ [`FRICTION_STEP_RESOLUTION`] with the
+    /// pairs' wetted stiffness k = k_l·Σl, damping c = c_l·Σl + μ·ΣF_n/v_s (F_n of those that
+    /// pushed: friction near stick) and the body's least effective mass m_e along a pair's
+    /// normal (its rotation included).
     pub fn division_plan(
         &self,
         world: &ObstacleWorld,
@@ -231,13 +232,7 @@ impl SandboxModel {
             let (mut length, mut inv_m) = (0.0, 0.0f64);
             for q in contacts[i..].iter().filter(|q| body_of_pair(q) == Some(b)) {
                 let seg = q.pair.segment;
-                length += self
-                    .form
-                    .mesh()
-                    .element_length
-                    .get(seg)
-                    .copied()
-                    .unwrap_or(0.0);
+                length += self.form.mesh().element_length[seg];
                 inv_m = inv_m.max(world.inverse_effective_mass_per_kg(
                     b,
                     q.pair.point_obstacle,
