@@ -197,7 +197,7 @@ class SceneRun(Result):
     ``timeseries``: the kept samples (every ``data["recorded_every_steps"]`` coupled steps),
     with the columns of ``timeseries.csv``: ``t_s``, ``stroke_angle_rad``, ``base_moment_nm``,
     ``clamp_moment_nm``, ``hinge_angle_rad``, ``hinge_buckled``, ``tip_deflection_m``,
-    ``peak_stress_so_far_pa``, ``body_omega_rad_s`` (in flight ``root_d{x,y,z}_m``), then per
+    ``peak_stress_so_far_pa``, ``body_omega_rad_s`` (in flight or on a rigid body ``root_d{x,y,z}_m``), then per
     tracked obstacle ``<name>_force_n``, ``_contact_x_m``, ``_pos_{x,y,z}_m``.
     ``collisions``: one row per strike (the scalars of ``data["collisions"]``).
     ``force_histories[i]``, ``moment_histories[i]``: strike ``i``'s transverse force on the

@@ -302,15 +302,48 @@ pub struct RootPose {
     pub deviation: [f64; 3],
     #[serde(default)]
     pub pitch: [f64; 3],
+    /// The frame that carries the stroke (a free rigid body's), when it moves.
+    #[serde(default)]
+    pub carrier: Option<Carrier>,
+}
+
+/// A spatial vein's outputs in the root frame (x along the span at rest, z along the stroke
+/// axis, y = z × x; turning with the root's stroke, deviation and pitch).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct SpatialOutputs {
+    /// The tip's position [m].
+    pub tip_position_m: [f64; 3],
+    /// The tip section's twist about the span, the x component of log(R₀ᵀR_tip) [rad].
+    pub tip_twist_rad: f64,
+    /// The section moment at the root, M_base [N m] (z: the planar wing's).
+    pub base_moment_nm: [f64; 3],
+    /// The clamp's force on the wing [N].
+    pub root_force_n: [f64; 3],
+    /// The largest von Mises stress √(σ² + 3τ²) over the element ends [Pa] and where [m].
+    pub peak_von_mises: (f64, f64),
+}
+
+/// A moving frame that carries the stroke (a free rigid body): its rotation B since the start,
+/// spin ω_B and spin rate ω̇_B, and the root's translational acceleration a₀, all in the wing's
+/// inertial frame [rad/s, rad/s², m/s²]. The root's rotation is then B·R_stroke.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Carrier {
+    pub rotation: [[f64; 3]; 3],
+    pub omega: [f64; 3],
+    pub omega_dot: [f64; 3],
+    pub root_acceleration: [f64; 3],
 }
 
 /// A root rotation in 3D: R (root frame → wing frame), the spin ω and its rate ω̇ (wing
-/// frame) [rad/s, rad/s²].
+/// frame) [rad/s, rad/s²]; and the root's translational acceleration a₀ [m/s²] (the wing's
+/// frame translates with the root: its nodes take the d'Alembert load −M·a₀).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RootAttitude {
     pub rotation: [[f64; 3]; 3],
     pub omega: [f64; 3],
     pub omega_dot: [f64; 3],
+    #[serde(default)]
+    pub acceleration: [f64; 3],
 }
 
 impl RootPose {
@@ -324,12 +357,14 @@ impl RootPose {
             acc,
             deviation: [0.0; 3],
             pitch: [0.0; 3],
+            carrier: None,
         }
     }
 
-    /// Whether the root turns about the stroke axis only (θ and α and their rates zero).
+    /// Whether the root turns about the stroke axis only (θ and α and their rates zero, no
+    /// moving carrier).
     pub fn is_planar(&self) -> bool {
-        self.deviation == [0.0; 3] && self.pitch == [0.0; 3]
+        self.deviation == [0.0; 3] && self.pitch == [0.0; 3] && self.carrier.is_none()
     }
 
     /// R, ω, ω̇ of R = R_z(ψ)R_y(−θ)R_x(α): ω = ψ̇ e_z + θ̇ a_θ + α̇ a_α with the axes
@@ -358,10 +393,33 @@ impl RootPose {
                 ),
             ),
         );
-        RootAttitude {
+        let stroke = RootAttitude {
             rotation,
             omega,
             omega_dot,
+            acceleration: [0.0; 3],
+        };
+        match &self.carrier {
+            None => stroke,
+            Some(c) => c.carry(&stroke),
+        }
+    }
+}
+
+impl Carrier {
+    /// The attitude B·R of a stroke attitude R carried by this frame: ω = ω_B + Bω_R,
+    /// ω̇ = ω̇_B + ω_B × Bω_R + Bω̇_R, and the carrier's root acceleration.
+    pub fn carry(&self, s: &RootAttitude) -> RootAttitude {
+        use super::rotation::{add, cross, mat_mul, mat_vec};
+        let w_r = mat_vec(&self.rotation, s.omega);
+        RootAttitude {
+            rotation: mat_mul(&self.rotation, &s.rotation),
+            omega: add(self.omega, w_r),
+            omega_dot: add(
+                add(self.omega_dot, cross(self.omega, w_r)),
+                mat_vec(&self.rotation, s.omega_dot),
+            ),
+            acceleration: self.root_acceleration,
         }
     }
 }
@@ -374,7 +432,7 @@ pub fn require_planar_root(pose: &RootPose, t: f64, theory: &str) -> Result<()> 
     Err(crate::Error::invalid(
         format!("the {theory} wing"),
         "kinematics",
-        format!("the root deviates or pitches at t = {t:e} s (θ = {:e}, α = {:e} rad): a planar wing turns about the stroke axis only; use deflection = \"spatial\"", pose.deviation[0], pose.pitch[0]),
+        format!("the root deviates, pitches or rides a turning body at t = {t:e} s (θ = {:e}, α = {:e} rad): a planar wing turns about the stroke axis only; use deflection = \"spatial\"", pose.deviation[0], pose.pitch[0]),
     ))
 }
 
@@ -611,6 +669,21 @@ pub trait Formulation: Send + Sync + std::fmt::Debug {
     fn base_moment(&self, d: &WingData) -> f64;
     /// The clamp's reaction moment on the wing about the stroke axis [N m].
     fn clamp_moment(&self, d: &WingData) -> f64;
+    /// What the wing's root exchanges with what carries it: the clamp's force [N] and moment
+    /// about the root [N m] on the wing, with the damping forces whose reference is the root's
+    /// rigid motion; wing frame; where the formulation resolves them in 3D (the spatial vein).
+    fn root_reaction(&self, _d: &WingData) -> Option<[f64; 6]> {
+        None
+    }
+    /// The spatial vein's 3D outputs in the root frame (None for a planar formulation).
+    fn spatial_outputs(&self, _d: &WingData, _root: &RootPose) -> Option<SpatialOutputs> {
+        None
+    }
+    /// The wing's linear momentum [kg m/s] and angular momentum about the root [kg m²/s] in
+    /// the wing's frame, its root moving at `root_velocity` [m/s] (the spatial vein).
+    fn wing_momenta(&self, _d: &WingData, _root_velocity: [f64; 3]) -> Option<[[f64; 3]; 2]> {
+        None
+    }
     /// Hinge angle θ = θ⁻ − θ⁺ [rad].
     fn hinge_angle(&self, d: &WingData) -> f64;
     /// Tip displacement in the root frame [m]: along the span, across it, along the axis.

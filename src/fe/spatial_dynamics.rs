@@ -114,6 +114,11 @@ pub struct SpatialState {
     pub hinge: HingeState,
     /// Reactions of the clamp on the wing (force, moment): the root rows of M a + g.
     pub clamp_reaction: [f64; 6],
+    /// The damping forces f_d of every DOF, summed (force, moment about the root): nonzero for
+    /// the mass-proportional part, whose reference is the root's rigid motion (a moving
+    /// carrier takes them, see [`SpatialDynamics::carrier_reaction`]).
+    #[serde(default)]
+    pub damping_resultant: [f64; 6],
     pub ledger: SpatialLedger,
     /// T + U at the start (the ledger counts from there).
     pub initial_energy: f64,
@@ -490,6 +495,7 @@ impl SpatialDynamics {
             root,
             hinge: HingeState::Intact,
             clamp_reaction: [0.0; 6],
+            damping_resultant: [0.0; 6],
             ledger: SpatialLedger::default(),
             initial_energy: 0.0,
             newton_iterations: 0,
@@ -533,17 +539,41 @@ impl SpatialDynamics {
             st.g[j] = fint[j] + fd[j] - st.f[j];
         }
         st.fd = fd;
+        self.add_root_inertia(&st.x, &st.r, &root, &mut ma);
         let mut rhs: Vec<f64> = (ROOT_DOFS..n).map(|j| -st.g[j] - ma[j]).collect();
         let lu = factor_free(&jm, "the spatial vein's mass matrix")?;
         lu.solve_in_place(&mut rhs);
         st.acc[ROOT_DOFS..].copy_from_slice(&rhs);
         let mut ma = vec![0.0; n];
         self.mass_times(&st.x, &st.r, &st.acc, &mut ma);
+        self.add_root_inertia(&st.x, &st.r, &root, &mut ma);
         for (k, c) in st.clamp_reaction.iter_mut().enumerate() {
             *c = ma[k] + st.g[k];
         }
         st.spring_moment = self.law.stiffness(st.hinge) * self.vein.hinge_angle(&st.shape());
         Ok(())
+    }
+
+    /// The inertia of the root's translation: `ma` += M(q)·ā with ā = a₀ on every node's
+    /// position DOFs (the d'Alembert load −M·ā of the frame that translates with the root).
+    fn add_root_inertia(&self, x: &[V3], r: &[M3], root: &RootAttitude, ma: &mut [f64]) {
+        if let Some(mab) = self.root_inertia(x, r, root) {
+            ma.iter_mut().zip(mab).for_each(|(m, b)| *m += b);
+        }
+    }
+
+    /// M(q)·ā of [`add_root_inertia`](Self::add_root_inertia) (None while a₀ = 0).
+    fn root_inertia(&self, x: &[V3], r: &[M3], root: &RootAttitude) -> Option<Vec<f64>> {
+        if root.acceleration == [0.0; 3] {
+            return None;
+        }
+        let mut abar = vec![0.0; self.n_dofs];
+        for &o in &self.pos {
+            abar[o..o + 3].copy_from_slice(&root.acceleration);
+        }
+        let mut mab = vec![0.0; self.n_dofs];
+        self.mass_times(x, r, &abar, &mut mab);
+        Some(mab)
     }
 
     /// y = M(q)·v.
@@ -708,6 +738,7 @@ impl SpatialDynamics {
                 },
                 Some((&mut jm, [cm, ck, cc])),
             );
+            self.add_root_inertia(&tr.x, &tr.r, &root1, &mut ma);
             let mut res = vec![0.0; n - ROOT_DOFS];
             worst = 0.0;
             scale_f = 0.0f64;
@@ -856,6 +887,15 @@ impl SpatialDynamics {
         led.work_of_root += (0..3)
             .map(|k| turn[k] * 0.5 * (st.clamp_reaction[3 + k] + reaction[3 + k]))
             .sum::<f64>();
+        // and the d'Alembert load −M·ā of the root's translation through the step
+        let b0 = self.root_inertia(&st.x, &st.r, &st.root);
+        let b1 = self.root_inertia(&tr.x, &tr.r, &tr.root);
+        if b0.is_some() || b1.is_some() {
+            let (b0, b1) = (b0.unwrap_or(vec![0.0; n]), b1.unwrap_or(vec![0.0; n]));
+            led.work_of_root -= (ROOT_DOFS..n)
+                .map(|j| tr.delta[j] * 0.5 * (b0[j] + b1[j]))
+                .sum::<f64>();
+        }
         st.x = tr.x;
         st.r = tr.r;
         st.vel = tr.vel;
@@ -865,6 +905,7 @@ impl SpatialDynamics {
         st.fd = tr.fd;
         st.root = tr.root;
         st.clamp_reaction = reaction;
+        st.damping_resultant = self.resultant_about_root(&st.x, &st.fd);
         st.t += h;
         st.steps += 1;
         st.newton_iterations += tr.iterations;
@@ -920,6 +961,35 @@ impl SpatialDynamics {
             }
             if sb > best.0 {
                 best = (sb, x0 + el.l0);
+            }
+            x0 += el.l0;
+        }
+        best
+    }
+
+    /// Largest von Mises stress √(σ² + 3τ²) over the element ends, σ from the resultant bending
+    /// moment, τ = |T|·c/J with J = I_y + I_z (the polar moment; a circular section's torsion
+    /// constant): (σ_vM [Pa], x [m]).
+    pub fn peak_von_mises(&self, st: &SpatialState) -> (f64, f64) {
+        self.peak_von_mises_of(&st.x, &st.r)
+    }
+
+    /// [`peak_von_mises`](Self::peak_von_mises) of a shape (positions, rotations).
+    pub fn peak_von_mises_of(&self, x: &[V3], r: &[M3]) -> (f64, f64) {
+        let mut best = (0.0f64, 0.0f64);
+        let mut x0 = 0.0;
+        for (e, el) in self.vein.elements.iter().enumerate() {
+            let [(pa, ra), (pb, rb)] = self.vein.ends(e);
+            let (f, _) = el.forces(x[pa], &r[ra], x[pb], &r[rb]);
+            let spm = self.stress_per_moment[e];
+            let share = el.ei_z / (el.ei_y + el.ei_z);
+            for (end, m, x) in [(0, f.bending_a, x0), (1, f.bending_b, x0 + el.l0)] {
+                let sigma = m[0].hypot(m[1]) * spm[end];
+                let tau = f.torsion.abs() * spm[end] * share;
+                let vm = (sigma * sigma + 3.0 * tau * tau).sqrt();
+                if vm > best.0 {
+                    best = (vm, x);
+                }
             }
             x0 += el.l0;
         }
@@ -988,9 +1058,52 @@ impl SpatialDynamics {
         p
     }
 
+    /// The wing's linear momentum [kg m/s] and angular momentum about the root [kg m²/s] in
+    /// an inertial frame where the root moves at `root_velocity` [m/s]: p = M(q̇ + v̄₀).
+    pub fn momenta(&self, st: &SpatialState, root_velocity: V3) -> (V3, V3) {
+        let mut v = st.vel.clone();
+        for &o in &self.pos {
+            v[o..o + 3]
+                .iter_mut()
+                .zip(root_velocity)
+                .for_each(|(a, b)| *a += b);
+        }
+        let mut p = vec![0.0; self.n_dofs];
+        self.mass_times(&st.x, &st.r, &v, &mut p);
+        let linear = self
+            .pos
+            .iter()
+            .fold([0.0; 3], |s, &o| add(s, [p[o], p[o + 1], p[o + 2]]));
+        (linear, self.moment_about_root(st, &p))
+    }
+
     /// Angular momentum about the root: Σ_j x_j × p_j + L_j [kg m²/s].
     pub fn angular_momentum(&self, st: &SpatialState) -> V3 {
         self.moment_about_root(st, &self.momentum(st))
+    }
+
+    /// What the wing passes to a carrier at its root (force [N], moment about the root [N m]):
+    /// the clamp's reaction less the damping's resultant, R − Σf_d (the wing's momentum changes
+    /// by R + F − Σf_d: the damping's reference moves with the carrier, which then takes it),
+    /// so that the carrier and the wing together keep their momentum where no load acts.
+    pub fn carrier_reaction(&self, st: &SpatialState) -> [f64; 6] {
+        std::array::from_fn(|k| st.clamp_reaction[k] - st.damping_resultant[k])
+    }
+
+    /// The resultant of a DOF vector's forces, and its moment about the root with the rotation
+    /// rows' moments: [force, moment].
+    fn resultant_about_root(&self, x: &[V3], v: &[f64]) -> [f64; 6] {
+        let (mut f, mut m) = ([0.0; 3], [0.0; 3]);
+        for (j, xj) in x.iter().enumerate() {
+            let o = self.pos[j];
+            let fj = [v[o], v[o + 1], v[o + 2]];
+            f = add(f, fj);
+            m = add(m, cross(*xj, fj));
+        }
+        for &o in &self.rot {
+            m = add(m, [v[o], v[o + 1], v[o + 2]]);
+        }
+        [f[0], f[1], f[2], m[0], m[1], m[2]]
     }
 
     /// Moment of the current load about the root [N m].

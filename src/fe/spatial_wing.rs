@@ -7,7 +7,7 @@
 use super::formulation::{
     foreign_state, Energies, Formulation, FormulationInfo, FormulationSpec, Load, LoadContext,
     Mesh, ModeKind, NodalMode, NodePose, PointKinematics, PointSpring, PointSupport, RootMotion,
-    RootPose, SupportReading, VeinPoint, WingData,
+    RootPose, SpatialOutputs, SupportReading, VeinPoint, WingData,
 };
 use super::hinge::HingeState;
 use super::newmark::StepReport;
@@ -328,6 +328,25 @@ impl Formulation for SpatialWing {
     }
     fn clamp_moment(&self, d: &WingData) -> f64 {
         self.data(d).clamp_reaction[5]
+    }
+    fn root_reaction(&self, d: &WingData) -> Option<[f64; 6]> {
+        Some(self.dynamics.carrier_reaction(self.data(d)))
+    }
+    fn spatial_outputs(&self, d: &WingData, root: &RootPose) -> Option<SpatialOutputs> {
+        let (dy, st) = (&self.dynamics, self.data(d));
+        let r0 = root.attitude().rotation;
+        let f = &st.clamp_reaction;
+        Some(SpatialOutputs {
+            tip_position_m: dy.tip_position_in(st, &r0),
+            tip_twist_rad: dy.tip_rotation_in(st, &r0)[0],
+            base_moment_nm: mat_t_vec(&r0, dy.base_moment(st)),
+            root_force_n: mat_t_vec(&r0, [f[0], f[1], f[2]]),
+            peak_von_mises: dy.peak_von_mises(st),
+        })
+    }
+    fn wing_momenta(&self, d: &WingData, root_velocity: [f64; 3]) -> Option<[[f64; 3]; 2]> {
+        let (p, l) = self.dynamics.momenta(self.data(d), root_velocity);
+        Some([p, l])
     }
     fn hinge_angle(&self, d: &WingData) -> f64 {
         self.dynamics.hinge_angle(self.data(d))

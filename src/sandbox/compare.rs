@@ -96,10 +96,12 @@ pub fn compare(
                 peak_moment: r.peak_moment,
                 peak_stress: r.peak_stress,
                 peak_stress_x: r.peak_stress_x,
+                peak_von_mises: 0.0,
                 max_hinge_angle: r.max_hinge_angle,
                 buckled: r.buckled_at_frac.is_some(),
                 // the body turns by the clamp's angular impulse: Δω = −∫M_clamp dt / I
                 body_delta_omega: body_inertia.map_or(0.0, |i| -r.clamp_angular_impulse / i),
+                body_delta_omega_rpy_rad_s: [0.0; 3],
                 normal_impulse: c.impulse.abs(),
                 mean_x: x,
                 energy_balance: f64::NAN,

@@ -8,7 +8,9 @@ use super::wing::{formulation_of, RootPose, StrokePlane};
 use super::wing::{ContactResult, WingContact};
 use super::world::{ObstacleWorld, WorldModel};
 use crate::error::{Error, Result};
+use crate::fe::formulation::Carrier;
 use crate::fe::line_contact::LineLaw;
+use crate::fe::rotation::{exp_so3, mat_mul, transpose, M3};
 use crate::fe::{Deflection, Formulation, WingParams};
 use rapier3d_f64::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -44,6 +46,37 @@ pub struct SandboxModel {
     pub world: Arc<WorldModel>,
 }
 
+/// How many times the wing's mass and its inertia bound a rigid body must carry: the
+/// coupling hands the body the wing's reaction of the step before (explicit), which is stable
+/// only while the body outweighs the wing (a wing of 4.4e-8 kg on a body of 6e-12 kg m², 5×
+/// the bound, diverged within three wingbeats; at 8.4× it ran).
+pub const RIGID_BODY_INERTIA_RATIO: f64 = 10.0;
+
+/// A rigid body at least [`RIGID_BODY_INERTIA_RATIO`] times the wing's mass, and each of its
+/// principal moments as many times the wing's bound Σ m_e (|arm| + s_e)² about the centre of
+/// mass (s_e: an element's middle along the span, arm: root − centre of mass).
+fn check_rigid_body_heavy(scene: &Scene, mesh: &crate::fe::formulation::Mesh) -> Result<()> {
+    let b = &scene.body;
+    let arm = Vector::from(b.root_position_m) - Vector::from(b.initial_centre_of_mass_m());
+    let wing_mass: f64 = mesh.element_mass_kg.iter().sum();
+    let bound: f64 = (0..mesh.elements())
+        .map(|e| {
+            let s = mesh.element_x0[e] + 0.5 * mesh.element_length[e];
+            mesh.element_mass_kg[e] * (arm.length() + s).powi(2)
+        })
+        .sum();
+    let k = RIGID_BODY_INERTIA_RATIO;
+    let mass = b.mass_kg.unwrap_or(0.0);
+    if mass < k * wing_mass {
+        return Err(Error::invalid(&scene.source, "body.mass_kg", format!("{mass:e} kg is too light for the explicit coupling of body and wing: it must be at least {k} times the wing's mass ({:.3e} kg)", k * wing_mass)));
+    }
+    let inertia = b.principal_inertia_kg_m2.unwrap_or_default();
+    if let Some(i) = inertia.iter().find(|i| **i < k * bound) {
+        return Err(Error::invalid(&scene.source, "body.principal_inertia_kg_m2", format!("{i:e} kg m^2 is too small for the explicit coupling of body and wing: each principal moment must be at least {k} times the wing's inertia bound about the centre of mass, {:.3e} kg m^2", k * bound)));
+    }
+    Ok(())
+}
+
 /// The free body's rotation about the stroke axis: the angle at the start of the coupled step,
 /// the angular velocity held over it and the angular acceleration of the last step; and, in
 /// free flight, its displacement [m] at the start of the step and velocity [m/s] held over it.
@@ -54,6 +87,31 @@ pub struct BodyRotation {
     pub alpha: f64,
     pub x_m: Vector,
     pub v_m_s: Vector,
+    /// A rigid body (body.kind = "rigid"): `x_m`, `v_m_s` are then its wing root's.
+    #[serde(default)]
+    pub rigid: Option<RigidBodyState>,
+}
+
+/// A rigid body at the start of the coupled step (world): its rotation since t = 0, the
+/// angular velocity held over the step and the acceleration of the last step [rad/s,
+/// rad/s²], and the wing root's acceleration of the last step [m/s²].
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+pub struct RigidBodyState {
+    pub turn: M3,
+    pub omega: Vector,
+    pub omega_dot: Vector,
+    pub root_acceleration: Vector,
+}
+
+impl RigidBodyState {
+    /// The body's rotation since t = 0 after τ of the step, exp(τω)·Q.
+    pub fn turn_after(&self, tau: f64) -> M3 {
+        mat_mul(&exp_so3(arr3(self.omega * tau)), &self.turn)
+    }
+}
+
+fn arr3(v: Vector) -> [f64; 3] {
+    [v.x, v.y, v.z]
 }
 
 impl SandboxModel {
@@ -75,6 +133,13 @@ impl SandboxModel {
             scene.kinematics.heading_deg.to_radians(),
             scene.kinematics.stroke_plane_deg.to_radians(),
         );
+        if deflection != Deflection::Spatial && scene.body.kind == super::scene::BodyKind::Rigid {
+            return Err(Error::invalid(
+                &src,
+                "body.kind",
+                format!("a rigid body turns the stroke plane in 3D, which the planar {} wing cannot follow; use wing.deflection = \"spatial\"", deflection.name()),
+            ));
+        }
         if deflection != Deflection::Spatial && scene.root_leaves_stroke_plane() {
             return Err(Error::invalid(
                 &src,
@@ -92,6 +157,9 @@ impl SandboxModel {
             &scene.time,
         )
         .map_err(|e| e.within(&src, None))?;
+        if scene.body.kind == super::scene::BodyKind::Rigid {
+            check_rigid_body_heavy(&scene, form.mesh())?;
+        }
         let contact = scene.contact_spec();
         let law = contact.law(&wing);
         let radius_m = wing.min_diameter_m() / 2.0;
@@ -178,6 +246,30 @@ impl SandboxModel {
                 (Vector::new(x[0], x[1], x[2]), Vector::new(v[0], v[1], v[2]))
             }
         };
+        if let Some(rb) = &body.rigid {
+            // the stroke rides the body: B = Pᵀ exp(τω) Q P in the wing's frame
+            let tau = t - t_step;
+            let p = &self.plane;
+            let cols = [p.e1, p.e2, p.axis].map(arr3);
+            let pm: M3 = std::array::from_fn(|i| std::array::from_fn(|j| cols[j][i]));
+            let b = mat_mul(&transpose(&pm), &mat_mul(&rb.turn_after(tau), &pm));
+            let carrier = Carrier {
+                rotation: b,
+                omega: p.components(rb.omega),
+                omega_dot: p.components(rb.omega_dot),
+                root_acceleration: p.components(rb.root_acceleration),
+            };
+            return RootPose {
+                rotation: crate::fe::formulation::RootPose {
+                    deviation: dev,
+                    pitch,
+                    carrier: Some(carrier),
+                    ..crate::fe::formulation::RootPose::planar(a, r, acc)
+                },
+                offset_m: body.x_m + body.v_m_s * tau,
+                velocity_m_s: body.v_m_s,
+            };
+        }
         RootPose {
             rotation: crate::fe::formulation::RootPose {
                 deviation: dev,
@@ -300,6 +392,16 @@ impl SandboxModel {
     /// Whether the body turns under the wing's reaction (body.kind = "free").
     pub fn body_is_free(&self) -> bool {
         self.scene.body.kind == super::scene::BodyKind::Free
+    }
+
+    /// Whether the wing root moves through the world (a flight, or a rigid body).
+    pub fn root_moves(&self) -> bool {
+        self.scene.flight.is_some() || self.body_is_rigid()
+    }
+
+    /// Whether the body is a free rigid body in 3D (body.kind = "rigid").
+    pub fn body_is_rigid(&self) -> bool {
+        self.scene.body.kind == super::scene::BodyKind::Rigid
     }
 
     /// Whether the body's translation is integrated (flight.kind = "free").

@@ -2,6 +2,7 @@
 //! balance and the recorded rows. Observers read the state after each FE substep and after each
 //! coupled step; they never change it.
 
+use crate::fe::formulation::SpatialOutputs;
 use serde::{Deserialize, Serialize};
 
 /// A strike: a contact episode with one obstacle, from the first substep with a contact force
@@ -25,10 +26,18 @@ pub struct Collision {
     pub peak_moment: f64,
     pub peak_stress: f64,
     pub peak_stress_x: f64,
+    /// The spatial vein's largest von Mises stress √(σ² + 3τ²) over the strike [Pa] (0 for a
+    /// planar wing).
+    #[serde(default)]
+    pub peak_von_mises: f64,
     pub max_hinge_angle: f64,
     pub buckled: bool,
     /// Change of the body's angular velocity about the stroke axis [rad/s] (0 for a fixed body).
     pub body_delta_omega: f64,
+    /// A rigid body's change of angular velocity in its own axes (roll, pitch, yaw) [rad/s]
+    /// (0 for other bodies).
+    #[serde(default)]
+    pub body_delta_omega_rpy_rad_s: [f64; 3],
     /// Impulse-weighted contact position along the span [m].
     pub mean_x: f64,
     /// The coupling's energy balance over the strike's episode (the strike and those that
@@ -92,6 +101,8 @@ struct OpenStrike {
     #[serde(with = "with_histories::one")]
     c: Collision,
     body_omega_start: f64,
+    #[serde(default)]
+    body_rpy_start: [f64; 3],
     x_impulse: f64,
     last_t: f64,
     last_m: f64,
@@ -126,7 +137,7 @@ fn push_bounded(v: &mut Vec<(f64, f64)>, p: (f64, f64)) {
 }
 
 impl OpenStrike {
-    fn new(obstacle: String, t: f64, h: f64, mb: f64, body_omega: f64, keep_history: bool) -> Self {
+    fn new(obstacle: String, t: f64, h: f64, mb: f64, body: BodyRate, keep_history: bool) -> Self {
         OpenStrike {
             c: Collision {
                 obstacle,
@@ -141,9 +152,11 @@ impl OpenStrike {
                 peak_moment: 0.0,
                 peak_stress: 0.0,
                 peak_stress_x: 0.0,
+                peak_von_mises: 0.0,
                 max_hinge_angle: 0.0,
                 buckled: false,
                 body_delta_omega: 0.0,
+                body_delta_omega_rpy_rad_s: [0.0; 3],
                 mean_x: 0.0,
                 energy_balance: f64::NAN,
                 force_history: if keep_history {
@@ -154,7 +167,8 @@ impl OpenStrike {
                 moment_history: vec![],
             },
             keep_history,
-            body_omega_start: body_omega,
+            body_omega_start: body.about_axis,
+            body_rpy_start: body.body_axes,
             x_impulse: 0.0,
             last_t: t - h,
             last_m: mb,
@@ -168,9 +182,11 @@ impl OpenStrike {
         }
     }
 
-    fn close(mut self, body_omega: f64) -> Collision {
+    fn close(mut self, body: BodyRate) -> Collision {
         self.c.duration = self.c.end - self.c.start;
-        self.c.body_delta_omega = body_omega - self.body_omega_start;
+        self.c.body_delta_omega = body.about_axis - self.body_omega_start;
+        self.c.body_delta_omega_rpy_rad_s =
+            std::array::from_fn(|k| body.body_axes[k] - self.body_rpy_start[k]);
         self.c.mean_x = if self.c.impulse != 0.0 {
             self.x_impulse / self.c.impulse.abs()
         } else {
@@ -180,6 +196,14 @@ impl OpenStrike {
         self.c.moment_history.retain(|p| p.0 <= self.c.end);
         self.c
     }
+}
+
+/// The body's angular velocity: about the stroke axis, and (a rigid body) in its own axes
+/// [rad/s].
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct BodyRate {
+    pub about_axis: f64,
+    pub body_axes: [f64; 3],
 }
 
 /// One recorded row (SI).
@@ -194,8 +218,11 @@ pub struct Sample {
     pub tip_deflection: f64,
     pub peak_stress_so_far: f64,
     pub body_omega: f64,
-    /// In flight: the root's displacement from its start [m].
+    /// In flight or on a rigid body: the root's displacement from its start [m].
     pub root_offset: Option<[f64; 3]>,
+    /// The spatial vein's outputs in the root frame.
+    #[serde(default)]
+    pub spatial: Option<SpatialOutputs>,
     /// Per obstacle: transverse force on the wing F·e_w [N], contact x [m] (NaN without contact).
     pub obstacle_force: Vec<f64>,
     pub obstacle_x: Vec<f64>,
@@ -209,11 +236,28 @@ pub struct Sample {
     pub contacts: Vec<(usize, [f64; 3], [f64; 3])>,
 }
 
-/// The columns of a run's time series (`timeseries.csv`): the scalars (in flight, with the
-/// root's displacement), then per tracked obstacle its force, contact x and position.
+/// The spatial vein's columns (root frame: x along the span at rest, z along the stroke axis).
+pub const SPATIAL_COLUMNS: [&str; 11] = [
+    "tip_x_m",
+    "tip_y_m",
+    "tip_z_m",
+    "tip_twist_rad",
+    "base_moment_x_nm",
+    "base_moment_y_nm",
+    "base_moment_z_nm",
+    "root_force_x_n",
+    "root_force_y_n",
+    "root_force_z_n",
+    "von_mises_pa",
+];
+
+/// The columns of a run's time series (`timeseries.csv`): the scalars (with a moving root, its
+/// displacement; on the spatial wing, [`SPATIAL_COLUMNS`]), then per tracked obstacle its force,
+/// contact x and position.
 pub fn timeseries_header(
     obstacle_names: impl Iterator<Item = impl AsRef<str>>,
     flight: bool,
+    spatial: bool,
 ) -> Vec<String> {
     let mut header: Vec<String> = [
         "t_s",
@@ -231,6 +275,9 @@ pub fn timeseries_header(
     .collect();
     if flight {
         header.extend(["root_dx_m", "root_dy_m", "root_dz_m"].map(String::from));
+    }
+    if spatial {
+        header.extend(SPATIAL_COLUMNS.map(String::from));
     }
     for name in obstacle_names {
         for c in ["force_n", "contact_x_m", "pos_x_m", "pos_y_m", "pos_z_m"] {
@@ -257,6 +304,13 @@ impl Sample {
         ]);
         if let Some(d) = self.root_offset {
             r.extend(d);
+        }
+        if let Some(s) = &self.spatial {
+            r.extend(s.tip_position_m);
+            r.push(s.tip_twist_rad);
+            r.extend(s.base_moment_nm);
+            r.extend(s.root_force_n);
+            r.push(s.peak_von_mises.0);
         }
         for i in 0..self.obstacle_force.len() {
             r.extend([
@@ -359,6 +413,8 @@ pub struct WingOutputs {
     pub hinge_angle: f64,
     pub tip_deflection: f64,
     pub buckled: bool,
+    /// The spatial vein's peak von Mises stress now [Pa] (0 for a planar wing).
+    pub peak_von_mises: f64,
 }
 
 /// Strikes, peaks and energy of a run.
@@ -470,7 +526,7 @@ impl Observers {
         h: f64,
         wing: &WingOutputs,
         contacts: &[SubstepContact],
-        body_omega: f64,
+        body_omega: BodyRate,
         names: &dyn Fn(usize) -> String,
     ) {
         let mb = wing.base_moment;
@@ -551,6 +607,7 @@ impl Observers {
                     c.peak_stress = ps.0;
                     c.peak_stress_x = ps.1;
                 }
+                c.peak_von_mises = c.peak_von_mises.max(wing.peak_von_mises);
                 c.max_hinge_angle = c.max_hinge_angle.max(theta);
                 c.buckled |= wing.buckled;
                 if oc.keep_history {
@@ -588,7 +645,7 @@ impl Observers {
     }
 
     /// Closes the strikes still open at the end of the run.
-    pub fn finish(&mut self, body_omega: f64) {
+    pub fn finish(&mut self, body_omega: BodyRate) {
         for (_, oc) in std::mem::take(&mut self.open) {
             if let Some(ep) = &mut self.episode {
                 ep.closed.push(oc.close(body_omega));

@@ -14,9 +14,9 @@
 //!    the **guard**.
 
 use super::contact::{candidates, near_pairs, ContactPair, WingPose};
-pub use super::model::{floor_4, stable_step, stroke, BodyRotation, SandboxModel};
+pub use super::model::{floor_4, stable_step, stroke, BodyRotation, RigidBodyState, SandboxModel};
+use super::observe::{BodyRate, Observers, SubstepContact, WingOutputs};
 pub use super::observe::{Collision, CouplingEnergy, Sample};
-use super::observe::{Observers, SubstepContact, WingOutputs};
 use super::units::*;
 use super::wing::{substep, ContactResult, RootPose, SubstepInput, WingContact, WingView};
 use super::world::ObstacleWorld;
@@ -102,6 +102,9 @@ struct Workspace {
     /// (the trapezoidal rule the wing's Newmark step applies).
     obstacle_loads: Vec<ObstacleLoad>,
     clamp_moment_sum: f64,
+    /// A rigid body's share: the clamp's impulse on the wing over this division, Σ ½h(R₀ + R₁)
+    /// (force [N s], moment about the root [N m s]; wing frame).
+    root_reaction_impulse: [f64; 6],
     /// The means over this division of the coupled step of the contact force on the wing
     /// and of the force on the obstacle bodies [N].
     wing_force: Vector,
@@ -123,6 +126,7 @@ impl Workspace {
             observed: vec![],
             obstacle_loads: vec![],
             clamp_moment_sum: 0.0,
+            root_reaction_impulse: [0.0; 6],
             wing_force: Vector::ZERO,
             obstacle_force: Vector::ZERO,
         }
@@ -178,6 +182,18 @@ impl Sandbox {
         if let Some(f) = &m.scene.flight {
             let v = f.velocity_m_s;
             body.v_m_s = Vector::new(v[0], v[1], v[2]);
+        }
+        if m.body_is_rigid() {
+            let b = &m.scene.body;
+            let omega = Vector::from(mat_vec(&b.initial_axes(), b.angular_velocity_rad_s));
+            let arm = root_arm(m);
+            body.v_m_s = Vector::from(b.velocity_m_s) + omega.cross(arm);
+            body.rigid = Some(RigidBodyState {
+                turn: crate::fe::rotation::IDENTITY,
+                omega,
+                omega_dot: Vector::ZERO,
+                root_acceleration: omega.cross(omega.cross(arm)),
+            });
         }
         let root0 = m.root_pose(&body, 0.0, 0.0);
         let wing = m
@@ -312,6 +328,7 @@ impl Sandbox {
     fn division(&mut self, span: f64, fe_steps: usize, h: f64, last: bool) -> Result<()> {
         self.ws.obstacle_loads.clear();
         self.ws.clamp_moment_sum = 0.0;
+        self.ws.root_reaction_impulse = [0.0; 6];
         self.ws.wing_force = Vector::ZERO;
         for k in 0..fe_steps {
             let t1 = self.data.t + k as f64 * h + h;
@@ -358,7 +375,8 @@ impl Sandbox {
     pub fn timeseries_header(&self) -> Vec<String> {
         super::observe::timeseries_header(
             self.model.world.tracked_names(),
-            self.model.scene.flight.is_some(),
+            self.model.root_moves(),
+            self.model.deflection == crate::fe::Deflection::Spatial,
         )
     }
 
@@ -414,7 +432,8 @@ impl Sandbox {
             .collect();
         let fe = self.fe();
         Sample {
-            root_offset: self.model.scene.flight.as_ref().map(|_| arr(root.offset_m)),
+            root_offset: self.model.root_moves().then(|| arr(root.offset_m)),
+            spatial: self.model.form.spatial_outputs(&d.wing, &root.fe()),
             wing_nodes: fe.nodes_in_root_frame(&root),
             outlines,
             contacts,
@@ -426,7 +445,7 @@ impl Sandbox {
             hinge_buckled: fe.hinge_code(),
             tip_deflection: fe.tip_deflection(&root),
             peak_stress_so_far: d.obs.peak_stress.0,
-            body_omega: d.body.omega,
+            body_omega: body_rate(&self.model, &d.body).about_axis,
             obstacle_force: d.obs.last_force.iter().map(|f| f.0).collect(),
             obstacle_x: d.obs.last_force.iter().map(|f| f.1).collect(),
             obstacle_pos,
@@ -440,11 +459,35 @@ impl Sandbox {
 
     /// Closes strikes still open at the end of the run, and the streamed time series.
     pub fn finish(&mut self) -> Result<()> {
-        self.data.obs.finish(self.data.body.omega);
+        self.data
+            .obs
+            .finish(body_rate(&self.model, &self.data.body));
         match self.timeseries.take() {
             Some(mut sink) => sink.finish(),
             None => Ok(()),
         }
+    }
+
+    /// A rigid body's and its wing's momenta now (world, SI): (body's linear momentum, body's
+    /// angular momentum about the world's origin, the wing's linear, the wing's angular about
+    /// the origin) [kg m/s, kg m²/s] (None without a rigid body).
+    pub fn momenta(&self) -> Option<[Vector; 4]> {
+        let (m, d) = (&self.model, &self.data);
+        let rb = &d.world.bodies[d.world.insect_body.filter(|_| m.body_is_rigid())?];
+        let mass = mg_to_kg(rb.mass());
+        let v_cm = Vector::from(velocity_mm_ms_to_m_s(rb.linvel()));
+        let x_cm = Vector::from(point_mm_to_m(rb.translation()));
+        let omega = Vector::from(angvel_per_ms_to_per_s(rb.angvel()));
+        let axes = mat_mul(&d.body.rigid?.turn, &m.scene.body.initial_axes());
+        let inertia = m.scene.body.principal_inertia_kg_m2?;
+        let w_body = crate::fe::rotation::mat_t_vec(&axes, arr(omega));
+        let l_body = mat_vec(&axes, std::array::from_fn(|k| inertia[k] * w_body[k]));
+        let body_l = Vector::from(l_body) + x_cm.cross(v_cm * mass);
+        let p = &m.plane;
+        let [pw, lw] = m.form.wing_momenta(&d.wing, p.components(d.body.v_m_s))?;
+        let (pw, lw) = (p.vector(pw), p.vector(lw));
+        let root = p.root_m + d.body.x_m;
+        Some([v_cm * mass, body_l, pw, lw + root.cross(pw)])
     }
 
     /// Body type of the scene, for reports.
@@ -613,10 +656,16 @@ fn fe_substep(
         h,
         contact_pieces: pieces_of(m, h),
     };
+    let reaction0 = m.form.root_reaction(&d.wing).filter(|_| m.body_is_rigid());
     let work = substep(m.form.as_ref(), &mut d.wing, &mut d.results, &input)
         .map_err(|e| e.within(&m.scene.source, Some("time.dt_s")))?;
     d.obs.energy.contact_work_on_wing += work;
     ws.clamp_moment_sum += m.form.clamp_moment(&d.wing);
+    if let (Some(r0), Some(r1)) = (reaction0, m.form.root_reaction(&d.wing)) {
+        for k in 0..6 {
+            ws.root_reaction_impulse[k] += 0.5 * h * (r0[k] + r1[k]);
+        }
+    }
     Ok(())
 }
 
@@ -711,10 +760,14 @@ fn observe_substep(
         hinge_angle: fe.hinge_angle(),
         tip_deflection: fe.tip_deflection(&root),
         buckled: fe.is_buckled(),
+        peak_von_mises: m
+            .form
+            .spatial_outputs(&d.wing, &root.fe())
+            .map_or(0.0, |s| s.peak_von_mises.0),
     };
     let names = |o: usize| m.world.obstacles[o].name.clone();
-    d.obs
-        .after_substep(t1, h, &out, &ws.observed, d.body.omega, &names);
+    let rate = body_rate(m, &d.body);
+    d.obs.after_substep(t1, h, &out, &ws.observed, rate, &names);
 }
 
 /// Stage 7: the reactions and the base torque into Rapier, one Rapier step, the body's rotation
@@ -743,7 +796,10 @@ fn rapier_step(
         .fold(Vector::ZERO, |a, b| a + b)
         / MN_PER_N;
     let axis = m.plane.axis;
-    if let Some(b) = w.insect_body {
+    let rigid = w.insect_body.filter(|_| m.body_is_rigid());
+    let rigid_start = rigid.map(|b| load_rigid_body(m, d, &ws.root_reaction_impulse, dt, b));
+    let w = &mut d.world;
+    if let (Some(b), None) = (w.insect_body, rigid) {
         // the moment the wing exerts on the body is −M_clamp, about the stroke axis
         let tau = -ws.clamp_moment_sum / fe_steps as f64;
         w.bodies[b].add_torque(torque_nm_to_mnmm(arr(axis * tau)), true);
@@ -762,6 +818,10 @@ fn rapier_step(
         let d_m = (p1 - p0) / MM_PER_M - l.frame_velocity * dt;
         d.obs.energy.contact_work_on_obstacles += (l.force_mn / MN_PER_N).dot(d_m);
     }
+    if let (Some(b), Some(start)) = (rigid, rigid_start) {
+        move_rigid_body(m, d, dt, b, start);
+    }
+    let w = &mut d.world;
     if let (Some(b), true) = (w.insect_body, m.flies_free()) {
         // the displacement over the step, then the new velocity
         let v = w.bodies[b].linvel() * (MS_PER_S / MM_PER_M);
@@ -777,6 +837,84 @@ fn rapier_step(
         d.body.alpha = (omega - d.body.omega) / dt;
         d.body.omega = omega;
     }
+}
+
+/// The rigid body's arm from its centre of mass to the wing root at t = 0 (world) [m].
+fn root_arm(m: &SandboxModel) -> Vector {
+    let b = &m.scene.body;
+    Vector::from(b.root_position_m) - Vector::from(b.initial_centre_of_mass_m())
+}
+
+/// The body's angular velocity about the stroke axis and, a rigid body's, in its own axes.
+fn body_rate(m: &SandboxModel, body: &BodyRotation) -> BodyRate {
+    match &body.rigid {
+        None => BodyRate {
+            about_axis: body.omega,
+            body_axes: [0.0; 3],
+        },
+        Some(rb) => {
+            let axes = mat_mul(&rb.turn, &m.scene.body.initial_axes());
+            let w = arr(rb.omega);
+            BodyRate {
+                about_axis: Vector::from(mat_vec(&rb.turn, arr(m.plane.axis))).dot(rb.omega),
+                body_axes: crate::fe::rotation::mat_t_vec(&axes, w),
+            }
+        }
+    }
+}
+
+/// Stage 7 for a rigid body, before the Rapier step: the wing's reaction on it, −R̄ at the
+/// root (the clamp's mean force and moment over the step, turned into the world), and gravity;
+/// returns its centre of mass [mm] and velocity [mm/ms] at the step's start.
+fn load_rigid_body(
+    m: &SandboxModel,
+    d: &mut SandboxData,
+    j: &[f64; 6],
+    dt: f64,
+    b: RigidBodyHandle,
+) -> (Vector, Vector) {
+    let p = &m.plane;
+    let force = -p.vector([j[0], j[1], j[2]]) / dt;
+    let moment = -p.vector([j[3], j[4], j[5]]) / dt;
+    let root_mm = (p.root_m + d.body.x_m) * MM_PER_M;
+    let g = Vector::from(m.scene.body.gravity_m_s2) * m.scene.body.mass_kg.unwrap_or(0.0);
+    let rb = &mut d.world.bodies[b];
+    rb.add_force_at_point(force_n_to_mn(arr(force)), root_mm, true);
+    rb.add_torque(torque_nm_to_mnmm(arr(moment)), true);
+    rb.add_force(force_n_to_mn(arr(g)), true);
+    (rb.translation(), rb.linvel())
+}
+
+/// Stage 7 for a rigid body, after the Rapier step: its new velocities from Rapier, its pose
+/// where the wing saw it go (x₀ + dt·v₀, exp(dt·ω₀)Q₀: the stroke and the body agree at every
+/// step), and the root's displacement, velocity and acceleration.
+fn move_rigid_body(
+    m: &SandboxModel,
+    d: &mut SandboxData,
+    dt: f64,
+    b: RigidBodyHandle,
+    (com0_mm, v0): (Vector, Vector),
+) {
+    let Some(st) = d.body.rigid else { return };
+    let turn = st.turn_after(dt);
+    let axes = mat_mul(&turn, &m.scene.body.initial_axes());
+    let rb = &mut d.world.bodies[b];
+    let com_mm = com0_mm + v0 * (dt * MS_PER_S);
+    let rot = Rotation::from_scaled_axis(Vector::from(crate::fe::rotation::log_so3(&axes)));
+    rb.set_position(Pose::from_parts(com_mm, rot), true);
+    let v_cm = Vector::from(velocity_mm_ms_to_m_s(rb.linvel()));
+    let omega = Vector::from(angvel_per_ms_to_per_s(rb.angvel()));
+    let arm = Vector::from(mat_vec(&turn, arr(root_arm(m))));
+    let root_m = com_mm / MM_PER_M + arm;
+    let v_root = v_cm + omega.cross(arm);
+    d.body.x_m = root_m - Vector::from(m.scene.body.root_position_m);
+    d.body.rigid = Some(RigidBodyState {
+        turn,
+        omega,
+        omega_dot: (omega - st.omega) / dt,
+        root_acceleration: (v_root - d.body.v_m_s) / dt,
+    });
+    d.body.v_m_s = v_root;
 }
 
 /// The force on the free-flying body over the coupled step [N]: the contact force the wing

@@ -102,7 +102,12 @@ fn default_span_dir() -> [f64; 3] {
 pub enum BodyKind {
     #[default]
     Fixed,
+    /// Turns about the stroke axis under the wing's clamp moment (`inertia_kg_m2`).
     Free,
+    /// A free rigid body in 3D (a Rapier body): the stroke plane is fixed to it, it takes the
+    /// wing root's force and moment, and strikes report its Δω in the body frame (spatial
+    /// wing only).
+    Rigid,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -116,6 +121,24 @@ pub struct BodySpec {
     /// Free body only: mass [kg] and rotational inertia about the stroke axis [kg m²].
     pub mass_kg: Option<f64>,
     pub inertia_kg_m2: Option<f64>,
+    /// Rigid body: principal moments of inertia about the body axes at the centre of mass
+    /// [kg m²] (roll, pitch, yaw axes).
+    pub principal_inertia_kg_m2: Option<[f64; 3]>,
+    /// Rigid body: the centre of mass in the world at t = 0 [m] (default: the wing root).
+    pub centre_of_mass_m: Option<[f64; 3]>,
+    /// Rigid body: the body axes in the world at t = 0, R = R_z(yaw)R_y(pitch)R_x(roll)
+    /// [roll, pitch, yaw in degrees].
+    #[serde(default)]
+    pub orientation_deg: [f64; 3],
+    /// Rigid body: velocity of the centre of mass at t = 0 (world) [m/s], and angular velocity
+    /// (body axes) [rad/s].
+    #[serde(default)]
+    pub velocity_m_s: [f64; 3],
+    #[serde(default)]
+    pub angular_velocity_rad_s: [f64; 3],
+    /// Rigid body: gravity on it (world) [m/s²]; 0 by default.
+    #[serde(default)]
+    pub gravity_m_s2: [f64; 3],
 }
 
 impl Default for BodySpec {
@@ -125,6 +148,110 @@ impl Default for BodySpec {
             root_position_m: [0.0; 3],
             mass_kg: None,
             inertia_kg_m2: None,
+            principal_inertia_kg_m2: None,
+            centre_of_mass_m: None,
+            orientation_deg: [0.0; 3],
+            velocity_m_s: [0.0; 3],
+            angular_velocity_rad_s: [0.0; 3],
+            gravity_m_s2: [0.0; 3],
+        }
+    }
+}
+
+impl BodySpec {
+    /// The rigid body's axes in the world at t = 0: R_z(yaw)R_y(pitch)R_x(roll).
+    pub fn initial_axes(&self) -> [[f64; 3]; 3] {
+        use crate::fe::rotation::{exp_so3, mat_mul};
+        let [r, p, y] = self.orientation_deg.map(f64::to_radians);
+        mat_mul(
+            &exp_so3([0.0, 0.0, y]),
+            &mat_mul(&exp_so3([0.0, p, 0.0]), &exp_so3([r, 0.0, 0.0])),
+        )
+    }
+
+    /// The rigid body's centre of mass at t = 0 [m].
+    pub fn initial_centre_of_mass_m(&self) -> [f64; 3] {
+        self.centre_of_mass_m.unwrap_or(self.root_position_m)
+    }
+
+    /// `[body]` of kind "rigid": mass, inertia (a rigid body's: each moment at most the sum of
+    /// the other two), pose and velocities within bounds; the planar body's fields refused.
+    fn check_rigid(&self, src: &str, flight: bool) -> Result<()> {
+        within(
+            src,
+            "body.mass_kg",
+            self.mass_kg.unwrap_or(f64::NAN),
+            1e-9,
+            10.0,
+        )?;
+        let Some(i) = self.principal_inertia_kg_m2 else {
+            return Err(Error::invalid(
+                src,
+                "body.principal_inertia_kg_m2",
+                "a rigid body needs its principal moments of inertia [kg m^2] (three numbers)",
+            ));
+        };
+        for v in i {
+            within(src, "body.principal_inertia_kg_m2", v, 1e-20, 1e-2)?;
+        }
+        let sum: f64 = i.iter().sum();
+        check(
+            src,
+            "body.principal_inertia_kg_m2",
+            i.iter().all(|v| *v <= (sum - v) * (1.0 + 1e-9)),
+            format!("{i:?} is no rigid body's: each principal moment must be at most the sum of the other two"),
+        )?;
+        check(
+            src,
+            "body.inertia_kg_m2",
+            self.inertia_kg_m2.is_none(),
+            "is the turning (\"free\") body's; a rigid body takes principal_inertia_kg_m2",
+        )?;
+        check(
+            src,
+            "flight",
+            !flight,
+            "a rigid body translates by itself under its forces: leave out [flight]",
+        )?;
+        if let Some(c) = &self.centre_of_mass_m {
+            point_within(src, "body.centre_of_mass_m", c, MAX_COORD_M)?;
+        }
+        bounded3(
+            src,
+            "body.orientation_deg",
+            &self.orientation_deg,
+            360.0,
+            "deg",
+        )?;
+        bounded3(src, "body.velocity_m_s", &self.velocity_m_s, 100.0, "m/s")?;
+        let w = &self.angular_velocity_rad_s;
+        bounded3(src, "body.angular_velocity_rad_s", w, 1e4, "rad/s")?;
+        bounded3(src, "body.gravity_m_s2", &self.gravity_m_s2, 1e3, "m/s^2")
+    }
+
+    /// The rigid body's fields on a body of another kind are refused (never silently unused).
+    fn check_not_rigid(&self, src: &str) -> Result<()> {
+        let unused = [
+            (
+                "body.principal_inertia_kg_m2",
+                self.principal_inertia_kg_m2.is_some(),
+            ),
+            ("body.centre_of_mass_m", self.centre_of_mass_m.is_some()),
+            ("body.orientation_deg", self.orientation_deg != [0.0; 3]),
+            ("body.velocity_m_s", self.velocity_m_s != [0.0; 3]),
+            (
+                "body.angular_velocity_rad_s",
+                self.angular_velocity_rad_s != [0.0; 3],
+            ),
+            ("body.gravity_m_s2", self.gravity_m_s2 != [0.0; 3]),
+        ];
+        match unused.iter().find(|u| u.1) {
+            Some((field, _)) => Err(Error::invalid(
+                src,
+                *field,
+                "is a rigid body's field: set body.kind = \"rigid\"",
+            )),
+            None => Ok(()),
         }
     }
 }
@@ -731,11 +858,16 @@ fn count_within(
 
 /// Three finite coordinates, each within ±`bound`.
 fn point_within(source: &str, field: &str, v: &[f64; 3], bound: f64) -> Result<()> {
+    bounded3(source, field, v, bound, "m")
+}
+
+/// Three finite numbers, each within ±`bound` [`unit`].
+fn bounded3(source: &str, field: &str, v: &[f64; 3], bound: f64, unit: &str) -> Result<()> {
     check(
         source,
         field,
         v.iter().all(|x| x.is_finite() && x.abs() <= bound),
-        format!("must be three finite numbers within ±{bound} m, got {v:?}"),
+        format!("must be three finite numbers within ±{bound} {unit}, got {v:?}"),
     )
 }
 
@@ -986,6 +1118,11 @@ impl Scene {
         )?;
         let b = &self.body;
         point_within(src, "body.root_position_m", &b.root_position_m, MAX_COORD_M)?;
+        if b.kind == BodyKind::Rigid {
+            b.check_rigid(src, self.flight.is_some())?;
+        } else {
+            b.check_not_rigid(src)?;
+        }
         if b.kind == BodyKind::Free {
             within(
                 src,

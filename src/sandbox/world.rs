@@ -165,6 +165,9 @@ struct InsectBody {
     inertia_kg_m2: f64,
     velocity_m_s: [f64; 3],
     position_m: [f64; 3],
+    /// A rigid body (body.kind = "rigid"): principal moments [kg m²], axes at t = 0 (as a
+    /// rotation vector), angular velocity (world) [rad/s]; `position_m` is its centre of mass.
+    rigid: Option<([f64; 3], [f64; 3], [f64; 3])>,
 }
 
 /// The Rapier side of the scene as it evolves (cloneable, serialisable; the model is attached
@@ -457,6 +460,24 @@ impl WorldModel {
         }
         // the insect body: turning about the stroke axis (body.kind = "free"), translating
         // (flight.kind = "free"), or both
+        if scene.body.kind == BodyKind::Rigid {
+            let b = &scene.body;
+            let axes = b.initial_axes();
+            m.insect = Some(InsectBody {
+                turns: true,
+                flies: true,
+                mass_kg: b.mass_kg.unwrap_or(f64::NAN),
+                inertia_kg_m2: f64::NAN,
+                velocity_m_s: b.velocity_m_s,
+                position_m: b.initial_centre_of_mass_m(),
+                rigid: Some((
+                    b.principal_inertia_kg_m2.unwrap_or([f64::NAN; 3]),
+                    crate::fe::rotation::log_so3(&axes),
+                    crate::fe::rotation::mat_vec(&axes, b.angular_velocity_rad_s),
+                )),
+            });
+            return Ok(m);
+        }
         let turns = scene.body.kind == BodyKind::Free;
         let flies = scene
             .flight
@@ -482,6 +503,7 @@ impl WorldModel {
                 inertia_kg_m2: scene.body.inertia_kg_m2.unwrap_or(1.0),
                 velocity_m_s: scene.flight.as_ref().map_or([0.0; 3], |f| f.velocity_m_s),
                 position_m: scene.body.root_position_m,
+                rigid: None,
             });
         }
         Ok(m)
@@ -1226,6 +1248,24 @@ impl ObstacleWorld {
 
 /// The free insect body in Rapier: turning about the stroke axis, translating, or both.
 fn insect_builder(ib: &InsectBody) -> RigidBodyBuilder {
+    if let Some((principal, axes, omega)) = ib.rigid {
+        let v0 = ib.velocity_m_s;
+        let inertia = principal.map(|i| i * MGMM2_PER_KGM2);
+        return RigidBodyBuilder::dynamic()
+            .pose(Pose::from_parts(
+                point_m_to_mm(ib.position_m),
+                Rotation::from_scaled_axis(Vector::new(axes[0], axes[1], axes[2])),
+            ))
+            .additional_mass_properties(MassProperties::new(
+                Vector::ZERO,
+                kg_to_mg(ib.mass_kg),
+                Vector::new(inertia[0], inertia[1], inertia[2]),
+            ))
+            .linvel(Vector::new(v0[0], v0[1], v0[2]) * (MM_PER_M / MS_PER_S))
+            .angvel(Vector::new(omega[0], omega[1], omega[2]) / MS_PER_S)
+            .gravity_scale(0.0)
+            .can_sleep(false);
+    }
     let inertia = ib.inertia_kg_m2 * MGMM2_PER_KGM2;
     let locked = match (ib.turns, ib.flies) {
         (true, false) => LockedAxes::TRANSLATION_LOCKED,
