@@ -553,6 +553,14 @@ pub struct ClearanceOptions {
     )]
     #[cfg_attr(feature = "cli", arg(long, allow_negative_numbers = true, value_delimiter = ',', default_values_t = ClearanceOptions::d_pitch()))]
     pub pitch_deg: Vec<f64>,
+    /// The post's tilt towards the oncoming wing [deg] (within ±60; non-zero needs deflection
+    /// spatial): its axis leans from the stroke axis, its normal leaves the stroke plane.
+    #[serde(default)]
+    #[cfg_attr(
+        feature = "cli",
+        arg(long, allow_negative_numbers = true, default_value_t = 0.0)
+    )]
+    pub post_tilt_deg: f64,
 }
 
 impl ClearanceOptions {
@@ -608,6 +616,7 @@ impl ClearanceOptions {
             max_base_angle_rad: self.max_base_angle_deg.to_radians(),
             deflection: Deflection::resolve(self.deflection, w, Deflection::LARGE_ROTATION),
             pitch_rad: self.pitch_deg.first().copied().unwrap_or(0.0).to_radians(),
+            post_tilt_rad: self.post_tilt_deg.to_radians(),
             ..d
         };
         s.validate(w)?;
@@ -687,6 +696,7 @@ impl Default for ClearanceOptions {
             time_step_s: Self::d_time_step(),
             deflection: None,
             pitch_deg: Self::d_pitch(),
+            post_tilt_deg: 0.0,
             max_base_angle_deg: Self::d_max_base_angle(),
         }
     }

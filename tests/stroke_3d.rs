@@ -442,3 +442,48 @@ fn the_clearance_study_pitches_the_spatial_wing_and_its_fold_axis() {
         .to_string();
     assert!(e.contains("pitch_deg") && e.contains("spatial"), "{e}");
 }
+
+/// A post tilted by T towards the oncoming wing and one tilted by −T are mirror images in the
+/// stroke plane (the circular vein and its fold about the stroke axis are symmetric under
+/// z → −z): the same clearance to round-off, the tip pushed out of the plane both ways; it
+/// differs from the upright post's; a tilt on a planar wing is refused.
+#[test]
+fn a_tilted_post_and_its_mirror_image_give_the_same_clearance() {
+    use wingstrike::study::clearance::{run_case, ClearanceSpec};
+    let mut w = WingParams::yellowjacket_dried();
+    w.elements = 40;
+    let tc = Some(5f64.to_radians());
+    let spec = |deflection, tilt_deg: f64| ClearanceSpec {
+        friction: 0.0,
+        time_step_s: 4e-7,
+        deflection,
+        post_tilt_rad: tilt_deg.to_radians(),
+        ..Default::default()
+    };
+    let upright = run_case(&w, WingCase::Buckle, tc, &spec(Deflection::Spatial, 0.0)).unwrap();
+    let plus = run_case(&w, WingCase::Buckle, tc, &spec(Deflection::Spatial, 30.0)).unwrap();
+    let minus = run_case(&w, WingCase::Buckle, tc, &spec(Deflection::Spatial, -30.0)).unwrap();
+    assert!((plus.post_tilt_deg - 30.0).abs() < 1e-12);
+    assert!(plus.cleared && minus.cleared);
+    for (x, y) in [
+        (plus.peak_moment, minus.peak_moment),
+        (plus.peak_stress, minus.peak_stress),
+        (plus.clear_base_angle_deg, minus.clear_base_angle_deg),
+        (plus.max_hinge_angle, minus.max_hinge_angle),
+    ] {
+        assert!((x - y).abs() <= 1e-6 * y.abs(), "{x:e} vs {y:e}");
+    }
+    let moved = (plus.peak_stress - upright.peak_stress).abs();
+    eprintln!(
+        "upright {:.2} deg {:.2} MPa; tilted 30: {:.2} deg {:.2} MPa",
+        upright.clear_base_angle_deg,
+        upright.peak_stress * 1e-6,
+        plus.clear_base_angle_deg,
+        plus.peak_stress * 1e-6
+    );
+    assert!(moved > 0.02 * upright.peak_stress, "{moved}");
+    let e = run_case(&w, WingCase::Buckle, tc, &spec(Deflection::Large, 20.0))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("post_tilt_deg") && e.contains("spatial"), "{e}");
+}

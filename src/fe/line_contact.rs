@@ -351,37 +351,61 @@ pub fn add_element_contact(
 /// and reach R = post radius + vein radius, at rest.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Post {
+    /// Where its axis crosses the plane z = 0 [m].
     pub centre: [f64; 2],
     pub reach_m: f64,
+    /// Its axis (unit; e_z: upright, infinite both ways).
+    pub axis: [f64; 3],
+}
+
+impl Post {
+    /// An upright post (axis e_z).
+    pub fn upright(centre: [f64; 2], reach_m: f64) -> Post {
+        Post {
+            centre,
+            reach_m,
+            axis: [0.0, 0.0, 1.0],
+        }
+    }
+    /// p − c less its part along the axis: from the axis to p, square to it.
+    fn off_axis(&self, p: [f64; 3]) -> [f64; 3] {
+        let a = self.axis;
+        let d = [p[0] - self.centre[0], p[1] - self.centre[1], p[2]];
+        let along = d[0] * a[0] + d[1] * a[1] + d[2] * a[2];
+        [
+            d[0] - along * a[0],
+            d[1] - along * a[1],
+            d[2] - along * a[2],
+        ]
+    }
 }
 
 impl Surface for Post {
+    /// The segment's point nearest the axis: the off-axis part is linear in ξ, so its length²
+    /// is a quadratic minimised in closed form.
     fn deepest_on(&self, a: [f64; 3], b: [f64; 3]) -> Option<f64> {
-        let d = [b[0] - a[0], b[1] - a[1]];
-        let l2 = d[0] * d[0] + d[1] * d[1];
-        let xi = (((self.centre[0] - a[0]) * d[0] + (self.centre[1] - a[1]) * d[1])
-            / l2.max(f64::MIN_POSITIVE))
-        .clamp(0.0, 1.0);
-        let c = [a[0] + xi * d[0], a[1] + xi * d[1]];
-        let dist = ((c[0] - self.centre[0]).powi(2) + (c[1] - self.centre[1]).powi(2)).sqrt();
+        let (oa, ob) = (self.off_axis(a), self.off_axis(b));
+        let d = [ob[0] - oa[0], ob[1] - oa[1], ob[2] - oa[2]];
+        let l2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let xi = (-(oa[0] * d[0] + oa[1] * d[1] + oa[2] * d[2]) / l2.max(f64::MIN_POSITIVE))
+            .clamp(0.0, 1.0);
+        let c: [f64; 3] = std::array::from_fn(|k| oa[k] + xi * d[k]);
+        let dist = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
         (dist < 2.0 * self.reach_m).then_some(xi)
     }
     fn probe(&self, p: [f64; 3]) -> Option<Probe> {
-        let (dx, dy) = (p[0] - self.centre[0], p[1] - self.centre[1]);
-        let dist = (dx * dx + dy * dy).sqrt();
+        let o = self.off_axis(p);
+        let dist = (o[0] * o[0] + o[1] * o[1] + o[2] * o[2]).sqrt();
         if dist == 0.0 {
             return None;
         }
-        let n = [-dx / dist, -dy / dist, 0.0];
+        let n = [-o[0] / dist, -o[1] / dist, -o[2] / dist];
         Some(Probe {
             depth_m: self.reach_m - dist,
             normal: n,
             v_obstacle: [0.0; 3],
-            point_obstacle: [
-                self.centre[0] - n[0] * (self.reach_m),
-                self.centre[1] - n[1] * (self.reach_m),
-                0.0,
-            ],
+            // the foot on the axis, p − o, out by the reach towards p
+            point_obstacle: std::array::from_fn(|k| p[k] - o[k] - n[k] * self.reach_m),
             normal_turn_per_m: 1.0 / dist,
             part: 0,
         })
@@ -476,10 +500,7 @@ mod tests {
     #[test]
     fn a_straight_vein_across_a_post_takes_the_exact_integral_on_any_mesh() {
         let (r, d) = (150e-6, 140e-6);
-        let post = Post {
-            centre: [3e-6, 0.0],
-            reach_m: r,
-        };
+        let post = Post::upright([3e-6, 0.0], r);
         let a = (r * r - d * d).sqrt();
         let exact = 2.0 * law().stiffness_n_per_m2 * d * (r * ((a + r) / d).ln() - a);
         for n in [1, 3, 7, 40, 101] {
@@ -499,10 +520,7 @@ mod tests {
     /// The tangent is the derivative of the nodal forces (finite differences of the chain).
     #[test]
     fn the_tangent_is_the_derivative_of_the_forces() {
-        let post = Post {
-            centre: [1e-5, 0.0],
-            reach_m: 150e-6,
-        };
+        let post = Post::upright([1e-5, 0.0], 150e-6);
         let base = chain(6, 0.3e-3, 120e-6);
         let node = 3;
         for dir in 0..2 {

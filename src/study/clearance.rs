@@ -47,6 +47,10 @@ pub struct ClearanceSpec {
     /// The root's pitch α about the span, held [rad] (docs §5.13): the fold axis turns with it,
     /// out of the plane the strike bends the vein in. Needs the spatial wing when non-zero.
     pub pitch_rad: f64,
+    /// The post's tilt [rad]: its axis leans from the stroke axis towards the oncoming wing,
+    /// a = cos T·e_z − sin T·e_t (e_t the stroke direction at the post), so its normal leaves
+    /// the stroke plane. Needs the spatial wing when non-zero.
+    pub post_tilt_rad: f64,
 }
 
 impl Default for ClearanceSpec {
@@ -66,6 +70,7 @@ impl Default for ClearanceSpec {
             deflection: Deflection::LARGE_ROTATION,
             hht_alpha: 0.0,
             pitch_rad: 0.0,
+            post_tilt_rad: 0.0,
         }
     }
 }
@@ -127,13 +132,16 @@ impl ClearanceSpec {
                 ),
             ));
         }
+        check_post_tilt_deg(self.post_tilt_rad.to_degrees(), self.deflection)?;
         let r_vein = 0.5 * wing.min_diameter_m();
         let gap = self.radius_frac * wing.total_length_m() * self.post_angle_rad.sin();
-        if gap <= self.post_radius_m + r_vein {
+        // a tilted post cuts the stroke plane in an ellipse, R/cos T along the stroke
+        let reach = (self.post_radius_m + r_vein) / self.post_tilt_rad.cos();
+        if gap <= reach {
             return Err(Error::invalid(
                 "clearance",
                 "post_angle_deg",
-                format!("the post overlaps the wing at the start: its centre is {gap:.3e} m from the wing's line, less than post + vein radius {:.3e} m", self.post_radius_m + r_vein),
+                format!("the post overlaps the wing at the start: its centre is {gap:.3e} m from the wing's line, less than (post + vein radius)/cos(post tilt) = {reach:.3e} m"),
             ));
         }
         let steps = (self.post_angle_rad + self.max_base_angle_rad)
@@ -173,6 +181,8 @@ pub struct ClearanceCase {
     pub theta_c_deg: f64,
     /// The root's pitch about the span [deg].
     pub pitch_deg: f64,
+    /// The post's tilt towards the oncoming wing [deg].
+    pub post_tilt_deg: f64,
     pub cleared: bool,
     /// Base rotation from first contact to release (to the limit when not cleared) [deg].
     pub clear_base_angle_deg: f64,
@@ -354,8 +364,15 @@ pub fn run_case(
     let phi = spec.post_angle_rad;
     let mut contact = PostContact {
         post: Post {
-            centre: [r * phi.cos(), r * phi.sin()],
-            reach_m: spec.post_radius_m + 0.5 * w.min_diameter_m(),
+            axis: [
+                spec.post_tilt_rad.sin() * phi.sin(),
+                -spec.post_tilt_rad.sin() * phi.cos(),
+                spec.post_tilt_rad.cos(),
+            ],
+            ..Post::upright(
+                [r * phi.cos(), r * phi.sin()],
+                spec.post_radius_m + 0.5 * w.min_diameter_m(),
+            )
         },
         law: spec.law(&w),
         element_length_m: f.mesh().element_length.clone(),
@@ -396,6 +413,7 @@ pub fn run_case(
         deflection: spec.deflection,
         theta_c_deg: w.hinge.theta_c_rad.to_degrees(),
         pitch_deg: spec.pitch_rad.to_degrees(),
+        post_tilt_deg: spec.post_tilt_rad.to_degrees(),
         cleared: watch.released.is_some(),
         clear_base_angle_deg: (psi1 - psi0).to_degrees(),
         first_contact_s: t0,
@@ -432,6 +450,28 @@ pub const MAX_PITCH_DEG: f64 = 80.0;
 pub const MAX_PITCHES: usize = 64;
 
 /// A pitch of the study: within ±[`MAX_PITCH_DEG`], non-zero only on the spatial wing.
+/// The largest post tilt [deg].
+pub const MAX_POST_TILT_DEG: f64 = 60.0;
+
+/// A post tilt within ±[`MAX_POST_TILT_DEG`], non-zero only on the spatial wing.
+pub fn check_post_tilt_deg(tilt_deg: f64, deflection: Deflection) -> Result<()> {
+    if !(tilt_deg.is_finite() && tilt_deg.abs() <= MAX_POST_TILT_DEG) {
+        return Err(Error::invalid(
+            "clearance",
+            "post_tilt_deg",
+            format!("must lie within ±{MAX_POST_TILT_DEG} deg, got {tilt_deg}"),
+        ));
+    }
+    if tilt_deg != 0.0 && deflection != Deflection::Spatial {
+        return Err(Error::invalid(
+            "clearance",
+            "post_tilt_deg",
+            format!("a tilted post pushes the vein out of the stroke plane, which the planar {} wing cannot follow: give deflection spatial", deflection.name()),
+        ));
+    }
+    Ok(())
+}
+
 pub fn check_pitch_deg(pitch_deg: f64, deflection: Deflection) -> Result<()> {
     if !(pitch_deg.is_finite() && pitch_deg.abs() <= MAX_PITCH_DEG) {
         return Err(Error::invalid(
@@ -518,24 +558,27 @@ fn run_jobs(
 }
 
 impl ClearanceStudy {
-    /// The cases as a text table (a pitch column when any case is pitched).
+    /// The cases as a text table (pitch and post-tilt columns when any case has them).
     pub fn table(&self) -> String {
         let pitched = self.cases.iter().any(|c| c.pitch_deg != 0.0);
-        let pitch_col = |v: String| {
-            if pitched {
+        let tilted = self.cases.iter().any(|c| c.post_tilt_deg != 0.0);
+        let col = |on: bool, v: String| {
+            if on {
                 format!("{v:>9}")
             } else {
                 String::new()
             }
         };
+        let pitch_col = |v: String| col(pitched, v);
+        let tilt_col = |v: String| col(tilted, v);
         let mut s = format!(
-            "Clearance: post at r = {:.2} L, friction {}, base rate {:.1} rad/s\n{:<8}{:>9}{}{:>9}{:>12}{:>11}{:>13}{:>11}{:>15}{:>16}{:>10}{:>9}\n",
+            "Clearance: post at r = {:.2} L, friction {}, base rate {:.1} rad/s\n{:<8}{:>9}{}{}{:>9}{:>12}{:>11}{:>13}{:>11}{:>15}{:>16}{:>10}{:>9}\n",
             self.radius_frac, self.friction, self.rate_rad_per_s,
-            "case", "θc [°]", pitch_col("α [°]".into()), "cleared", "angle [°]", "t [µs]", "σ_pk [MPa]", "x_σ [mm]", "M_pk [mN·mm]", "ΔL [mm mN µs]", "θmax [°]", "slid"
+            "case", "θc [°]", pitch_col("α [°]".into()), tilt_col("tilt [°]".into()), "cleared", "angle [°]", "t [µs]", "σ_pk [MPa]", "x_σ [mm]", "M_pk [mN·mm]", "ΔL [mm mN µs]", "θmax [°]", "slid"
         );
         for c in &self.cases {
             s += &format!(
-                "{:<8}{:>9}{}{:>9}{:>12.2}{:>11.1}{:>13.3}{:>11.3}{:>15.4}{:>16.3}{:>10.2}{:>9.2}\n",
+                "{:<8}{:>9}{}{}{:>9}{:>12.2}{:>11.1}{:>13.3}{:>11.3}{:>15.4}{:>16.3}{:>10.2}{:>9.2}\n",
                 c.case.name(),
                 if c.case == WingCase::Buckle {
                     format!("{:.2}", c.theta_c_deg)
@@ -543,6 +586,7 @@ impl ClearanceStudy {
                     "-".into()
                 },
                 pitch_col(format!("{:.1}", c.pitch_deg)),
+                tilt_col(format!("{:.1}", c.post_tilt_deg)),
                 if c.cleared { "yes" } else { "no" },
                 c.clear_base_angle_deg,
                 c.contact_duration * 1e6,
