@@ -218,7 +218,7 @@ fn a_twisted_vein_has_the_von_mises_stress_of_pure_torsion() {
     let vein = SpatialVein::of_wing(&w, WingCase::Homog, HingeState::Intact, 0.3);
     let t = 1e-7;
     let shape = vein.static_tip_load([0.0; 3], [t, 0.0, 0.0], 4).unwrap();
-    let (vm, _) = dy.peak_von_mises_of(&shape.x, &shape.r);
+    let (vm, _) = dy.peak_stresses(&shape.x, &shape.r)[1];
     let d = w.min_diameter_m();
     let exact = 3f64.sqrt() * t * (d / 2.0) / (std::f64::consts::PI * d.powi(4) / 32.0);
     assert!((vm - exact).abs() < 1e-9 * exact, "{vm:e} vs {exact:e}");

@@ -675,6 +675,11 @@ pub trait Formulation: Send + Sync + std::fmt::Debug {
     fn root_reaction(&self, _d: &WingData) -> Option<[f64; 6]> {
         None
     }
+    /// The spatial vein's peak von Mises stress and where [Pa, m] (None for a planar
+    /// formulation).
+    fn peak_von_mises(&self, _d: &WingData) -> Option<(f64, f64)> {
+        None
+    }
     /// The spatial vein's 3D outputs in the root frame (None for a planar formulation).
     fn spatial_outputs(&self, _d: &WingData, _root: &RootPose) -> Option<SpatialOutputs> {
         None

@@ -905,7 +905,7 @@ impl SpatialDynamics {
         st.fd = tr.fd;
         st.root = tr.root;
         st.clamp_reaction = reaction;
-        st.damping_resultant = self.resultant_about_root(&st.x, &st.fd);
+        st.damping_resultant = self.resultant_about_root(st, &st.fd);
         st.t += h;
         st.steps += 1;
         st.newton_iterations += tr.iterations;
@@ -948,47 +948,35 @@ impl SpatialDynamics {
     /// Largest outer-fibre bending stress from the resultant moment √(M_y² + M_z²) over the
     /// element ends, and its material coordinate: (|σ| [Pa], x [m]).
     pub fn peak_stress(&self, st: &SpatialState) -> (f64, f64) {
-        let mut best = (0.0f64, 0.0f64);
-        let mut x0 = 0.0;
-        for (e, el) in self.vein.elements.iter().enumerate() {
-            let [(pa, ra), (pb, rb)] = self.vein.ends(e);
-            let (f, _) = el.forces(st.x[pa], &st.r[ra], st.x[pb], &st.r[rb]);
-            let spm = self.stress_per_moment[e];
-            let sa = f.bending_a[0].hypot(f.bending_a[1]) * spm[0];
-            let sb = f.bending_b[0].hypot(f.bending_b[1]) * spm[1];
-            if sa > best.0 {
-                best = (sa, x0);
-            }
-            if sb > best.0 {
-                best = (sb, x0 + el.l0);
-            }
-            x0 += el.l0;
-        }
-        best
+        self.peak_stresses(&st.x, &st.r)[0]
     }
 
     /// Largest von Mises stress √(σ² + 3τ²) over the element ends, σ from the resultant bending
     /// moment, τ = |T|·c/J with J = I_y + I_z (the polar moment; a circular section's torsion
     /// constant): (σ_vM [Pa], x [m]).
     pub fn peak_von_mises(&self, st: &SpatialState) -> (f64, f64) {
-        self.peak_von_mises_of(&st.x, &st.r)
+        self.peak_stresses(&st.x, &st.r)[1]
     }
 
-    /// [`peak_von_mises`](Self::peak_von_mises) of a shape (positions, rotations).
-    pub fn peak_von_mises_of(&self, x: &[V3], r: &[M3]) -> (f64, f64) {
-        let mut best = (0.0f64, 0.0f64);
+    /// The peak bending stress and the peak von Mises stress of a shape (positions, rotations)
+    /// in one pass over the element ends: [(σ, x), (σ_vM, x)] (see
+    /// [`peak_stress`](Self::peak_stress), [`peak_von_mises`](Self::peak_von_mises)).
+    pub fn peak_stresses(&self, x: &[V3], r: &[M3]) -> [(f64, f64); 2] {
+        let mut best = [(0.0f64, 0.0f64); 2];
         let mut x0 = 0.0;
         for (e, el) in self.vein.elements.iter().enumerate() {
             let [(pa, ra), (pb, rb)] = self.vein.ends(e);
             let (f, _) = el.forces(x[pa], &r[ra], x[pb], &r[rb]);
             let spm = self.stress_per_moment[e];
             let share = el.ei_z / (el.ei_y + el.ei_z);
-            for (end, m, x) in [(0, f.bending_a, x0), (1, f.bending_b, x0 + el.l0)] {
+            for (end, m, at) in [(0, f.bending_a, x0), (1, f.bending_b, x0 + el.l0)] {
                 let sigma = m[0].hypot(m[1]) * spm[end];
                 let tau = f.torsion.abs() * spm[end] * share;
                 let vm = (sigma * sigma + 3.0 * tau * tau).sqrt();
-                if vm > best.0 {
-                    best = (vm, x);
+                for (b, v) in best.iter_mut().zip([sigma, vm]) {
+                    if v > b.0 {
+                        *b = (v, at);
+                    }
                 }
             }
             x0 += el.l0;
@@ -1070,11 +1058,7 @@ impl SpatialDynamics {
         }
         let mut p = vec![0.0; self.n_dofs];
         self.mass_times(&st.x, &st.r, &v, &mut p);
-        let linear = self
-            .pos
-            .iter()
-            .fold([0.0; 3], |s, &o| add(s, [p[o], p[o + 1], p[o + 2]]));
-        (linear, self.moment_about_root(st, &p))
+        (self.force_sum(&p), self.moment_about_root(st, &p))
     }
 
     /// Angular momentum about the root: Σ_j x_j × p_j + L_j [kg m²/s].
@@ -1090,20 +1074,18 @@ impl SpatialDynamics {
         std::array::from_fn(|k| st.clamp_reaction[k] - st.damping_resultant[k])
     }
 
-    /// The resultant of a DOF vector's forces, and its moment about the root with the rotation
-    /// rows' moments: [force, moment].
-    fn resultant_about_root(&self, x: &[V3], v: &[f64]) -> [f64; 6] {
-        let (mut f, mut m) = ([0.0; 3], [0.0; 3]);
-        for (j, xj) in x.iter().enumerate() {
-            let o = self.pos[j];
-            let fj = [v[o], v[o + 1], v[o + 2]];
-            f = add(f, fj);
-            m = add(m, cross(*xj, fj));
-        }
-        for &o in &self.rot {
-            m = add(m, [v[o], v[o + 1], v[o + 2]]);
-        }
+    /// The resultant of a DOF vector's forces and its moment about the root (with the rotation
+    /// rows' moments): [force, moment].
+    fn resultant_about_root(&self, st: &SpatialState, v: &[f64]) -> [f64; 6] {
+        let (f, m) = (self.force_sum(v), self.moment_about_root(st, v));
         [f[0], f[1], f[2], m[0], m[1], m[2]]
+    }
+
+    /// Σ_j of a DOF vector's position rows.
+    fn force_sum(&self, v: &[f64]) -> V3 {
+        self.pos
+            .iter()
+            .fold([0.0; 3], |s, &o| add(s, [v[o], v[o + 1], v[o + 2]]))
     }
 
     /// Moment of the current load about the root [N m].

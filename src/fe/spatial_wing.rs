@@ -332,6 +332,9 @@ impl Formulation for SpatialWing {
     fn root_reaction(&self, d: &WingData) -> Option<[f64; 6]> {
         Some(self.dynamics.carrier_reaction(self.data(d)))
     }
+    fn peak_von_mises(&self, d: &WingData) -> Option<(f64, f64)> {
+        Some(self.dynamics.peak_von_mises(self.data(d)))
+    }
     fn spatial_outputs(&self, d: &WingData, root: &RootPose) -> Option<SpatialOutputs> {
         let (dy, st) = (&self.dynamics, self.data(d));
         let r0 = root.attitude().rotation;

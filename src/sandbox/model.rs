@@ -57,7 +57,7 @@ pub const RIGID_BODY_INERTIA_RATIO: f64 = 10.0;
 /// mass (s_e: an element's middle along the span, arm: root − centre of mass).
 fn check_rigid_body_heavy(scene: &Scene, mesh: &crate::fe::formulation::Mesh) -> Result<()> {
     let b = &scene.body;
-    let arm = Vector::from(b.root_position_m) - Vector::from(b.initial_centre_of_mass_m());
+    let arm = Vector::from(b.root_arm_m());
     let wing_mass: f64 = mesh.element_mass_kg.iter().sum();
     let bound: f64 = (0..mesh.elements())
         .map(|e| {
@@ -106,12 +106,8 @@ pub struct RigidBodyState {
 impl RigidBodyState {
     /// The body's rotation since t = 0 after τ of the step, exp(τω)·Q.
     pub fn turn_after(&self, tau: f64) -> M3 {
-        mat_mul(&exp_so3(arr3(self.omega * tau)), &self.turn)
+        mat_mul(&exp_so3((self.omega * tau).to_array()), &self.turn)
     }
-}
-
-fn arr3(v: Vector) -> [f64; 3] {
-    [v.x, v.y, v.z]
 }
 
 impl SandboxModel {
@@ -250,8 +246,7 @@ impl SandboxModel {
             // the stroke rides the body: B = Pᵀ exp(τω) Q P in the wing's frame
             let tau = t - t_step;
             let p = &self.plane;
-            let cols = [p.e1, p.e2, p.axis].map(arr3);
-            let pm: M3 = std::array::from_fn(|i| std::array::from_fn(|j| cols[j][i]));
+            let pm = p.matrix();
             let b = mat_mul(&transpose(&pm), &mat_mul(&rb.turn_after(tau), &pm));
             let carrier = Carrier {
                 rotation: b,

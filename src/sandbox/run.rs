@@ -186,7 +186,7 @@ impl Sandbox {
         if m.body_is_rigid() {
             let b = &m.scene.body;
             let omega = Vector::from(mat_vec(&b.initial_axes(), b.angular_velocity_rad_s));
-            let arm = root_arm(m);
+            let arm = Vector::from(m.scene.body.root_arm_m());
             body.v_m_s = Vector::from(b.velocity_m_s) + omega.cross(arm);
             body.rigid = Some(RigidBodyState {
                 turn: crate::fe::rotation::IDENTITY,
@@ -760,10 +760,7 @@ fn observe_substep(
         hinge_angle: fe.hinge_angle(),
         tip_deflection: fe.tip_deflection(&root),
         buckled: fe.is_buckled(),
-        peak_von_mises: m
-            .form
-            .spatial_outputs(&d.wing, &root.fe())
-            .map_or(0.0, |s| s.peak_von_mises.0),
+        peak_von_mises: m.form.peak_von_mises(&d.wing).map_or(0.0, |s| s.0),
     };
     let names = |o: usize| m.world.obstacles[o].name.clone();
     let rate = body_rate(m, &d.body);
@@ -839,12 +836,6 @@ fn rapier_step(
     }
 }
 
-/// The rigid body's arm from its centre of mass to the wing root at t = 0 (world) [m].
-fn root_arm(m: &SandboxModel) -> Vector {
-    let b = &m.scene.body;
-    Vector::from(b.root_position_m) - Vector::from(b.initial_centre_of_mass_m())
-}
-
 /// The body's angular velocity about the stroke axis and, a rigid body's, in its own axes.
 fn body_rate(m: &SandboxModel, body: &BodyRotation) -> BodyRate {
     match &body.rigid {
@@ -904,7 +895,7 @@ fn move_rigid_body(
     rb.set_position(Pose::from_parts(com_mm, rot), true);
     let v_cm = Vector::from(velocity_mm_ms_to_m_s(rb.linvel()));
     let omega = Vector::from(angvel_per_ms_to_per_s(rb.angvel()));
-    let arm = Vector::from(mat_vec(&turn, arr(root_arm(m))));
+    let arm = Vector::from(mat_vec(&turn, m.scene.body.root_arm_m()));
     let root_m = com_mm / MM_PER_M + arm;
     let v_root = v_cm + omega.cross(arm);
     d.body.x_m = root_m - Vector::from(m.scene.body.root_position_m);

@@ -174,6 +174,12 @@ impl BodySpec {
         self.centre_of_mass_m.unwrap_or(self.root_position_m)
     }
 
+    /// The rigid body's arm from its centre of mass to the wing root at t = 0 (world) [m].
+    pub fn root_arm_m(&self) -> [f64; 3] {
+        let c = self.initial_centre_of_mass_m();
+        std::array::from_fn(|k| self.root_position_m[k] - c[k])
+    }
+
     /// `[body]` of kind "rigid": mass, inertia (a rigid body's: each moment at most the sum of
     /// the other two), pose and velocities within bounds; the planar body's fields refused.
     fn check_rigid(&self, src: &str, flight: bool) -> Result<()> {

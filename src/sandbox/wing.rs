@@ -69,6 +69,11 @@ impl StrokePlane {
         }
         w * MM_PER_M
     }
+    /// P = [e₁ e₂ axis] (columns): wing-frame components to world.
+    pub fn matrix(&self) -> [[f64; 3]; 3] {
+        let cols = [self.e1, self.e2, self.axis].map(|v| v.to_array());
+        std::array::from_fn(|i| std::array::from_fn(|j| cols[j][i]))
+    }
     /// A world vector in wing-frame components.
     #[inline]
     pub fn components(&self, v: Vector) -> [f64; 3] {

@@ -455,36 +455,49 @@ pub const MAX_POST_TILT_DEG: f64 = 60.0;
 
 /// A post tilt within ±[`MAX_POST_TILT_DEG`], non-zero only on the spatial wing.
 pub fn check_post_tilt_deg(tilt_deg: f64, deflection: Deflection) -> Result<()> {
-    if !(tilt_deg.is_finite() && tilt_deg.abs() <= MAX_POST_TILT_DEG) {
-        return Err(Error::invalid(
-            "clearance",
-            "post_tilt_deg",
-            format!("must lie within ±{MAX_POST_TILT_DEG} deg, got {tilt_deg}"),
-        ));
-    }
-    if tilt_deg != 0.0 && deflection != Deflection::Spatial {
-        return Err(Error::invalid(
-            "clearance",
-            "post_tilt_deg",
-            format!("a tilted post pushes the vein out of the stroke plane, which the planar {} wing cannot follow: give deflection spatial", deflection.name()),
-        ));
-    }
-    Ok(())
+    check_spatial_angle(
+        ("post_tilt_deg", "must lie"),
+        tilt_deg,
+        MAX_POST_TILT_DEG,
+        deflection,
+        "a tilted post pushes the vein out of the stroke plane",
+    )
 }
 
 pub fn check_pitch_deg(pitch_deg: f64, deflection: Deflection) -> Result<()> {
-    if !(pitch_deg.is_finite() && pitch_deg.abs() <= MAX_PITCH_DEG) {
+    check_spatial_angle(
+        ("pitch_deg", "each pitch must lie"),
+        pitch_deg,
+        MAX_PITCH_DEG,
+        deflection,
+        "a pitched root turns the fold axis out of the stroke plane",
+    )
+}
+
+/// An angle `(field, what)` within ±`max_deg`, non-zero only on the spatial wing (`why` the
+/// planar wing cannot follow it).
+fn check_spatial_angle(
+    (field, what): (&str, &str),
+    deg: f64,
+    max_deg: f64,
+    deflection: Deflection,
+    why: &str,
+) -> Result<()> {
+    if !(deg.is_finite() && deg.abs() <= max_deg) {
         return Err(Error::invalid(
             "clearance",
-            "pitch_deg",
-            format!("each pitch must lie within ±{MAX_PITCH_DEG} deg, got {pitch_deg}"),
+            field,
+            format!("{what} within ±{max_deg} deg, got {deg}"),
         ));
     }
-    if pitch_deg != 0.0 && deflection != Deflection::Spatial {
+    if deg != 0.0 && deflection != Deflection::Spatial {
         return Err(Error::invalid(
             "clearance",
-            "pitch_deg",
-            format!("a pitched root turns the fold axis out of the stroke plane, which the planar {} wing cannot follow: give deflection spatial", deflection.name()),
+            field,
+            format!(
+                "{why}, which the planar {} wing cannot follow: give deflection spatial",
+                deflection.name()
+            ),
         ));
     }
     Ok(())
