@@ -263,8 +263,9 @@ fn undamped_spatial_motion_keeps_its_energy_at_second_order_in_the_step() {
         assert!(tip[1].abs() + tip[2].abs() > 1e-3 * l, "{tip:?}");
         worst
     };
-    let (coarse, fine) = (residual(2e-6), residual(1e-6));
-    eprintln!("energy residual {coarse:.2e} at 2 µs, {fine:.2e} at 1 µs");
+    let (coarse, fine) = (residual(2e-6), residual(0.5e-6));
+    eprintln!("energy residual {coarse:.2e} at 2 µs, {fine:.2e} at 0.5 µs");
     assert!(coarse < 1e-4, "{coarse:e}");
-    assert!(coarse / fine > 3.0, "{coarse:e} at 2 µs, {fine:e} at 1 µs");
+    // 16 at second order; above 8 even where the modes near 1/h are not yet asymptotic
+    assert!(coarse / fine > 8.0, "{coarse:e} at 2 µs, {fine:e} at 0.5 µs");
 }

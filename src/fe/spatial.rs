@@ -201,27 +201,132 @@ impl SpatialElement {
     /// The internal forces at nodes (x_a, R_a), (x_b, R_b) (see the module's text).
     pub fn forces(&self, xa: V3, ra: &M3, xb: V3, rb: &M3) -> (SpatialForces, SpatialLocal) {
         let r = self.resolve(xa, ra, xb, rb);
-        let fb = add(scale(r.n, r.e[0]), scale(1.0 / r.loc.l, r.bending_force()));
-        let [moment_a, moment_b] = r.moments();
-        (
-            SpatialForces {
-                force_a: scale(-1.0, fb),
-                moment_a,
-                force_b: fb,
-                moment_b,
-                axial: r.n,
-                torsion: r.t,
-                bending_a: [r.ma_bar[1], r.ma_bar[2]],
-                bending_b: [r.mb_bar[1], r.mb_bar[2]],
-            },
-            r.loc,
-        )
+        (r.forces(), r.loc)
+    }
+
+    /// The element resolved once at (x_a, R_a), (x_b, R_b) with its 12 unit variations: what
+    /// one Newton evaluation reads (forces, B, the tangent) from a single pass.
+    pub fn kernel(&self, xa: V3, ra: &M3, xb: V3, rb: &M3) -> ElementKernel {
+        let r = self.resolve(xa, ra, xb, rb);
+        let vars: [Variation; 12] = std::array::from_fn(|c| r.variation(unit_variation(c)));
+        let mut b = [[0.0; 12]; 7];
+        for (c, v) in vars.iter().enumerate() {
+            b[0][c] = v.dl;
+            for i in 0..3 {
+                b[1 + i][c] = v.dtha[i];
+                b[4 + i][c] = v.dthb[i];
+            }
+        }
+        ElementKernel { r, vars, b }
+    }
+}
+
+/// The variation of DOF c alone (c = 3·block + axis; blocks δx_a, δw_a, δx_b, δw_b).
+fn unit_variation(c: usize) -> [V3; 4] {
+    let mut unit = [[0.0; 3]; 4];
+    unit[c / 3][c % 3] = 1.0;
+    unit
+}
+
+/// One element resolved for a Newton evaluation (see [`SpatialElement::kernel`]).
+pub struct ElementKernel {
+    r: Resolved,
+    vars: [Variation; 12],
+    /// B: the local strain rates (l̇, θ̄̇_a, θ̄̇_b) per nodal velocity and spin.
+    pub b: [[f64; 12]; 7],
+}
+
+impl ElementKernel {
+    pub fn local(&self) -> &SpatialLocal {
+        &self.r.loc
+    }
+
+    /// The elastic internal forces.
+    pub fn forces(&self) -> SpatialForces {
+        self.r.forces()
+    }
+
+    /// B·v: the local strain rates of the nodal velocities and spins v.
+    pub fn strain_rates(&self, v: &[f64; 12]) -> [f64; 7] {
+        std::array::from_fn(|p| (0..12).map(|c| self.b[p][c] * v[c]).sum())
+    }
+
+    /// ∂(Bᵀ(σ + s))/∂q, σ the elastic local forces: the consistent tangent whose geometric
+    /// part also carries the local forces s (the strain-rate damping's), s held fixed.
+    pub fn tangent(&self, el: &SpatialElement, s: &[f64; 7]) -> [[f64; 12]; 12] {
+        let mut r = self.r;
+        r.n += s[0];
+        r.ma_bar = add(r.ma_bar, [s[1], s[2], s[3]]);
+        r.mb_bar = add(r.mb_bar, [s[4], s[5], s[6]]);
+        r.ma_t = mat_t_vec(&r.tia, r.ma_bar);
+        r.mb_t = mat_t_vec(&r.tib, r.mb_bar);
+        r.s = add(r.ma_t, r.mb_t);
+        el.tangent_of(&r, &self.vars)
+    }
+
+    /// ∂(B(q)·v)/∂q at fixed nodal velocities and spins v: how the strain rates of v change
+    /// with the configuration (the strain-rate damping's share of the tangent, B's frame, δq̄,
+    /// ω̄ and T⁻¹ varied along each unit variation).
+    pub fn strain_rate_derivative(&self, v: &[f64; 12]) -> [[f64; 12]; 7] {
+        let r = &self.r;
+        let fr = &r.loc.frame;
+        let [e1, e2, e3] = r.e;
+        let l = r.loc.l;
+        let blk = |k: usize| [v[3 * k], v[3 * k + 1], v[3 * k + 2]];
+        let (wa, wb) = (blk(1), blk(3));
+        let ddx = sub(blk(2), blk(0));
+        let dq_v = scale(0.5, add(cross(wa, r.qa), cross(wb, r.qb)));
+        let (e2d, e3d) = (dot(e2, ddx), dot(e3, ddx));
+        let num1 = -r.qe1 * e3d / l + dot(dq_v, e3);
+        let dwr_v = mat_vec(fr, [num1 / r.nu, -e3d / l, e2d / l]);
+        let (ya, yb) = (sub(wa, dwr_v), sub(wb, dwr_v));
+        let (ua, ub) = (mat_t_vec(fr, ya), mat_t_vec(fr, yb));
+        let mut out = [[0.0; 12]; 7];
+        for (c, vc) in self.vars.iter().enumerate() {
+            let [_, dwa_c, _, dwb_c] = unit_variation(c);
+            let (de1, de2, de3) = (cross(vc.dwr, e1), cross(vc.dwr, e2), cross(vc.dwr, e3));
+            let dl = vc.dl;
+            let d_dq_v = scale(
+                0.5,
+                add(cross(wa, cross(dwa_c, r.qa)), cross(wb, cross(dwb_c, r.qb))),
+            );
+            let dqe1 = dot(vc.dq, e1) + dot(r.q, de1);
+            let dnu = dot(vc.dq, e2) + dot(r.q, de2);
+            let (de2d, de3d) = (dot(de2, ddx), dot(de3, ddx));
+            let dnum1 = -dqe1 * e3d / l - r.qe1 * de3d / l
+                + r.qe1 * e3d * dl / (l * l)
+                + dot(d_dq_v, e3)
+                + dot(dq_v, de3);
+            let dw_bar = [
+                dnum1 / r.nu - num1 * dnu / (r.nu * r.nu),
+                -de3d / l + e3d * dl / (l * l),
+                de2d / l - e2d * dl / (l * l),
+            ];
+            let d_dwr_v = add(cross(vc.dwr, dwr_v), mat_vec(fr, dw_bar));
+            // θ̄̇ = T⁻¹·R_rᵀ(w − δw_r(v)); T⁻¹(θ)·u varies as T⁻ᵀ(−θ)·u along −δθ
+            let end = |y: V3, u: V3, theta: V3, tinv: &M3, dtheta: V3| {
+                let du = scale(-1.0, mat_t_vec(fr, add(cross(vc.dwr, y), d_dwr_v)));
+                add(
+                    d_dexp_inv_t(scale(-1.0, theta), u, scale(-1.0, dtheta)),
+                    mat_vec(tinv, du),
+                )
+            };
+            let da = end(ya, ua, r.loc.theta_a, &r.tia, vc.dtha);
+            let db = end(yb, ub, r.loc.theta_b, &r.tib, vc.dthb);
+            out[0][c] = dot(de1, ddx);
+            for i in 0..3 {
+                out[1 + i][c] = da[i];
+                out[4 + i][c] = db[i];
+            }
+        }
+        out
     }
 }
 
 /// An element's configuration resolved for its forces and tangent: the local state, N, T and
 /// the local moments m̄ and m̃ = T⁻ᵀm̄ with T⁻¹ at both ends, S = m̃_a + m̃_b, the frame
 /// e₁, e₂, e₃, the sections' y axes q_a, q_b, their mean q, q·e₁ and ν = q·e₂.
+#[derive(Clone, Copy)]
 struct Resolved {
     loc: SpatialLocal,
     n: f64,
@@ -242,6 +347,25 @@ struct Resolved {
 }
 
 impl Resolved {
+    /// The internal forces of the resolved stresses (see the module's text).
+    fn forces(&self) -> SpatialForces {
+        let fb = add(
+            scale(self.n, self.e[0]),
+            scale(1.0 / self.loc.l, self.bending_force()),
+        );
+        let [moment_a, moment_b] = self.moments();
+        SpatialForces {
+            force_a: scale(-1.0, fb),
+            moment_a,
+            force_b: fb,
+            moment_b,
+            axial: self.n,
+            torsion: self.t,
+            bending_a: [self.ma_bar[1], self.ma_bar[2]],
+            bending_b: [self.mb_bar[1], self.mb_bar[2]],
+        }
+    }
+
     /// η = (q·e₁)/(q·e₂).
     fn eta(&self) -> f64 {
         self.qe1 / self.nu
@@ -271,6 +395,7 @@ impl Resolved {
 
 /// The first variation of an element's frame and local strains along (δx_a, δw_a, δx_b, δw_b):
 /// the mean y axis δq, the frame's spin δw_r, δl and δθ̄ at both ends.
+#[derive(Clone, Copy)]
 struct Variation {
     dq: V3,
     dwr: V3,
@@ -337,7 +462,11 @@ impl SpatialElement {
     /// ω̄₂ = −e₃·Δδx/l, ω̄₃ = e₂·Δδx/l; δθ̄ = T⁻¹R_rᵀ(δw − δw_r)). Not symmetric away from
     /// equilibrium.
     pub fn tangent(&self, xa: V3, ra: &M3, xb: V3, rb: &M3) -> [[f64; 12]; 12] {
-        let r = self.resolve(xa, ra, xb, rb);
+        self.kernel(xa, ra, xb, rb).tangent(self, &[0.0; 7])
+    }
+
+    /// The tangent of a resolved configuration from its 12 unit variations.
+    fn tangent_of(&self, r: &Resolved, vars: &[Variation; 12]) -> [[f64; 12]; 12] {
         let (loc, n, s, q, qa, qb) = (&r.loc, r.n, r.s, r.q, r.qa, r.qb);
         let (ma_bar, mb_bar, ma_t, mb_t, tia, tib) =
             (r.ma_bar, r.mb_bar, r.ma_t, r.mb_t, r.tia, r.tib);
@@ -348,17 +477,15 @@ impl SpatialElement {
         let k = r.k();
         let fb_bend = r.bending_force();
         let mut out = [[0.0; 12]; 12];
-        for c in 0..12 {
-            let mut unit = [[0.0; 3]; 4];
-            unit[c / 3][c % 3] = 1.0;
-            let [_, dwa, _, dwb] = unit;
+        for (c, var) in vars.iter().enumerate() {
+            let [_, dwa, _, dwb] = unit_variation(c);
             let Variation {
                 dq,
                 dwr,
                 dl,
                 dtha,
                 dthb,
-            } = r.variation(unit);
+            } = *var;
             let (de1, de2, de3) = (cross(dwr, e1), cross(dwr, e2), cross(dwr, e3));
             let dn = self.ea * dl / self.l0;
             let (_, dma_bar, dmb_bar) = self.local_moments(dtha, dthb);
@@ -412,19 +539,7 @@ impl SpatialElement {
     /// B, the rates of the local strains (l̇, θ̄̇_a, θ̄̇_b) per nodal velocity and spin
     /// (columns δx_a, δw_a, δx_b, δw_b): f_int = Bᵀ(N, m̄_a, m̄_b).
     pub fn strain_rate_matrix(&self, xa: V3, ra: &M3, xb: V3, rb: &M3) -> [[f64; 12]; 7] {
-        let r = self.resolve(xa, ra, xb, rb);
-        let mut b = [[0.0; 12]; 7];
-        for c in 0..12 {
-            let mut unit = [[0.0; 3]; 4];
-            unit[c / 3][c % 3] = 1.0;
-            let v = r.variation(unit);
-            b[0][c] = v.dl;
-            for i in 0..3 {
-                b[1 + i][c] = v.dtha[i];
-                b[4 + i][c] = v.dthb[i];
-            }
-        }
-        b
+        self.kernel(xa, ra, xb, rb).b
     }
 
     /// D·ε for local strain increments ε = (δl, δθ̄_a, δθ̄_b): (δN, δm̄_a, δm̄_b).
@@ -1024,6 +1139,109 @@ mod tests {
                     assert!(
                         (a - b).abs() < 1e-6 * b.abs() + 1e-9 * big,
                         "config {k} [{r}][{c}]: {a:e} vs {b:e}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// Central differences of `f` over the 12 variations (translations, spatial spins).
+    fn differences<const N: usize>(
+        el: &SpatialElement,
+        (xa, ra, xb, rb): (V3, M3, V3, M3),
+        f: impl Fn(V3, &M3, V3, &M3) -> [f64; N],
+    ) -> [[f64; 12]; N] {
+        use super::super::rotation::spun;
+        let mut out = [[0.0; 12]; N];
+        for c in 0..12usize {
+            let h = if (c / 3) % 2 == 0 { 1e-6 * el.l0 } else { 1e-6 };
+            let mut d = [0.0; 3];
+            d[c % 3] = h;
+            let at = |sign: f64| {
+                let dv = scale(sign, d);
+                match c / 3 {
+                    0 => f(add(xa, dv), &ra, xb, &rb),
+                    1 => f(xa, &spun(dv, &ra), xb, &rb),
+                    2 => f(xa, &ra, add(xb, dv), &rb),
+                    _ => f(xa, &ra, xb, &spun(dv, &rb)),
+                }
+            };
+            let (p, m) = (at(1.0), at(-1.0));
+            for (r, row) in out.iter_mut().enumerate() {
+                row[c] = (p[r] - m[r]) / (2.0 * h);
+            }
+        }
+        out
+    }
+
+    /// The strain-rate damping f = Bᵀ(q)·D·B(q)·v at fixed nodal velocities v: its
+    /// configuration derivative, the tangent's geometric part of s = D·B·v plus Bᵀ·D·∂(B·v)/∂q,
+    /// equals central differences, entry by entry (both parts checked apart too).
+    #[test]
+    fn the_damping_tangent_is_the_derivative_of_the_damping_force() {
+        let el = element();
+        // velocities of a deforming, turning element: 0.3 m/s, 200 rad/s, mixed directions
+        let v: [f64; 12] = std::array::from_fn(|c| {
+            let w = ((c * 7 + 3) as f64).sin();
+            if (c / 3) % 2 == 0 {
+                0.3 * w
+            } else {
+                200.0 * w
+            }
+        });
+        for k in 0..4 {
+            let cfg = configuration(k);
+            let (xa, ra, xb, rb) = cfg;
+            let ker = el.kernel(xa, &ra, xb, &rb);
+            let s = el.local_stiffness_apply(&ker.strain_rates(&v));
+            let (with_s, without) = (ker.tangent(&el, &s), ker.tangent(&el, &[0.0; 7]));
+            let q = ker.strain_rate_derivative(&v);
+            let dq = {
+                let mut dq = [[0.0; 12]; 7];
+                for c in 0..12 {
+                    let col = el.local_stiffness_apply(&std::array::from_fn(|p| q[p][c]));
+                    for p in 0..7 {
+                        dq[p][c] = col[p];
+                    }
+                }
+                dq
+            };
+            let an: [[f64; 12]; 12] = std::array::from_fn(|r| {
+                std::array::from_fn(|c| {
+                    with_s[r][c] - without[r][c]
+                        + (0..7).map(|p| ker.b[p][r] * dq[p][c]).sum::<f64>()
+                })
+            });
+            let fd: [[f64; 12]; 12] = differences(&el, cfg, |xa, ra, xb, rb| {
+                let ker = el.kernel(xa, ra, xb, rb);
+                let s = el.local_stiffness_apply(&ker.strain_rates(&v));
+                std::array::from_fn(|r| (0..7).map(|p| ker.b[p][r] * s[p]).sum())
+            });
+            let rates = differences(&el, cfg, |xa, ra, xb, rb| {
+                el.kernel(xa, ra, xb, rb).strain_rates(&v)
+            });
+            let w = |i: usize| if (i / 3) % 2 == 0 { 1.0 } else { 1.0 / el.l0 };
+            let big = (0..144)
+                .map(|i| (fd[i / 12][i % 12] * w(i / 12) / w(i % 12)).abs())
+                .fold(0.0, f64::max);
+            for r in 0..12 {
+                for c in 0..12 {
+                    let (a, b) = (an[r][c] * w(r) / w(c), fd[r][c] * w(r) / w(c));
+                    assert!(
+                        (a - b).abs() < 1e-6 * b.abs() + 1e-8 * big,
+                        "config {k} [{r}][{c}]: {a:e} vs {b:e}"
+                    );
+                }
+            }
+            let big_q = (0..84)
+                .map(|i| (rates[i / 12][i % 12] / w(i % 12)).abs())
+                .fold(0.0, f64::max);
+            for p in 0..7 {
+                for c in 0..12 {
+                    let (a, b) = (q[p][c] / w(c), rates[p][c] / w(c));
+                    assert!(
+                        (a - b).abs() < 1e-6 * b.abs() + 1e-8 * big_q,
+                        "config {k} dB.v [{p}][{c}]: {a:e} vs {b:e}"
                     );
                 }
             }

@@ -32,7 +32,7 @@ use super::params::WingParams;
 use super::rotation::{
     add, cross, log_so3, mat_mul, mat_t_vec, mat_vec, scale, sub, transpose, M3, V3,
 };
-use super::spatial::{SpatialHinge, SpatialShape, SpatialVein};
+use super::spatial::{ElementKernel, SpatialElement, SpatialHinge, SpatialShape, SpatialVein};
 use crate::error::{Error, Result, Station};
 
 /// Half-bandwidth of the spatial vein's Jacobian.
@@ -287,7 +287,7 @@ impl SpatialDynamics {
     }
 
     /// f_int, f_d (state `s`, root spin ω₀) and M·acc at (x, R, vel) added into `out`, and with
-    /// `jac = (J, [c_m, c_k, c_c])` the Jacobian c_m·M + c_k·K_t + c_c·C. Returns the beams'
+    /// `jac` the Jacobian c_m·M + c_k·K_t + c_c·C (see [`NewtonJacobian`]). Returns the beams'
     /// strain energy (the hinge's two stiff relative rotations included).
     #[allow(clippy::too_many_arguments)]
     fn evaluate(
@@ -299,7 +299,7 @@ impl SpatialDynamics {
         omega_root: V3,
         s: HingeState,
         out: Terms,
-        mut jac: Option<(&mut Jac, [f64; 3])>,
+        mut jac: Option<NewtonJacobian>,
     ) -> f64 {
         let i = WingModel::state_index(s);
         let ray = self.damping[i];
@@ -307,60 +307,44 @@ impl SpatialDynamics {
         for (e, el) in self.vein.elements.iter().enumerate() {
             let [(pa, ra), (pb, rb)] = self.vein.ends(e);
             let d = self.element_dofs(e);
-            let (xa, xb) = (x[pa], x[pb]);
-            let (fe, loc) = el.forces(xa, &r[ra], xb, &r[rb]);
-            energy += el.energy(&loc);
-            for (b, v) in fe.blocks().iter().enumerate() {
+            let ker = el.kernel(x[pa], &r[ra], x[pb], &r[rb]);
+            energy += el.energy(ker.local());
+            for (b, v) in ker.forces().blocks().iter().enumerate() {
                 for k in 0..3 {
                     out.fint[d[3 * b + k]] += v[k];
                 }
             }
-            let mg = rotated_mass(&SpatialVein::element_mass(el), &loc.frame);
+            let mg = rotated_mass(&SpatialVein::element_mass(el), &ker.local().frame);
             let ve: [f64; 12] = std::array::from_fn(|k| vel[d[k]]);
             let ae: [f64; 12] = std::array::from_fn(|k| acc[d[k]]);
             // the motion relative to the root's rigid rotation: v − ω₀ × x, ω − ω₀
             let mut vr = ve;
-            for (node, xn) in [(0, xa), (6, xb)] {
+            for (node, xn) in [(0, x[pa]), (6, x[pb])] {
                 let rigid = cross(omega_root, xn);
                 for k in 0..3 {
                     vr[node + k] -= rigid[k];
                     vr[node + 3 + k] -= omega_root[k];
                 }
             }
-            let bm = el.strain_rate_matrix(xa, &r[ra], xb, &r[rb]);
-            let eps: [f64; 7] = std::array::from_fn(|p| (0..12).map(|c| bm[p][c] * ve[c]).sum());
-            let sd = el.local_stiffness_apply(&eps);
+            // the strain-rate damping's local forces b·D·B·v
+            let sd = el
+                .local_stiffness_apply(&ker.strain_rates(&ve))
+                .map(|v| ray.stiffness_coeff * v);
             for p in 0..12 {
                 let (mut m_a, mut m_v) = (0.0, 0.0);
                 for c in 0..12 {
                     m_a += mg[p][c] * ae[c];
                     m_v += mg[p][c] * vr[c];
                 }
-                let bs: f64 = (0..7).map(|k| bm[k][p] * sd[k]).sum();
+                let bs: f64 = (0..7).map(|k| ker.b[k][p] * sd[k]).sum();
                 out.ma[d[p]] += m_a;
-                out.fd[d[p]] += ray.mass_coeff * m_v + ray.stiffness_coeff * bs;
+                out.fd[d[p]] += ray.mass_coeff * m_v + bs;
             }
-            if let Some((jm, [cm, ck, cc])) = jac.as_mut() {
-                let kt = el.tangent(xa, &r[ra], xb, &r[rb]);
-                let db: [[f64; 12]; 7] = {
-                    let mut db = [[0.0; 12]; 7];
-                    for c in 0..12 {
-                        let col = el.local_stiffness_apply(&std::array::from_fn(|k| bm[k][c]));
-                        for k in 0..7 {
-                            db[k][c] = col[k];
-                        }
-                    }
-                    db
-                };
-                let block: [[f64; 12]; 12] = std::array::from_fn(|p| {
-                    std::array::from_fn(|c| {
-                        let bdb: f64 = (0..7).map(|k| bm[k][p] * db[k][c]).sum();
-                        *cm * mg[p][c]
-                            + *ck * kt[p][c]
-                            + *cc * (ray.mass_coeff * mg[p][c] + ray.stiffness_coeff * bdb)
-                    })
-                });
-                jm.add_block(&d, &block);
+            if let Some(nj) = jac.as_mut() {
+                let spins = [&nj.spin_map[ra], &nj.spin_map[rb]];
+                let block =
+                    element_jacobian(el, &ker, &mg, &ve, &sd, ray, omega_root, nj.coeffs, spins);
+                nj.jac.add_block(&d, &block);
             }
         }
         if let Some(h) = self.hinge_in(s) {
@@ -379,7 +363,7 @@ impl SpatialDynamics {
         vel: &[f64],
         i: usize,
         out: Terms,
-        jac: Option<(&mut Jac, [f64; 3])>,
+        jac: Option<NewtonJacobian>,
     ) -> f64 {
         let nn = self.vein.nodes();
         let (rm, rp) = (&r[h.node], &r[nn]);
@@ -404,7 +388,12 @@ impl SpatialDynamics {
             out.fd[om + k] -= md[k];
             out.fd[op + k] += md[k];
         }
-        if let Some((jm, [_, ck, cc])) = jac {
+        if let Some(NewtonJacobian {
+            jac: jm,
+            coeffs: [_, ck, cc],
+            spin_map,
+        }) = jac
+        {
             let kt = h.tangent(rm, rp);
             // C_h = R⁻·C·R⁻ᵀ on (ω⁺ − ω⁻), column by column
             let cols: [V3; 3] = std::array::from_fn(|b| {
@@ -413,11 +402,14 @@ impl SpatialDynamics {
                 mat_vec(rm, damper.stiffness_times(mat_t_vec(rm, e)))
             });
             let ch: M3 = std::array::from_fn(|a| std::array::from_fn(|b| cols[b][a]));
+            // the relative spin's rate per spin correction of each side: C_h·T⁻¹(ϑ)
+            let (chm, chp) = (mat_mul(&ch, &spin_map[h.node]), mat_mul(&ch, &spin_map[nn]));
             let d: [usize; 6] = std::array::from_fn(|k| if k < 3 { om + k } else { op + k - 3 });
             let block: [[f64; 6]; 6] = std::array::from_fn(|p| {
                 std::array::from_fn(|c| {
                     let sign = if (p < 3) == (c < 3) { 1.0 } else { -1.0 };
-                    ck * kt[p][c] + cc * sign * ch[p % 3][c % 3]
+                    let chs = if c < 3 { &chm } else { &chp };
+                    ck * kt[p][c] + cc * sign * chs[p % 3][c % 3]
                 })
             });
             jm.add_block(&d, &block);
@@ -533,7 +525,11 @@ impl SpatialDynamics {
                 fd: &mut fd,
                 ma: &mut ma,
             },
-            Some((&mut jm, [1.0, 0.0, 0.0])),
+            Some(NewtonJacobian {
+                jac: &mut jm,
+                coeffs: [1.0, 0.0, 0.0],
+                spin_map: &vec![super::rotation::IDENTITY; self.rot.len()],
+            }),
         );
         for j in 0..n {
             st.g[j] = fint[j] + fd[j] - st.f[j];
@@ -637,7 +633,15 @@ impl SpatialDynamics {
         load: &mut dyn SpatialLoad,
         report: &mut StepReport,
     ) -> Result<()> {
-        match self.trial(st, h, root, load) {
+        let tried = self
+            .trial(st, h, root, load, Predictor::ConstantAcceleration)
+            .or_else(|e| match e {
+                Error::NewtonFailed { .. } => {
+                    self.trial(st, h, root, load, Predictor::ConstantVelocity)
+                }
+                e => Err(e),
+            });
+        match tried {
             Ok(tr) => {
                 self.accept(st, tr, h, report);
                 Ok(())
@@ -676,6 +680,7 @@ impl SpatialDynamics {
         h: f64,
         root: SpatialRootMotion,
         load: &mut dyn SpatialLoad,
+        predictor: Predictor,
     ) -> Result<Trial> {
         let n = self.n_dofs;
         let (beta, gamma, alpha) = (self.scheme.beta(), self.scheme.gamma(), self.scheme.alpha);
@@ -699,72 +704,59 @@ impl SpatialDynamics {
             delta: vec![0.0; n],
             iterations: 0,
         };
-        // predictor: a₁ = a₀
-        for ((d, k), a) in tr.delta.iter_mut().zip(&known).zip(&tr.acc) {
-            *d = k + bh2 * a;
+        for (((d, k), a), v) in tr.delta.iter_mut().zip(&known).zip(&tr.acc).zip(&st.vel) {
+            *d = match predictor {
+                Predictor::ConstantAcceleration => k + bh2 * a,
+                Predictor::ConstantVelocity => h * v,
+            };
         }
         self.place(st, &mut tr);
         self.kinematics_from_place(st, &known, bh2, gh, h, &mut tr);
         let weight: Vec<f64> = self.row_weights();
         let mut jm = Jac::zeros(n);
-        let (cm, ck, cc) = (1.0 / bh2, 1.0 - alpha, (1.0 - alpha) * gh / bh2);
-        let mut worst = f64::INFINITY;
-        let mut scale_f = 0.0;
+        let coeffs = [1.0 / bh2, 1.0 - alpha, (1.0 - alpha) * gh / bh2];
+        let mut spin_map = vec![super::rotation::IDENTITY; self.rot.len()];
+        let mut lu: Option<Lu> = None;
+        let (mut worst, mut scale_f, mut at_jacobian) = (f64::INFINITY, 0.0, f64::INFINITY);
         let floor = self.force_floor();
+        // whether the last correction came from a Jacobian of its own iterate: only then does
+        // a stalled residual mean round-off (a reused factorisation stalls on its own)
+        let mut full_step = false;
         for it in 0..30 {
-            let prev = worst;
-            jm.clear();
-            self.load_vector(
-                t1,
-                &tr.x,
-                &tr.r,
-                &tr.vel,
-                load,
-                &mut tr.f,
-                Some((&mut jm, ck, cc)),
-            );
-            let (mut fint, mut fd, mut ma) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-            self.evaluate(
-                &tr.x,
-                &tr.r,
-                &tr.vel,
-                &tr.acc,
-                root1.omega,
-                st.hinge,
-                Terms {
-                    fint: &mut fint,
-                    fd: &mut fd,
-                    ma: &mut ma,
-                },
-                Some((&mut jm, [cm, ck, cc])),
-            );
-            self.add_root_inertia(&tr.x, &tr.r, &root1, &mut ma);
-            let mut res = vec![0.0; n - ROOT_DOFS];
-            worst = 0.0;
-            scale_f = 0.0f64;
-            for j in 0..n {
-                tr.g[j] = fint[j] + fd[j] - tr.f[j];
-                if j >= ROOT_DOFS {
-                    let rj = ma[j] + (1.0 - alpha) * tr.g[j] + alpha * st.g[j];
-                    res[j - ROOT_DOFS] = -rj;
-                    worst = worst.max(rj.abs() * weight[j]);
-                    let terms = [ma[j], fint[j], fd[j], tr.f[j]];
-                    scale_f = terms
-                        .iter()
-                        .fold(scale_f, |s, v| s.max(v.abs() * weight[j]));
+            let prev = if full_step { worst } else { f64::INFINITY };
+            // modified Newton: a fresh Jacobian first and wherever the residual has stopped
+            // falling by 10x per correction, else the last factorisation
+            let mut fresh = lu.is_none();
+            let last = worst;
+            let mut res = loop {
+                if fresh {
+                    self.spin_maps(&tr, &mut spin_map);
                 }
-            }
-            tr.fd = fd;
-            tr.ma = ma;
+                let jac = fresh.then(|| NewtonJacobian {
+                    jac: &mut jm,
+                    coeffs,
+                    spin_map: &spin_map,
+                });
+                let res;
+                (worst, scale_f, res) = self.residual(st, &mut tr, t1, load, &weight, jac);
+                let stalled = worst > 0.1 * last.min(at_jacobian);
+                if fresh || !stalled || self.converged(worst, prev, scale_f, floor) {
+                    break res;
+                }
+                fresh = true;
+            };
             tr.iterations = it;
-            if std::env::var_os("WS_DEBUG_NEWTON").is_some() {
-                eprintln!("t1 {t1:e} it {it} worst {worst:e} scale {scale_f:e} floor {floor:e}");
-            }
             if self.converged(worst, prev, scale_f, floor) {
                 return Ok(tr);
             }
-            let lu = factor_free(&jm, "the spatial vein's Newton Jacobian")?;
-            lu.solve_in_place(&mut res);
+            if fresh {
+                lu = Some(factor_free(&jm, "the spatial vein's Newton Jacobian")?);
+                at_jacobian = worst;
+            }
+            if let Some(lu) = &lu {
+                lu.solve_in_place(&mut res);
+            }
+            full_step = fresh;
             self.correct(&mut tr, &res);
             self.kinematics_from_place(st, &known, bh2, gh, h, &mut tr);
         }
@@ -778,9 +770,73 @@ impl SpatialDynamics {
         })
     }
 
+    /// T⁻¹(ϑ) of each rotation's increment over the step so far (see [`NewtonJacobian`]).
+    fn spin_maps(&self, tr: &Trial, out: &mut [M3]) {
+        for (k, &o) in self.rot.iter().enumerate() {
+            out[k] = super::rotation::dexp_inv([tr.delta[o], tr.delta[o + 1], tr.delta[o + 2]]);
+        }
+    }
+
+    /// The trial's residual: its forces into `tr` (g = f_int + f_d − f, f_d, M·a), and the
+    /// largest weighted free residual, the force scale and −r on the free DOFs; the Jacobian
+    /// into `jac` when given (cleared first).
+    fn residual(
+        &self,
+        st: &SpatialState,
+        tr: &mut Trial,
+        t1: f64,
+        load: &mut dyn SpatialLoad,
+        weight: &[f64],
+        mut jac: Option<NewtonJacobian>,
+    ) -> (f64, f64, Vec<f64>) {
+        let n = self.n_dofs;
+        let alpha = self.scheme.alpha;
+        let [_, ck, cc] = jac.as_ref().map_or([0.0; 3], |j| j.coeffs);
+        if let Some(j) = jac.as_mut() {
+            j.jac.clear();
+        }
+        let load_jac = jac.as_mut().map(|j| (&mut *j.jac, ck, cc));
+        self.load_vector(t1, &tr.x, &tr.r, &tr.vel, load, &mut tr.f, load_jac);
+        let (mut fint, mut fd, mut ma) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let root1 = tr.root;
+        self.evaluate(
+            &tr.x,
+            &tr.r,
+            &tr.vel,
+            &tr.acc,
+            root1.omega,
+            st.hinge,
+            Terms {
+                fint: &mut fint,
+                fd: &mut fd,
+                ma: &mut ma,
+            },
+            jac,
+        );
+        self.add_root_inertia(&tr.x, &tr.r, &root1, &mut ma);
+        let mut res = vec![0.0; n - ROOT_DOFS];
+        let (mut worst, mut scale_f) = (0.0f64, 0.0f64);
+        for j in 0..n {
+            tr.g[j] = fint[j] + fd[j] - tr.f[j];
+            if j >= ROOT_DOFS {
+                let rj = ma[j] + (1.0 - alpha) * tr.g[j] + alpha * st.g[j];
+                res[j - ROOT_DOFS] = -rj;
+                worst = worst.max(rj.abs() * weight[j]);
+                let terms = [ma[j], fint[j], fd[j], tr.f[j]];
+                scale_f = terms
+                    .iter()
+                    .fold(scale_f, |s, v| s.max(v.abs() * weight[j]));
+            }
+        }
+        tr.fd = fd;
+        tr.ma = ma;
+        (worst, scale_f, res)
+    }
+
     /// The round-off floor of the nodal forces: positions are absolute, so a chord of l₀ is
     /// known to ε·L in length and ε·L/l₀ in direction, N to ε·EA·L/l₀ and the bending shear to
-    /// ε·(12EI/l₀²)·L/l₀; 16 times their sum [N].
+    /// ε·(12EI/l₀²)·L/l₀; 32 times their sum [N] (a converged 100-element step's residual
+    /// sits at 18–26 times, so the floor stops Newton at round-off, not above it).
     fn force_floor(&self) -> f64 {
         let length: f64 = self.vein.elements.iter().map(|e| e.l0).sum();
         self.vein
@@ -788,7 +844,7 @@ impl SpatialDynamics {
             .iter()
             .map(|e| {
                 let bending = 12.0 * e.ei_y.max(e.ei_z) / (e.l0 * e.l0);
-                16.0 * f64::EPSILON * (e.ea + bending) * length / e.l0
+                32.0 * f64::EPSILON * (e.ea + bending) * length / e.l0
             })
             .fold(0.0, f64::max)
     }
@@ -1155,6 +1211,82 @@ fn set_root_rates(root: &RootAttitude, vel: &mut [f64], acc: &mut [f64]) {
 /// The attitude of a root turning about the stroke axis by ψ (rate, acceleration).
 pub fn planar_root(psi: [f64; 3]) -> RootAttitude {
     RootPose::planar(psi[0], psi[1], psi[2]).attitude()
+}
+
+/// Newton's starting point for a step. a₁ = a₀ suits smooth motion; where modes the step
+/// cannot resolve ring (undamped, ωh ≫ 1) a₀ alternates from step to step and h²a₀/2 throws
+/// the nodes far off, so a failed start is retried from x₀ + h·v₀ before the step is cut.
+#[derive(Clone, Copy)]
+enum Predictor {
+    ConstantAcceleration,
+    ConstantVelocity,
+}
+
+/// What one evaluation's Jacobian needs: J (cleared by the caller), the coefficients
+/// [c_m, c_k, c_c] of M, K_t and C, and per rotation the map T⁻¹(ϑ) from a spin correction to
+/// the change of the step's rotation increment ϑ (which the rates follow: δϑ = T⁻¹(ϑ)·δψ).
+struct NewtonJacobian<'a> {
+    jac: &'a mut Jac,
+    coeffs: [f64; 3],
+    spin_map: &'a [M3],
+}
+
+/// One element's block of c_m·M + c_k·∂(f_int + f_d)/∂q + c_c·∂f_d/∂q̇: the tangent with the
+/// strain-rate damping's local forces `sd` in its geometric part, b·BᵀD·∂(B·v)/∂q, the
+/// mass-proportional damping's rigid reference −a·M·[ω₀×] on the positions, and the rate
+/// terms' rotation columns through T⁻¹(ϑ) of each end (`spins`).
+#[allow(clippy::too_many_arguments)]
+fn element_jacobian(
+    el: &SpatialElement,
+    ker: &ElementKernel,
+    mg: &[[f64; 12]; 12],
+    ve: &[f64; 12],
+    sd: &[f64; 7],
+    ray: Rayleigh,
+    omega_root: V3,
+    [cm, ck, cc]: [f64; 3],
+    spins: [&M3; 2],
+) -> [[f64; 12]; 12] {
+    let kt = ker.tangent(el, sd);
+    let q = ker.strain_rate_derivative(ve);
+    let (b, br) = (&ker.b, ray.stiffness_coeff);
+    let mut db = [[0.0; 12]; 7];
+    let mut dq = [[0.0; 12]; 7];
+    for c in 0..12 {
+        let (cb, cq) = (
+            el.local_stiffness_apply(&std::array::from_fn(|k| b[k][c])),
+            el.local_stiffness_apply(&std::array::from_fn(|k| q[k][c])),
+        );
+        for k in 0..7 {
+            db[k][c] = cb[k];
+            dq[k][c] = cq[k];
+        }
+    }
+    let w = [
+        [0.0, -omega_root[2], omega_root[1]],
+        [omega_root[2], 0.0, -omega_root[0]],
+        [-omega_root[1], omega_root[0], 0.0],
+    ];
+    std::array::from_fn(|p| {
+        // the rate terms (M and C), their rotation columns mapped by T⁻¹(ϑ)
+        let rate: [f64; 12] = std::array::from_fn(|c| {
+            let bdb: f64 = (0..7).map(|k| b[k][p] * db[k][c]).sum();
+            cm * mg[p][c] + cc * (ray.mass_coeff * mg[p][c] + br * bdb)
+        });
+        std::array::from_fn(|c| {
+            let (blk, j) = (c / 3, c % 3);
+            let mut v = ck * (kt[p][c] + br * (0..7).map(|k| b[k][p] * dq[k][c]).sum::<f64>());
+            if blk % 2 == 1 {
+                let t = spins[blk / 2];
+                v += (0..3).map(|i| rate[3 * blk + i] * t[i][j]).sum::<f64>();
+            } else {
+                v += rate[c]
+                    - ck * ray.mass_coeff
+                        * (0..3).map(|i| mg[p][3 * blk + i] * w[i][j]).sum::<f64>();
+            }
+            v
+        })
+    })
 }
 
 /// M_g = T·M_loc·Tᵀ with T = diag(R_r, R_r, R_r, R_r).
