@@ -267,5 +267,8 @@ fn undamped_spatial_motion_keeps_its_energy_at_second_order_in_the_step() {
     eprintln!("energy residual {coarse:.2e} at 2 µs, {fine:.2e} at 0.5 µs");
     assert!(coarse < 1e-4, "{coarse:e}");
     // 16 at second order; above 8 even where the modes near 1/h are not yet asymptotic
-    assert!(coarse / fine > 8.0, "{coarse:e} at 2 µs, {fine:e} at 0.5 µs");
+    assert!(
+        coarse / fine > 8.0,
+        "{coarse:e} at 2 µs, {fine:e} at 0.5 µs"
+    );
 }

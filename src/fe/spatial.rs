@@ -204,10 +204,53 @@ impl SpatialElement {
         (r.forces(), r.loc)
     }
 
-    /// The element resolved once at (x_a, R_a), (x_b, R_b) with its 12 unit variations: what
-    /// one Newton evaluation reads (forces, B, the tangent) from a single pass.
+    /// The element resolved once at (x_a, R_a), (x_b, R_b): what a residual reads (forces,
+    /// B·v and Bᵀ·s from single variations).
+    pub fn resolved(&self, xa: V3, ra: &M3, xb: V3, rb: &M3) -> ElementResolved {
+        ElementResolved(self.resolve(xa, ra, xb, rb))
+    }
+
+    /// The element resolved once with its 12 unit variations: what a Newton evaluation with
+    /// its Jacobian reads (see [`ElementResolved::kernel`]).
     pub fn kernel(&self, xa: V3, ra: &M3, xb: V3, rb: &M3) -> ElementKernel {
-        let r = self.resolve(xa, ra, xb, rb);
+        self.resolved(xa, ra, xb, rb).kernel()
+    }
+}
+
+/// One element resolved at its nodes (see [`SpatialElement::resolved`]).
+pub struct ElementResolved(Resolved);
+
+/// (δx_a, δw_a, δx_b, δw_b) of 12 nodal values in DOF order.
+fn blocks_of(v: &[f64; 12]) -> [V3; 4] {
+    std::array::from_fn(|k| [v[3 * k], v[3 * k + 1], v[3 * k + 2]])
+}
+
+impl ElementResolved {
+    pub fn local(&self) -> &SpatialLocal {
+        &self.0.loc
+    }
+
+    /// The elastic internal forces f_int = Bᵀ(N, m̄_a, m̄_b).
+    pub fn forces(&self) -> SpatialForces {
+        self.0.forces()
+    }
+
+    /// B·v: the local strain rates (l̇, θ̄̇_a, θ̄̇_b) of nodal velocities and spins v.
+    pub fn strain_rates(&self, v: &[f64; 12]) -> [f64; 7] {
+        let d = self.0.variation(blocks_of(v));
+        [
+            d.dl, d.dtha[0], d.dtha[1], d.dtha[2], d.dthb[0], d.dthb[1], d.dthb[2],
+        ]
+    }
+
+    /// Bᵀ·s: the nodal forces of local forces s = (N, m̄_a, m̄_b).
+    pub fn forces_of(&self, s: &[f64; 7]) -> SpatialForces {
+        self.0.carrying(s).forces()
+    }
+
+    /// With the 12 unit variations and B.
+    pub fn kernel(self) -> ElementKernel {
+        let r = self.0;
         let vars: [Variation; 12] = std::array::from_fn(|c| r.variation(unit_variation(c)));
         let mut b = [[0.0; 12]; 7];
         for (c, v) in vars.iter().enumerate() {
@@ -254,14 +297,18 @@ impl ElementKernel {
     /// ∂(Bᵀ(σ + s))/∂q, σ the elastic local forces: the consistent tangent whose geometric
     /// part also carries the local forces s (the strain-rate damping's), s held fixed.
     pub fn tangent(&self, el: &SpatialElement, s: &[f64; 7]) -> [[f64; 12]; 12] {
-        let mut r = self.r;
-        r.n += s[0];
-        r.ma_bar = add(r.ma_bar, [s[1], s[2], s[3]]);
-        r.mb_bar = add(r.mb_bar, [s[4], s[5], s[6]]);
-        r.ma_t = mat_t_vec(&r.tia, r.ma_bar);
-        r.mb_t = mat_t_vec(&r.tib, r.mb_bar);
-        r.s = add(r.ma_t, r.mb_t);
-        el.tangent_of(&r, &self.vars)
+        let r = &self.r;
+        let (a, b) = (r.ma_bar, r.mb_bar);
+        let total = [
+            r.n + s[0],
+            a[0] + s[1],
+            a[1] + s[2],
+            a[2] + s[3],
+            b[0] + s[4],
+            b[1] + s[5],
+            b[2] + s[6],
+        ];
+        el.tangent_of(&r.carrying(&total), &self.vars)
     }
 
     /// ∂(B(q)·v)/∂q at fixed nodal velocities and spins v: how the strain rates of v change
@@ -272,9 +319,8 @@ impl ElementKernel {
         let fr = &r.loc.frame;
         let [e1, e2, e3] = r.e;
         let l = r.loc.l;
-        let blk = |k: usize| [v[3 * k], v[3 * k + 1], v[3 * k + 2]];
-        let (wa, wb) = (blk(1), blk(3));
-        let ddx = sub(blk(2), blk(0));
+        let [va, wa, vb, wb] = blocks_of(v);
+        let ddx = sub(vb, va);
         let dq_v = scale(0.5, add(cross(wa, r.qa), cross(wb, r.qb)));
         let (e2d, e3d) = (dot(e2, ddx), dot(e3, ddx));
         let num1 = -r.qe1 * e3d / l + dot(dq_v, e3);
@@ -347,6 +393,21 @@ struct Resolved {
 }
 
 impl Resolved {
+    /// The same configuration carrying the local forces s = (N, m̄_a, m̄_b) instead.
+    fn carrying(&self, s: &[f64; 7]) -> Resolved {
+        let (ma_bar, mb_bar) = ([s[1], s[2], s[3]], [s[4], s[5], s[6]]);
+        let (ma_t, mb_t) = (mat_t_vec(&self.tia, ma_bar), mat_t_vec(&self.tib, mb_bar));
+        Resolved {
+            n: s[0],
+            ma_bar,
+            mb_bar,
+            ma_t,
+            mb_t,
+            s: add(ma_t, mb_t),
+            ..*self
+        }
+    }
+
     /// The internal forces of the resolved stresses (see the module's text).
     fn forces(&self) -> SpatialForces {
         let fb = add(
@@ -1242,6 +1303,42 @@ mod tests {
                     assert!(
                         (a - b).abs() < 1e-6 * b.abs() + 1e-8 * big_q,
                         "config {k} dB.v [{p}][{c}]: {a:e} vs {b:e}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// A residual's single variations give what the matrix B gives: B·v from one variation
+    /// along v, Bᵀ·s as the forces of the local forces s (and Bᵀσ the elastic forces).
+    #[test]
+    fn single_variations_give_b_times_v_and_b_transpose_times_s() {
+        let el = element();
+        let v: [f64; 12] = std::array::from_fn(|c| ((c * 5 + 1) as f64).cos());
+        let s: [f64; 7] = std::array::from_fn(|p| ((p * 3 + 2) as f64).sin() * 1e-3);
+        for k in 0..4 {
+            let (xa, ra, xb, rb) = configuration(k);
+            let er = el.resolved(xa, &ra, xb, &rb);
+            let (bv, f_s, f_int) = (er.strain_rates(&v), er.forces_of(&s), er.forces());
+            let b = er.kernel().b;
+            for p in 0..7 {
+                let want: f64 = (0..12).map(|c| b[p][c] * v[c]).sum();
+                let size: f64 = (0..12).map(|c| (b[p][c] * v[c]).abs()).sum();
+                assert!((bv[p] - want).abs() <= 1e-12 * size, "config {k} B.v[{p}]");
+            }
+            let loc = el.local(xa, &ra, xb, &rb);
+            let n = el.ea * loc.u_bar / el.l0;
+            let (_, ma, mb) = el.local_moments(loc.theta_a, loc.theta_b);
+            let sigma = [n, ma[0], ma[1], ma[2], mb[0], mb[1], mb[2]];
+            for (got, local) in [(f_s, s), (f_int, sigma)] {
+                let got = got.blocks();
+                for c in 0..12 {
+                    let want: f64 = (0..7).map(|p| b[p][c] * local[p]).sum();
+                    let size: f64 = (0..7).map(|p| (b[p][c] * local[p]).abs()).sum();
+                    let g = got[c / 3][c % 3];
+                    assert!(
+                        (g - want).abs() <= 1e-12 * size + 1e-300,
+                        "config {k} f[{c}]"
                     );
                 }
             }

@@ -180,6 +180,9 @@ pub struct SpatialDynamics {
     pos: Vec<usize>,
     rot: Vec<usize>,
     n_dofs: usize,
+    /// Residual rows in force units (moments per element length) and their round-off floor.
+    row_weight: Vec<f64>,
+    force_floor: f64,
 }
 
 impl SpatialDynamics {
@@ -224,7 +227,7 @@ impl SpatialDynamics {
                 next += 3;
             }
         }
-        Ok(SpatialDynamics {
+        let mut sd = SpatialDynamics {
             case: spec.case,
             law: corot.law,
             damping: corot.damping,
@@ -239,7 +242,12 @@ impl SpatialDynamics {
             pos,
             rot,
             n_dofs: next,
-        })
+            row_weight: vec![],
+            force_floor: 0.0,
+        };
+        sd.row_weight = sd.row_weights();
+        sd.force_floor = sd.round_off_floor();
+        Ok(sd)
     }
 
     pub fn time_step(&self) -> f64 {
@@ -307,14 +315,9 @@ impl SpatialDynamics {
         for (e, el) in self.vein.elements.iter().enumerate() {
             let [(pa, ra), (pb, rb)] = self.vein.ends(e);
             let d = self.element_dofs(e);
-            let ker = el.kernel(x[pa], &r[ra], x[pb], &r[rb]);
-            energy += el.energy(ker.local());
-            for (b, v) in ker.forces().blocks().iter().enumerate() {
-                for k in 0..3 {
-                    out.fint[d[3 * b + k]] += v[k];
-                }
-            }
-            let mg = rotated_mass(&SpatialVein::element_mass(el), &ker.local().frame);
+            let er = el.resolved(x[pa], &r[ra], x[pb], &r[rb]);
+            energy += el.energy(er.local());
+            let mg = rotated_mass(&SpatialVein::element_mass(el), &er.local().frame);
             let ve: [f64; 12] = std::array::from_fn(|k| vel[d[k]]);
             let ae: [f64; 12] = std::array::from_fn(|k| acc[d[k]]);
             // the motion relative to the root's rigid rotation: v − ω₀ × x, ω − ω₀
@@ -326,22 +329,29 @@ impl SpatialDynamics {
                     vr[node + 3 + k] -= omega_root[k];
                 }
             }
-            // the strain-rate damping's local forces b·D·B·v
+            // the strain-rate damping's local forces b·D·B·v and their nodal forces Bᵀ·(b·D·B·v)
             let sd = el
-                .local_stiffness_apply(&ker.strain_rates(&ve))
+                .local_stiffness_apply(&er.strain_rates(&ve))
                 .map(|v| ray.stiffness_coeff * v);
+            let (elastic, damping) = (er.forces().blocks(), er.forces_of(&sd).blocks());
+            for b in 0..4 {
+                for k in 0..3 {
+                    out.fint[d[3 * b + k]] += elastic[b][k];
+                    out.fd[d[3 * b + k]] += damping[b][k];
+                }
+            }
             for p in 0..12 {
                 let (mut m_a, mut m_v) = (0.0, 0.0);
                 for c in 0..12 {
                     m_a += mg[p][c] * ae[c];
                     m_v += mg[p][c] * vr[c];
                 }
-                let bs: f64 = (0..7).map(|k| ker.b[k][p] * sd[k]).sum();
                 out.ma[d[p]] += m_a;
-                out.fd[d[p]] += ray.mass_coeff * m_v + bs;
+                out.fd[d[p]] += ray.mass_coeff * m_v;
             }
             if let Some(nj) = jac.as_mut() {
                 let spins = [&nj.spin_map[ra], &nj.spin_map[rb]];
+                let ker = er.kernel();
                 let block =
                     element_jacobian(el, &ker, &mg, &ve, &sd, ray, omega_root, nj.coeffs, spins);
                 nj.jac.add_block(&d, &block);
@@ -712,25 +722,31 @@ impl SpatialDynamics {
         }
         self.place(st, &mut tr);
         self.kinematics_from_place(st, &known, bh2, gh, h, &mut tr);
-        let weight: Vec<f64> = self.row_weights();
-        let mut jm = Jac::zeros(n);
+        let weight = &self.row_weight;
+        let mut jm = Jac::default();
         let coeffs = [1.0 / bh2, 1.0 - alpha, (1.0 - alpha) * gh / bh2];
         let mut spin_map = vec![super::rotation::IDENTITY; self.rot.len()];
         let mut lu: Option<Lu> = None;
         let (mut worst, mut scale_f, mut at_jacobian) = (f64::INFINITY, 0.0, f64::INFINITY);
-        let floor = self.force_floor();
+        let floor = self.force_floor;
         // whether the last correction came from a Jacobian of its own iterate: only then does
         // a stalled residual mean round-off (a reused factorisation stalls on its own)
         let mut full_step = false;
+        // the iterate before a reused factorisation's correction
+        let mut before: Option<(Vec<V3>, Vec<M3>)> = None;
         for it in 0..30 {
             let prev = if full_step { worst } else { f64::INFINITY };
-            // modified Newton: a fresh Jacobian first and wherever the residual has stopped
-            // falling by 10x per correction, else the last factorisation
+            // modified Newton: the step's last factorisation while the residual falls by 10x
+            // per correction, else a fresh Jacobian, at the iterate before the correction where
+            // that raised the residual (a contact the factorisation does not know of)
             let mut fresh = lu.is_none();
             let last = worst;
             let mut res = loop {
                 if fresh {
                     self.spin_maps(&tr, &mut spin_map);
+                    if jm.order() != n {
+                        jm = Jac::zeros(n);
+                    }
                 }
                 let jac = fresh.then(|| NewtonJacobian {
                     jac: &mut jm,
@@ -738,13 +754,18 @@ impl SpatialDynamics {
                     spin_map: &spin_map,
                 });
                 let res;
-                (worst, scale_f, res) = self.residual(st, &mut tr, t1, load, &weight, jac);
+                (worst, scale_f, res) = self.residual(st, &mut tr, t1, load, weight, jac);
                 let stalled = worst > 0.1 * last.min(at_jacobian);
                 if fresh || !stalled || self.converged(worst, prev, scale_f, floor) {
                     break res;
                 }
+                if let Some((x, r)) = before.take().filter(|_| worst > last) {
+                    (tr.x, tr.r) = (x, r);
+                    self.kinematics_from_place(st, &known, bh2, gh, h, &mut tr);
+                }
                 fresh = true;
             };
+            before = None;
             tr.iterations = it;
             if self.converged(worst, prev, scale_f, floor) {
                 return Ok(tr);
@@ -757,6 +778,9 @@ impl SpatialDynamics {
                 lu.solve_in_place(&mut res);
             }
             full_step = fresh;
+            if !fresh {
+                before = Some((tr.x.clone(), tr.r.clone()));
+            }
             self.correct(&mut tr, &res);
             self.kinematics_from_place(st, &known, bh2, gh, h, &mut tr);
         }
@@ -837,7 +861,7 @@ impl SpatialDynamics {
     /// known to ε·L in length and ε·L/l₀ in direction, N to ε·EA·L/l₀ and the bending shear to
     /// ε·(12EI/l₀²)·L/l₀; 32 times their sum [N] (a converged 100-element step's residual
     /// sits at 18–26 times, so the floor stops Newton at round-off, not above it).
-    fn force_floor(&self) -> f64 {
+    fn round_off_floor(&self) -> f64 {
         let length: f64 = self.vein.elements.iter().map(|e| e.l0).sum();
         self.vein
             .elements
