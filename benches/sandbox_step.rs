@@ -29,6 +29,15 @@ fn bench_scenes(c: &mut Criterion) {
         let mut sb = warm(&text, t);
         g.bench_function(name, |b| b.iter(|| sb.step().unwrap()));
     }
+    // the same strike on the spatial wing (issue: at most 2x the planar step)
+    let text = std::fs::read_to_string("scenes/single-stem.toml")
+        .unwrap()
+        .replace(
+            "theta_c_deg = 10.0",
+            "theta_c_deg = 10.0\ndeflection = \"spatial\"",
+        );
+    let mut sb = warm(&text, 0.78e-3);
+    g.bench_function("single-stem-spatial", |b| b.iter(|| sb.step().unwrap()));
     g.finish();
 }
 

@@ -327,6 +327,8 @@ impl ElementKernel {
         let dwr_v = mat_vec(fr, [num1 / r.nu, -e3d / l, e2d / l]);
         let (ya, yb) = (sub(wa, dwr_v), sub(wb, dwr_v));
         let (ua, ub) = (mat_t_vec(fr, ya), mat_t_vec(fr, yb));
+        let d_tinv_a = DexpInvTDerivative::new(scale(-1.0, r.loc.theta_a), ua);
+        let d_tinv_b = DexpInvTDerivative::new(scale(-1.0, r.loc.theta_b), ub);
         let mut out = [[0.0; 12]; 7];
         for (c, vc) in self.vars.iter().enumerate() {
             let [_, dwa_c, _, dwb_c] = unit_variation(c);
@@ -350,15 +352,12 @@ impl ElementKernel {
             ];
             let d_dwr_v = add(cross(vc.dwr, dwr_v), mat_vec(fr, dw_bar));
             // θ̄̇ = T⁻¹·R_rᵀ(w − δw_r(v)); T⁻¹(θ)·u varies as T⁻ᵀ(−θ)·u along −δθ
-            let end = |y: V3, u: V3, theta: V3, tinv: &M3, dtheta: V3| {
+            let end = |y: V3, d_tinv: &DexpInvTDerivative, tinv: &M3, dtheta: V3| {
                 let du = scale(-1.0, mat_t_vec(fr, add(cross(vc.dwr, y), d_dwr_v)));
-                add(
-                    d_dexp_inv_t(scale(-1.0, theta), u, scale(-1.0, dtheta)),
-                    mat_vec(tinv, du),
-                )
+                add(d_tinv.along(scale(-1.0, dtheta)), mat_vec(tinv, du))
             };
-            let da = end(ya, ua, r.loc.theta_a, &r.tia, vc.dtha);
-            let db = end(yb, ub, r.loc.theta_b, &r.tib, vc.dthb);
+            let da = end(ya, &d_tinv_a, &r.tia, vc.dtha);
+            let db = end(yb, &d_tinv_b, &r.tib, vc.dthb);
             out[0][c] = dot(de1, ddx);
             for i in 0..3 {
                 out[1 + i][c] = da[i];
@@ -493,26 +492,59 @@ impl Resolved {
 /// ∂(T(θ)⁻ᵀ·m)/∂θ along δθ, m fixed: T⁻ᵀm = m + ½θ×m + c(|θ|)·θ×(θ×m) with
 /// c(t) = (1 − (t/2)cot(t/2))/t² (see `rotation::dexp_inv`).
 fn d_dexp_inv_t(theta: V3, m: V3, d_theta: V3) -> V3 {
-    let t2 = dot(theta, theta);
-    let (c, dc_over_t) = if t2 < 1e-4 {
-        (
-            1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0,
-            1.0 / 360.0 + t2 / 7560.0 + t2 * t2 / 201600.0,
+    DexpInvTDerivative::new(theta, m).along(d_theta)
+}
+
+/// [`d_dexp_inv_t`] at fixed θ and m, its coefficients computed once for many δθ.
+#[derive(Clone, Copy)]
+struct DexpInvTDerivative {
+    theta: V3,
+    m: V3,
+    txm: V3,
+    c: f64,
+    dc_over_t: f64,
+}
+
+impl DexpInvTDerivative {
+    fn new(theta: V3, m: V3) -> Self {
+        let t2 = dot(theta, theta);
+        let (c, dc_over_t) = if t2 < 1e-4 {
+            (
+                1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0,
+                1.0 / 360.0 + t2 / 7560.0 + t2 * t2 / 201600.0,
+            )
+        } else {
+            let t = t2.sqrt();
+            let h = 0.5 * t;
+            let cot = h.cos() / h.sin();
+            let c = (1.0 - h * cot) / t2;
+            let dc =
+                -(cot - h / (h.sin() * h.sin())) / (2.0 * t2) - 2.0 * (1.0 - h * cot) / (t2 * t);
+            (c, dc / t)
+        };
+        DexpInvTDerivative {
+            theta,
+            m,
+            txm: cross(theta, m),
+            c,
+            dc_over_t,
+        }
+    }
+
+    fn along(&self, d_theta: V3) -> V3 {
+        let (theta, m) = (self.theta, self.m);
+        let dc = self.dc_over_t * dot(theta, d_theta);
+        add(
+            add(
+                scale(0.5, cross(d_theta, m)),
+                scale(dc, cross(theta, self.txm)),
+            ),
+            scale(
+                self.c,
+                add(cross(d_theta, self.txm), cross(theta, cross(d_theta, m))),
+            ),
         )
-    } else {
-        let t = t2.sqrt();
-        let h = 0.5 * t;
-        let cot = h.cos() / h.sin();
-        let c = (1.0 - h * cot) / t2;
-        let dc = -(cot - h / (h.sin() * h.sin())) / (2.0 * t2) - 2.0 * (1.0 - h * cot) / (t2 * t);
-        (c, dc / t)
-    };
-    let txm = cross(theta, m);
-    let dc = dc_over_t * dot(theta, d_theta);
-    add(
-        add(scale(0.5, cross(d_theta, m)), scale(dc, cross(theta, txm))),
-        scale(c, add(cross(d_theta, txm), cross(theta, cross(d_theta, m)))),
-    )
+    }
 }
 
 impl SpatialElement {
@@ -537,6 +569,8 @@ impl SpatialElement {
         let (big_ma, big_mb) = (mat_vec(fr, ma_t), mat_vec(fr, mb_t));
         let k = r.k();
         let fb_bend = r.bending_force();
+        let d_ma_t = DexpInvTDerivative::new(loc.theta_a, ma_bar);
+        let d_mb_t = DexpInvTDerivative::new(loc.theta_b, mb_bar);
         let mut out = [[0.0; 12]; 12];
         for (c, var) in vars.iter().enumerate() {
             let [_, dwa, _, dwb] = unit_variation(c);
@@ -550,14 +584,8 @@ impl SpatialElement {
             let (de1, de2, de3) = (cross(dwr, e1), cross(dwr, e2), cross(dwr, e3));
             let dn = self.ea * dl / self.l0;
             let (_, dma_bar, dmb_bar) = self.local_moments(dtha, dthb);
-            let dma_t = add(
-                mat_t_vec(&tia, dma_bar),
-                d_dexp_inv_t(loc.theta_a, ma_bar, dtha),
-            );
-            let dmb_t = add(
-                mat_t_vec(&tib, dmb_bar),
-                d_dexp_inv_t(loc.theta_b, mb_bar, dthb),
-            );
+            let dma_t = add(mat_t_vec(&tia, dma_bar), d_ma_t.along(dtha));
+            let dmb_t = add(mat_t_vec(&tib, dmb_bar), d_mb_t.along(dthb));
             let ds = add(dma_t, dmb_t);
             let dnu = dot(dq, e2) + dot(q, de2);
             let deta = (dot(dq, e1) + dot(q, de1)) / nu - eta * dnu / nu;

@@ -732,15 +732,17 @@ impl SpatialDynamics {
         // whether the last correction came from a Jacobian of its own iterate: only then does
         // a stalled residual mean round-off (a reused factorisation stalls on its own)
         let mut full_step = false;
-        // the iterate before a reused factorisation's correction
-        let mut before: Option<(Vec<V3>, Vec<M3>)> = None;
+        // the last correction and the iterate before it
+        let mut before: Option<Correction> = None;
         for it in 0..30 {
             let prev = if full_step { worst } else { f64::INFINITY };
             // modified Newton: the step's last factorisation while the residual falls by 10x
-            // per correction, else a fresh Jacobian, at the iterate before the correction where
-            // that raised the residual (a contact the factorisation does not know of)
+            // per correction, else a fresh Jacobian; a correction that raised the residual (a
+            // contact coming on, a friction state overshot) is halved where it was a full
+            // Newton step, and taken back whole where the factorisation was an older one
             let mut fresh = lu.is_none();
             let last = worst;
+            let mut backtracks = 0;
             let mut res = loop {
                 if fresh {
                     self.spin_maps(&tr, &mut spin_map);
@@ -755,17 +757,28 @@ impl SpatialDynamics {
                 });
                 let res;
                 (worst, scale_f, res) = self.residual(st, &mut tr, t1, load, weight, jac);
+                let rose = worst > last && !fresh;
+                if let Some(c) = before.as_mut().filter(|c| rose && c.full) {
+                    if backtracks < MAX_BACKTRACKS {
+                        backtracks += 1;
+                        c.fraction *= 0.5;
+                        (tr.x, tr.r) = (c.x.clone(), c.r.clone());
+                        let part: Vec<f64> = c.delta.iter().map(|d| c.fraction * d).collect();
+                        self.correct(&mut tr, &part);
+                        self.kinematics_from_place(st, &known, bh2, gh, h, &mut tr);
+                        continue;
+                    }
+                }
                 let stalled = worst > 0.1 * last.min(at_jacobian);
                 if fresh || !stalled || self.converged(worst, prev, scale_f, floor) {
                     break res;
                 }
-                if let Some((x, r)) = before.take().filter(|_| worst > last) {
-                    (tr.x, tr.r) = (x, r);
+                if let Some(c) = before.take().filter(|c| rose && !c.full) {
+                    (tr.x, tr.r) = (c.x, c.r);
                     self.kinematics_from_place(st, &known, bh2, gh, h, &mut tr);
                 }
                 fresh = true;
             };
-            before = None;
             tr.iterations = it;
             if self.converged(worst, prev, scale_f, floor) {
                 return Ok(tr);
@@ -778,10 +791,15 @@ impl SpatialDynamics {
                 lu.solve_in_place(&mut res);
             }
             full_step = fresh;
-            if !fresh {
-                before = Some((tr.x.clone(), tr.r.clone()));
-            }
-            self.correct(&mut tr, &res);
+            before = Some(Correction {
+                x: tr.x.clone(),
+                r: tr.r.clone(),
+                full: fresh,
+                fraction: 1.0,
+                delta: res,
+            });
+            let delta = &before.as_ref().map_or(&[][..], |c| &c.delta[..]);
+            self.correct(&mut tr, delta);
             self.kinematics_from_place(st, &known, bh2, gh, h, &mut tr);
         }
         Err(Error::NewtonFailed {
@@ -1237,6 +1255,19 @@ pub fn planar_root(psi: [f64; 3]) -> RootAttitude {
     RootPose::planar(psi[0], psi[1], psi[2]).attitude()
 }
 
+/// Halvings of a full Newton correction that raised the residual, before a fresh Jacobian.
+const MAX_BACKTRACKS: usize = 4;
+
+/// A Newton correction (free DOFs), the iterate it was applied to, whether its factorisation
+/// was made at that iterate, and the part of it taken.
+struct Correction {
+    x: Vec<V3>,
+    r: Vec<M3>,
+    delta: Vec<f64>,
+    full: bool,
+    fraction: f64,
+}
+
 /// Newton's starting point for a step. a₁ = a₀ suits smooth motion; where modes the step
 /// cannot resolve ring (undamped, ωh ≫ 1) a₀ alternates from step to step and h²a₀/2 throws
 /// the nodes far off, so a failed start is retried from x₀ + h·v₀ before the step is cut.
@@ -1274,39 +1305,41 @@ fn element_jacobian(
     let kt = ker.tangent(el, sd);
     let q = ker.strain_rate_derivative(ve);
     let (b, br) = (&ker.b, ray.stiffness_coeff);
-    let mut db = [[0.0; 12]; 7];
-    let mut dq = [[0.0; 12]; 7];
+    // a rate term's rotation columns go through T⁻¹(ϑ) of their end: X̃ = X·diag(I, T_a, I, T_b)
+    fn spun_columns<const R: usize>(x: &[[f64; 12]; R], spins: [&M3; 2]) -> [[f64; 12]; R] {
+        let mut out = *x;
+        for (row, src) in out.iter_mut().zip(x) {
+            for (end, t) in spins.iter().enumerate() {
+                let o = 6 * end + 3;
+                for j in 0..3 {
+                    row[o + j] = (0..3).map(|i| src[o + i] * t[i][j]).sum();
+                }
+            }
+        }
+        out
+    }
+    let (b_spun, mg_spun) = (spun_columns(b, spins), spun_columns(mg, spins));
+    // E = b·D·(c_c·B̃ + c_k·∂(B·v)/∂q): the strain-rate damping's local forces, differentiated
+    let mut e = [[0.0; 12]; 7];
     for c in 0..12 {
-        let (cb, cq) = (
-            el.local_stiffness_apply(&std::array::from_fn(|k| b[k][c])),
-            el.local_stiffness_apply(&std::array::from_fn(|k| q[k][c])),
-        );
-        for k in 0..7 {
-            db[k][c] = cb[k];
-            dq[k][c] = cq[k];
+        let strain: [f64; 7] = std::array::from_fn(|k| br * (cc * b_spun[k][c] + ck * q[k][c]));
+        for (k, v) in el.local_stiffness_apply(&strain).iter().enumerate() {
+            e[k][c] = *v;
         }
     }
+    let (mass, mass_ref) = (cm + cc * ray.mass_coeff, ck * ray.mass_coeff);
     let w = [
         [0.0, -omega_root[2], omega_root[1]],
         [omega_root[2], 0.0, -omega_root[0]],
         [-omega_root[1], omega_root[0], 0.0],
     ];
     std::array::from_fn(|p| {
-        // the rate terms (M and C), their rotation columns mapped by T⁻¹(ϑ)
-        let rate: [f64; 12] = std::array::from_fn(|c| {
-            let bdb: f64 = (0..7).map(|k| b[k][p] * db[k][c]).sum();
-            cm * mg[p][c] + cc * (ray.mass_coeff * mg[p][c] + br * bdb)
-        });
         std::array::from_fn(|c| {
             let (blk, j) = (c / 3, c % 3);
-            let mut v = ck * (kt[p][c] + br * (0..7).map(|k| b[k][p] * dq[k][c]).sum::<f64>());
-            if blk % 2 == 1 {
-                let t = spins[blk / 2];
-                v += (0..3).map(|i| rate[3 * blk + i] * t[i][j]).sum::<f64>();
-            } else {
-                v += rate[c]
-                    - ck * ray.mass_coeff
-                        * (0..3).map(|i| mg[p][3 * blk + i] * w[i][j]).sum::<f64>();
+            let mut v = ck * kt[p][c] + mass * mg_spun[p][c];
+            v += (0..7).map(|k| b[k][p] * e[k][c]).sum::<f64>();
+            if blk % 2 == 0 {
+                v -= mass_ref * (0..3).map(|i| mg[p][3 * blk + i] * w[i][j]).sum::<f64>();
             }
             v
         })
