@@ -697,31 +697,7 @@ impl SpatialDynamics {
         let (bh2, gh) = (beta * h * h, gamma * h);
         let t1 = st.t + h;
         let root1 = root(t1);
-        // the part of each increment known at the start: h v₀ + h²(½ − β) a₀
-        let known: Vec<f64> = (0..n)
-            .map(|j| h * st.vel[j] + h * h * (0.5 - beta) * st.acc[j])
-            .collect();
-        let mut tr = Trial {
-            x: st.x.clone(),
-            r: st.r.clone(),
-            vel: vec![0.0; n],
-            acc: st.acc.clone(),
-            f: vec![0.0; n],
-            g: vec![0.0; n],
-            fd: vec![0.0; n],
-            ma: vec![0.0; n],
-            root: root1,
-            delta: vec![0.0; n],
-            iterations: 0,
-        };
-        for (((d, k), a), v) in tr.delta.iter_mut().zip(&known).zip(&tr.acc).zip(&st.vel) {
-            *d = match predictor {
-                Predictor::ConstantAcceleration => k + bh2 * a,
-                Predictor::ConstantVelocity => h * v,
-            };
-        }
-        self.place(st, &mut tr);
-        self.kinematics_from_place(st, &known, bh2, gh, h, &mut tr);
+        let (mut tr, known) = self.predicted(st, h, root1, predictor);
         let weight = &self.row_weight;
         let mut jm = Jac::default();
         let coeffs = [1.0 / bh2, 1.0 - alpha, (1.0 - alpha) * gh / bh2];
@@ -810,6 +786,45 @@ impl SpatialDynamics {
             scale: scale_f,
             remedy: "take a smaller time step".into(),
         })
+    }
+
+    /// The trial at the predictor, and the part of each increment known at the start,
+    /// h v₀ + h²(½ − β) a₀.
+    fn predicted(
+        &self,
+        st: &SpatialState,
+        h: f64,
+        root1: RootAttitude,
+        predictor: Predictor,
+    ) -> (Trial, Vec<f64>) {
+        let n = self.n_dofs;
+        let beta = self.scheme.beta();
+        let (bh2, gh) = (beta * h * h, self.scheme.gamma() * h);
+        let known: Vec<f64> = (0..n)
+            .map(|j| h * st.vel[j] + h * h * (0.5 - beta) * st.acc[j])
+            .collect();
+        let mut tr = Trial {
+            x: st.x.clone(),
+            r: st.r.clone(),
+            vel: vec![0.0; n],
+            acc: st.acc.clone(),
+            f: vec![0.0; n],
+            g: vec![0.0; n],
+            fd: vec![0.0; n],
+            ma: vec![0.0; n],
+            root: root1,
+            delta: vec![0.0; n],
+            iterations: 0,
+        };
+        for (((d, k), a), v) in tr.delta.iter_mut().zip(&known).zip(&tr.acc).zip(&st.vel) {
+            *d = match predictor {
+                Predictor::ConstantAcceleration => k + bh2 * a,
+                Predictor::ConstantVelocity => h * v,
+            };
+        }
+        self.place(st, &mut tr);
+        self.kinematics_from_place(st, &known, bh2, gh, h, &mut tr);
+        (tr, known)
     }
 
     /// T⁻¹(ϑ) of each rotation's increment over the step so far (see [`NewtonJacobian`]).
