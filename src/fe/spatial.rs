@@ -1309,7 +1309,13 @@ mod tests {
             let rates = differences(&el, cfg, |xa, ra, xb, rb| {
                 el.kernel(xa, ra, xb, rb).strain_rates(&v)
             });
-            let w = |i: usize| if (i / 3) % 2 == 0 { 1.0 } else { 1.0 / el.l0 };
+            let w = |i: usize| {
+                if (i / 3).is_multiple_of(2) {
+                    1.0
+                } else {
+                    1.0 / el.l0
+                }
+            };
             let big = (0..144)
                 .map(|i| (fd[i / 12][i % 12] * w(i / 12) / w(i % 12)).abs())
                 .fold(0.0, f64::max);
