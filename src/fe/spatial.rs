@@ -237,10 +237,7 @@ impl ElementResolved {
 
     /// B·v: the local strain rates (l̇, θ̄̇_a, θ̄̇_b) of nodal velocities and spins v.
     pub fn strain_rates(&self, v: &[f64; 12]) -> [f64; 7] {
-        let d = self.0.variation(blocks_of(v));
-        [
-            d.dl, d.dtha[0], d.dtha[1], d.dtha[2], d.dthb[0], d.dthb[1], d.dthb[2],
-        ]
+        self.0.variation(blocks_of(v)).strains()
     }
 
     /// Bᵀ·s: the nodal forces of local forces s = (N, m̄_a, m̄_b).
@@ -254,10 +251,8 @@ impl ElementResolved {
         let vars: [Variation; 12] = std::array::from_fn(|c| r.variation(unit_variation(c)));
         let mut b = [[0.0; 12]; 7];
         for (c, v) in vars.iter().enumerate() {
-            b[0][c] = v.dl;
-            for i in 0..3 {
-                b[1 + i][c] = v.dtha[i];
-                b[4 + i][c] = v.dthb[i];
+            for (row, e) in b.iter_mut().zip(v.strains()) {
+                row[c] = e;
             }
         }
         ElementKernel { r, vars, b }
@@ -280,35 +275,12 @@ pub struct ElementKernel {
 }
 
 impl ElementKernel {
-    pub fn local(&self) -> &SpatialLocal {
-        &self.r.loc
-    }
-
-    /// The elastic internal forces.
-    pub fn forces(&self) -> SpatialForces {
-        self.r.forces()
-    }
-
-    /// B·v: the local strain rates of the nodal velocities and spins v.
-    pub fn strain_rates(&self, v: &[f64; 12]) -> [f64; 7] {
-        std::array::from_fn(|p| (0..12).map(|c| self.b[p][c] * v[c]).sum())
-    }
-
     /// ∂(Bᵀ(σ + s))/∂q, σ the elastic local forces: the consistent tangent whose geometric
     /// part also carries the local forces s (the strain-rate damping's), s held fixed.
     pub fn tangent(&self, el: &SpatialElement, s: &[f64; 7]) -> [[f64; 12]; 12] {
-        let r = &self.r;
-        let (a, b) = (r.ma_bar, r.mb_bar);
-        let total = [
-            r.n + s[0],
-            a[0] + s[1],
-            a[1] + s[2],
-            a[2] + s[3],
-            b[0] + s[4],
-            b[1] + s[5],
-            b[2] + s[6],
-        ];
-        el.tangent_of(&r.carrying(&total), &self.vars)
+        let sigma = self.r.local_forces();
+        let total = std::array::from_fn(|k| sigma[k] + s[k]);
+        el.tangent_of(&self.r.carrying(&total), &self.vars)
     }
 
     /// ∂(B(q)·v)/∂q at fixed nodal velocities and spins v: how the strain rates of v change
@@ -392,6 +364,12 @@ struct Resolved {
 }
 
 impl Resolved {
+    /// Its local forces σ = (N, m̄_a, m̄_b).
+    fn local_forces(&self) -> [f64; 7] {
+        let (a, b) = (self.ma_bar, self.mb_bar);
+        [self.n, a[0], a[1], a[2], b[0], b[1], b[2]]
+    }
+
     /// The same configuration carrying the local forces s = (N, m̄_a, m̄_b) instead.
     fn carrying(&self, s: &[f64; 7]) -> Resolved {
         let (ma_bar, mb_bar) = ([s[1], s[2], s[3]], [s[4], s[5], s[6]]);
@@ -462,6 +440,14 @@ struct Variation {
     dl: f64,
     dtha: V3,
     dthb: V3,
+}
+
+impl Variation {
+    /// The local strains' variation (δl, δθ̄_a, δθ̄_b): a column of B.
+    fn strains(&self) -> [f64; 7] {
+        let (a, b) = (self.dtha, self.dthb);
+        [self.dl, a[0], a[1], a[2], b[0], b[1], b[2]]
+    }
 }
 
 impl Resolved {
@@ -1210,13 +1196,7 @@ mod tests {
             let an = el.tangent(xa, &ra, xb, &rb);
             let fd = el.tangent_by_differences(xa, &ra, xb, &rb);
             // rows and columns in force/moment units: scale moments by 1/l0, spins by l0
-            let w = |i: usize| {
-                if (i / 3).is_multiple_of(2) {
-                    1.0
-                } else {
-                    1.0 / el.l0
-                }
-            };
+            let w = |i: usize| dof_weight(&el, i);
             let big = (0..12)
                 .flat_map(|r| (0..12).map(move |c| (r, c)))
                 .map(|(r, c)| (fd[r][c] * w(r) / w(c)).abs())
@@ -1231,6 +1211,15 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    /// A DOF's weight into force units: 1 on translations, 1/l₀ on rotations.
+    fn dof_weight(el: &SpatialElement, i: usize) -> f64 {
+        if (i / 3).is_multiple_of(2) {
+            1.0
+        } else {
+            1.0 / el.l0
         }
     }
 
@@ -1282,7 +1271,7 @@ mod tests {
             let cfg = configuration(k);
             let (xa, ra, xb, rb) = cfg;
             let ker = el.kernel(xa, &ra, xb, &rb);
-            let s = el.local_stiffness_apply(&ker.strain_rates(&v));
+            let s = el.local_stiffness_apply(&el.resolved(xa, &ra, xb, &rb).strain_rates(&v));
             let (with_s, without) = (ker.tangent(&el, &s), ker.tangent(&el, &[0.0; 7]));
             let q = ker.strain_rate_derivative(&v);
             let dq = {
@@ -1303,19 +1292,13 @@ mod tests {
             });
             let fd: [[f64; 12]; 12] = differences(&el, cfg, |xa, ra, xb, rb| {
                 let ker = el.kernel(xa, ra, xb, rb);
-                let s = el.local_stiffness_apply(&ker.strain_rates(&v));
+                let s = el.local_stiffness_apply(&el.resolved(xa, ra, xb, rb).strain_rates(&v));
                 std::array::from_fn(|r| (0..7).map(|p| ker.b[p][r] * s[p]).sum())
             });
             let rates = differences(&el, cfg, |xa, ra, xb, rb| {
-                el.kernel(xa, ra, xb, rb).strain_rates(&v)
+                el.resolved(xa, ra, xb, rb).strain_rates(&v)
             });
-            let w = |i: usize| {
-                if (i / 3).is_multiple_of(2) {
-                    1.0
-                } else {
-                    1.0 / el.l0
-                }
-            };
+            let w = |i: usize| dof_weight(&el, i);
             let big = (0..144)
                 .map(|i| (fd[i / 12][i % 12] * w(i / 12) / w(i % 12)).abs())
                 .fold(0.0, f64::max);

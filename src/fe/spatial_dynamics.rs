@@ -30,7 +30,7 @@ use super::model::{Rayleigh, WingModel};
 use super::newmark::{HingeEvent, StepReport, SwitchMode};
 use super::params::WingParams;
 use super::rotation::{
-    add, cross, log_so3, mat_mul, mat_t_vec, mat_vec, scale, sub, transpose, M3, V3,
+    add, cross, log_so3, mat_mul, mat_t_vec, mat_vec, scale, skew, sub, transpose, M3, V3,
 };
 use super::spatial::{ElementKernel, SpatialElement, SpatialHinge, SpatialShape, SpatialVein};
 use crate::error::{Error, Result, Station};
@@ -767,16 +767,16 @@ impl SpatialDynamics {
                 lu.solve_in_place(&mut res);
             }
             full_step = fresh;
+            let (x, r) = (tr.x.clone(), tr.r.clone());
+            self.correct(&mut tr, &res);
+            self.kinematics_from_place(st, &known, bh2, gh, h, &mut tr);
             before = Some(Correction {
-                x: tr.x.clone(),
-                r: tr.r.clone(),
+                x,
+                r,
                 full: fresh,
                 fraction: 1.0,
                 delta: res,
             });
-            let delta = &before.as_ref().map_or(&[][..], |c| &c.delta[..]);
-            self.correct(&mut tr, delta);
-            self.kinematics_from_place(st, &known, bh2, gh, h, &mut tr);
         }
         Err(Error::NewtonFailed {
             solver: "the spatial vein's Newton iteration".into(),
@@ -1343,11 +1343,7 @@ fn element_jacobian(
         }
     }
     let (mass, mass_ref) = (cm + cc * ray.mass_coeff, ck * ray.mass_coeff);
-    let w = [
-        [0.0, -omega_root[2], omega_root[1]],
-        [omega_root[2], 0.0, -omega_root[0]],
-        [-omega_root[1], omega_root[0], 0.0],
-    ];
+    let w = skew(omega_root);
     std::array::from_fn(|p| {
         std::array::from_fn(|c| {
             let (blk, j) = (c / 3, c % 3);
